@@ -1,0 +1,22 @@
+"""cuspcore: certified cusp points of 3-RPR planar parallel manipulators.
+
+Exact over Q (the platform coordinate b3y is an algebraic unknown b with b^2 = beta), with
+certified real root isolation by msolve.  Public API::
+
+    from cuspcore import Geometry, PAPER_ROBOT, analyze, cusps
+    a = analyze(PAPER_ROBOT)       # DV points and the count on every interval
+    a.max_cusps, a.count_at("14.98"), cusps(PAPER_ROBOT, "14.98")
+"""
+from .counting import Analysis, Interval, analyze, count_cusps
+from .cusp import CuspPoint, cusps
+from .discriminant import DVPoint, discriminant_variety
+from .errors import (CertificationError, DegenerateGeometry, GeometryError, MsolveError,
+                     MsolveTimeout)
+from .model import PAPER_ROBOT, Geometry
+
+__version__ = "0.1.0"
+
+__all__ = ["Geometry", "PAPER_ROBOT", "analyze", "Analysis", "Interval", "DVPoint", "cusps",
+           "CuspPoint", "count_cusps", "discriminant_variety", "GeometryError",
+           "CertificationError", "DegenerateGeometry", "MsolveError", "MsolveTimeout",
+           "__version__"]

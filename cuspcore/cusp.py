@@ -1,0 +1,107 @@
+"""Cusp points of one slice rho1 = v: the real points of the cusp curve C with x^2 + y^2 = v^2.
+
+The 9-equation cusp system {E1..E4, J, M_1..M_4} of the paper only reads rho2, rho3 off the pose,
+so the slice is the zero-dimensional system {x^2+y^2-v^2, E4, J, M_1..M_4, b^2-beta}: msolve
+isolates all its real solutions; those with sign(b) = sigma belong to this robot.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+from . import msolve
+from .errors import CertificationError, DegenerateGeometry, GeometryError
+from .exact import Interval, i_add, i_mul, i_scale, i_sq, parse_rational, sqrt_interval, to_str
+from .model import VARIABLES, Geometry
+
+__all__ = ["CuspPoint", "slice_boxes", "cusps", "parse_rho1"]
+
+
+def parse_rho1(rho1) -> Fraction:
+    v = parse_rational(rho1, "rho1", GeometryError)
+    if v <= 0:
+        raise GeometryError(f"rho1: must be positive, got {to_str(v)}")
+    return v
+
+
+def own_boxes(g: Geometry, boxes) -> list:
+    """The boxes whose b has the sign sigma (the other ones belong to the mirror platform)."""
+    mine = []
+    for box in boxes:
+        blo, bhi = box.interval(4)
+        if blo <= 0 <= bhi:
+            raise CertificationError("an isolating box does not fix the sign of b3y")
+        if (blo > 0) == (g.sigma > 0):
+            mine.append(box)
+    return mine
+
+
+def slice_boxes(g: Geometry, v: Fraction, *, threads: int = 1, timeout: float | None = None,
+                precision: int = 128) -> list:
+    """Certified isolating boxes (x, y, c, s, b) of this robot's real cusps at rho1 = v."""
+    eq = g.equations
+    try:
+        boxes = msolve.real_solutions(VARIABLES, [eq.rho_squared(v * v), *eq.cusp_curve],
+                                      precision=precision, threads=threads, timeout=timeout)
+    except msolve.PositiveDimensional:
+        raise DegenerateGeometry(f"the cusp set of the slice rho1={to_str(v)} is not finite: "
+                                 "this design is degenerate (e.g. platform similar to base)") from None
+    return own_boxes(g, boxes)
+
+
+def _leg_squared(g: Geometry, box, leg: int) -> Interval:
+    """Exact interval of R_leg = |B_leg - A_leg|^2 over the box."""
+    x, y, c, s, b = (box.interval(i) for i in range(5))
+    if leg == 2:
+        px = i_add(i_add(x, i_scale(g.d1, c)), (-g.A2x, -g.A2x))
+        py = i_add(y, i_scale(g.d1, s))
+    else:
+        px = i_add(i_add(x, i_scale(g.b3x, c)), i_add(i_scale(Fraction(-1), i_mul(b, s)), (-g.A3x, -g.A3x)))
+        py = i_add(i_add(y, i_scale(g.b3x, s)), i_add(i_mul(b, c), (-g.A3y, -g.A3y)))
+    return i_add(i_sq(px), i_sq(py))
+
+
+@dataclass(frozen=True)
+class CuspPoint:
+    """One cusp configuration: its isolating box in (B1x, B1y, alpha_x, alpha_y) and exact
+    enclosures of rho2, rho3 (rational bounds).  The floats are midpoints, for display."""
+    B1x_box: Interval
+    B1y_box: Interval
+    alpha_x_box: Interval
+    alpha_y_box: Interval
+    rho2_box: Interval
+    rho3_box: Interval
+
+    @staticmethod
+    def _mid(iv: Interval) -> float:
+        return float((iv[0] + iv[1]) / 2)
+
+    rho2 = property(lambda self: self._mid(self.rho2_box))
+    rho3 = property(lambda self: self._mid(self.rho3_box))
+    B1x = property(lambda self: self._mid(self.B1x_box))
+    B1y = property(lambda self: self._mid(self.B1y_box))
+    alpha_x = property(lambda self: self._mid(self.alpha_x_box))
+    alpha_y = property(lambda self: self._mid(self.alpha_y_box))
+
+    FIELDS = ("rho2", "rho3", "B1x", "B1y", "alpha_x", "alpha_y")
+
+    def to_dict(self, exact: bool = True) -> dict:
+        out = {f: getattr(self, f) for f in self.FIELDS}
+        if exact:
+            out["box"] = {f: [to_str(a), to_str(b)] for f, (a, b) in
+                          ((f, getattr(self, f + "_box")) for f in self.FIELDS)}
+        return out
+
+
+def cusps(g: Geometry, rho1, *, threads: int = 1, timeout: float | None = None) -> tuple[CuspPoint, ...]:
+    """All real cusp configurations of the robot at leg length rho1 (> 0), sorted by rho2.
+
+    Guarantee: exactly one cusp lies in each returned box and every real cusp of the slice is
+    returned (certified isolation over Q by msolve)."""
+    v = parse_rho1(rho1)
+    points = []
+    for box in slice_boxes(g, v, threads=threads, timeout=timeout):
+        r2, r3 = _leg_squared(g, box, 2), _leg_squared(g, box, 3)
+        points.append(CuspPoint(box.interval(0), box.interval(1), box.interval(2), box.interval(3),
+                                sqrt_interval(r2, 64), sqrt_interval(r3, 64)))
+    return tuple(sorted(points, key=lambda p: p.rho2_box))

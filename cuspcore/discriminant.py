@@ -1,0 +1,91 @@
+"""The discriminant variety (DV) of the cusp curve C with respect to rho1.
+
+Over bounded rho1 the real part of C is compact, so the number of real cusps of a slice can
+only change at a real critical value of rho1 on C or at a real singular point of C.  At such a
+point the gradients of E4, J, M_k and x^2+y^2 are linearly dependent for every k, so both
+D_k = det[grad E4; grad J; grad M_k; grad(x^2+y^2)] (k = 1, 2) vanish: the real solutions of
+{C, D_1, D_2} (zero-dimensional for generic designs) contain every DV point.  A candidate that is
+not critical is harmless: the counts on both of its sides are then equal.
+"""
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from fractions import Fraction
+
+from . import msolve
+from .cusp import own_boxes
+from .errors import CertificationError, DegenerateGeometry
+from .exact import Interval, i_add, i_sq, sqrt_interval, to_str
+from .model import VARIABLES, Geometry, _det, gradient
+
+__all__ = ["DVPoint", "dv_polynomials", "discriminant_variety"]
+
+
+@dataclass(frozen=True, order=True)
+class DVPoint:
+    """One point rho1 > 0 of the DV, known by an exact isolating interval [lo, hi]."""
+    lo: Fraction
+    hi: Fraction
+
+    @property
+    def value(self) -> float:
+        return float((self.lo + self.hi) / 2)
+
+    def exact(self) -> list[str]:
+        return [to_str(self.lo), to_str(self.hi)]
+
+
+def dv_polynomials(g: Geometry, minors=(0, 1), combination: random.Random | None = None) -> list:
+    """The D_k for the chosen minors M_k; with ``combination``, two random integer combinations
+    of all four D_k instead (a fallback when the chosen pair leaves a positive-dimensional set)."""
+    eq = g.equations
+    fixed = [gradient(eq.E[3]), gradient(eq.J)]
+    radial = gradient(eq.E[0])
+    D = [_det(fixed + [gradient(eq.M[k]), radial]) for k in range(4)]
+    if combination is None:
+        return [D[k] for k in minors]
+    return [sum((combination.randint(1, 97) * d for d in D), 0 * D[0]) for _ in range(2)]
+
+
+def _rho1_interval(box, bits: int) -> Interval:
+    r = i_add(i_sq(box.interval(0)), i_sq(box.interval(1)))
+    return sqrt_interval(r, bits)
+
+
+def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
+    eq = g.equations
+    attempts = [dict(minors=(0, 1)), dict(minors=(2, 3)), dict(combination=random.Random(1)),
+                dict(combination=random.Random(2))]
+    for attempt in attempts:
+        try:
+            return msolve.real_solutions(VARIABLES, [*eq.cusp_curve, *dv_polynomials(g, **attempt)],
+                                         precision=precision, threads=threads, timeout=timeout)
+        except msolve.PositiveDimensional:
+            continue
+    raise DegenerateGeometry("the critical set of rho1 on the cusp curve is not finite "
+                             "(the DV system stays positive-dimensional with every choice of "
+                             "minors): this design is degenerate, e.g. platform similar to base")
+
+
+def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None = None
+                         ) -> tuple[DVPoint, ...]:
+    """The DV points rho1 > 0 of this robot, sorted, as pairwise disjoint exact intervals.
+
+    Guarantee: every real critical value of rho1 on C and every real singular point of C with
+    sign(b) = sigma lies in exactly one returned interval, and the intervals are disjoint
+    (distinctness of the points is certified).  Raises ``CertificationError`` when two DV
+    points cannot be separated at 2^-512 and ``DegenerateGeometry`` for degenerate designs."""
+    for precision in (128, 512):
+        boxes = own_boxes(g, _dv_boxes(g, threads, timeout, precision))
+        points = []
+        for box in boxes:
+            lo, hi = _rho1_interval(box, precision + 32)
+            if box.interval(0)[0] <= 0 <= box.interval(0)[1] and box.interval(1)[0] <= 0 <= box.interval(1)[1]:
+                continue  # B1 = A1: rho1 = 0, which is always a boundary
+            points.append(DVPoint(lo, hi))
+        points.sort()
+        if all(a.hi < b.lo for a, b in zip(points, points[1:])):
+            return tuple(points)
+    raise CertificationError("two DV points could not be separated at 2^-512: "
+                             "they may coincide (a non-generic design)")
