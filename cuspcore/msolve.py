@@ -60,17 +60,28 @@ def msolve_path() -> str:
                       f"install it with: {INSTALL_HINT}  (or set CUSPCORE_MSOLVE)")
 
 
-def _integer_lines(polys) -> list[str]:
-    """Polynomials (flint fmpq_mpoly / fmpz_mpoly / nmod_mpoly) as msolve lines with integer coefficients."""
+def _integer_lines(variables, polys, characteristic: int) -> list[str]:
+    """Polynomials (flint fmpq_mpoly over ``variables``) as msolve lines with integer
+    coefficients: denominators cleared, and reduced mod p in positive characteristic (msolve
+    reads modular coefficients as machine words)."""
     lines = []
     for p in polys:
-        if hasattr(p, "coeffs") and p.coeffs() and hasattr(p.coeffs()[0], "q"):
-            den = lcm(*[int(cf.q) for cf in p.coeffs()])
-            p = p * den
-        text = str(p).replace(" ", "")
-        if not text or text == "0":
+        terms = p.to_dict()
+        if not terms:
             raise MsolveError("refusing to send a zero polynomial to msolve")
-        lines.append(text)
+        den = lcm(*[int(cf.q) for cf in terms.values()])
+        parts = []
+        for exps, cf in terms.items():
+            n = int(cf.p) * (den // int(cf.q))
+            if characteristic:
+                n %= characteristic
+                if n == 0:
+                    continue
+            monomial = "".join(f"*{v}^{e}" for v, e in zip(variables, exps) if e)
+            parts.append(f"{n}{monomial}")
+        if not parts:
+            raise MsolveError("a polynomial vanishes modulo the chosen prime")
+        lines.append("+".join(parts).replace("+-", "-"))
     return lines
 
 
@@ -80,7 +91,7 @@ def _run(variables, polys, characteristic: int, options: list[str], timeout: flo
         inp, out = os.path.join(tmp, "in.ms"), os.path.join(tmp, "out.ms")
         with open(inp, "w") as fh:
             fh.write(",".join(variables) + "\n" + str(characteristic) + "\n")
-            fh.write(",\n".join(_integer_lines(polys)) + "\n")
+            fh.write(",\n".join(_integer_lines(variables, polys, characteristic)) + "\n")
         cmd = [msolve_path(), "-f", inp, "-o", out, "-t", str(max(1, int(threads))), *options]
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=tmp)
@@ -182,7 +193,11 @@ def modular_basis(variables, polys, prime: int, *, eliminate: int = 0, threads: 
     """Reduced Groebner basis modulo ``prime`` (as msolve prints it), optionally of the
     elimination ideal that drops the first ``eliminate`` variables.  Polynomials are strings."""
     options = ["-g", "2"] + (["-e", str(eliminate)] if eliminate else [])
-    text = _run(variables, polys, prime, options, timeout, threads).strip()
-    if not (text.startswith("[") and text.endswith("]:")):
+    text = _run(variables, polys, prime, options, timeout, threads)
+    body = "".join(line for line in text.splitlines(True) if not line.startswith("#")).strip()
+    if not (body.startswith("[") and body.endswith("]:")):
         raise MsolveError("unexpected Groebner basis output from msolve")
-    return [t.strip() for t in text[1:-2].split(",") if t.strip()]
+    elements = [t.strip() for t in body[1:-2].replace("\n", "").split(",")]
+    if not elements or any(not re.fullmatch(r"[0-9A-Za-z_*^+\-]+", t) for t in elements):
+        raise MsolveError("garbled Groebner basis element in msolve output")
+    return elements
