@@ -9,7 +9,7 @@ certified real root isolation by msolve.  Public API::
 """
 from .counting import Analysis, Interval, analyze, count_cusps
 from .cusp import CuspPoint, cusps
-from .discriminant import DVPoint, discriminant_variety
+from .discriminant import DVPoint, discriminant_variety, dv_solutions
 from .errors import (CertificationError, DegenerateGeometry, GeometryError, MsolveError,
                      MsolveTimeout)
 from .model import PAPER_ROBOT, Geometry

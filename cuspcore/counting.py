@@ -1,8 +1,10 @@
 """The number of cusps on every open interval of rho1 between consecutive DV points.
 
-Between consecutive DV points the count is constant; it is computed at the shortest rational
-strictly inside each interval (short samples keep msolve fast), by certified real solving of
-the slice system.  Samples are solved concurrently, one single-threaded msolve process each.
+Between consecutive DV points the count is constant.  It is known either by certified real
+solving of the slice system at the shortest rational strictly inside the interval (short
+samples keep msolve fast), or from the neighbouring interval's count and the certified change
+across the DV point between them (module ``crossing``).  Slices are solved concurrently, one
+single-threaded msolve process each.
 """
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ from fractions import Fraction
 from math import floor
 
 from .cusp import parse_rho1, slice_boxes
-from .discriminant import DVPoint, discriminant_variety
+from .crossing import CrossingAnalyzer
+from .discriminant import DVPoint, dv_solutions
 from .errors import DegenerateGeometry
 from .exact import simplest_between, to_str
 from .model import Geometry
@@ -34,11 +37,12 @@ def count_cusps(g: Geometry, rho1, *, threads: int = 1, timeout: float | None = 
 @dataclass(frozen=True)
 class Interval:
     """An open interval ]lo, hi[ of rho1 between DV points (lo None: 0; hi None: +infinity)
-    with its constant number of cusps, counted at the exact rational ``sample``."""
+    with its constant number of cusps, which is the count at the exact rational ``sample``."""
     lo: DVPoint | None
     hi: DVPoint | None
     sample: Fraction
     cusps: int
+    solved: bool = True  # True: counted at ``sample``; False: from a certified DV crossing
 
     @property
     def lo_float(self) -> float:
@@ -54,7 +58,7 @@ class Interval:
 
     def to_dict(self) -> dict:
         return {"lo": self.lo_float, "hi": self.hi_float, "sample": to_str(self.sample),
-                "cusps": self.cusps}
+                "cusps": self.cusps, "counted": "solved" if self.solved else "crossing"}
 
 
 @dataclass(frozen=True)
@@ -97,26 +101,61 @@ def samples(points: tuple[DVPoint, ...]) -> list[Fraction]:
     return out
 
 
-def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = None) -> Analysis:
+def _plan(changes: list[int | None]) -> list[int]:
+    """Intervals to solve: the first and last of each run of intervals joined by decided DV
+    points (the first fixes the run's counts, the last cross-checks them)."""
+    starts = [0] + [i + 1 for i, ch in enumerate(changes) if ch is None]
+    ends = [i for i, ch in enumerate(changes) if ch is None] + [len(changes)]
+    return sorted({i for pair in zip(starts, ends) for i in pair})
+
+
+def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = None,
+            method: str = "auto") -> Analysis:
     """DV points and certified counts for the robot ``g``.
 
-    ``workers`` msolve processes run at once (default: the available cores; use 1 inside a
-    study).  Raises ``DegenerateGeometry`` when an assumption of the method fails: in
-    particular an odd count (for generic designs every count off the DV is even)."""
+    ``method="auto"`` decides the change across each DV point locally (module ``crossing``)
+    and solves the slice system only where needed (at least the first and last intervals, as a
+    cross-check; any disagreement falls back to solving every interval); ``method="sample"``
+    solves the slice system inside every interval.  ``workers`` msolve processes run at once
+    (default: the available cores; use 1 inside a study).  Raises ``DegenerateGeometry`` when an
+    assumption of the method fails, in particular an odd count (for generic designs every count
+    off the DV is even)."""
+    if method not in ("auto", "sample"):
+        raise ValueError(f"method: expected 'auto' or 'sample', got {method!r}")
     workers = default_workers() if workers is None else max(1, int(workers))
-    points = discriminant_variety(g, threads=workers, timeout=timeout)
-    vs = samples(points)
-    if workers == 1:
-        counts = [count_cusps(g, v, timeout=timeout) for v in vs]
+    dv = dv_solutions(g, threads=workers, timeout=timeout)
+    vs = samples(dv.points)
+    if method == "auto":
+        analyzer = CrossingAnalyzer(g, dv.vanishing)
+        changes = [analyzer.change(box) for box in dv.boxes]
     else:
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            counts = list(pool.map(lambda v: count_cusps(g, v, timeout=timeout), vs))
-    bounds = (None, *points, None)
-    intervals = tuple(Interval(bounds[i], bounds[i + 1], v, n)
+        changes = [None] * len(dv.points)
+    todo = _plan(changes)
+    solved = dict(zip(todo, _solve_counts(g, [vs[i] for i in todo], workers, timeout)))
+    counts, ok = [], True
+    for i in range(len(vs)):
+        if i in solved and (i == 0 or changes[i - 1] is None):
+            counts.append(solved[i])
+        else:
+            counts.append(counts[-1] + changes[i - 1])
+            ok = ok and (i not in solved or solved[i] == counts[-1])
+    if not ok:  # a local decision disagrees with a solved count: trust only solved counts
+        rest = [i for i in range(len(vs)) if i not in solved]
+        solved.update(zip(rest, _solve_counts(g, [vs[i] for i in rest], workers, timeout)))
+        counts = [solved[i] for i in range(len(vs))]
+    bounds = (None, *dv.points, None)
+    intervals = tuple(Interval(bounds[i], bounds[i + 1], v, n, i in solved)
                       for i, (v, n) in enumerate(zip(vs, counts)))
     odd = [iv for iv in intervals if iv.cusps % 2]
     if odd:
         raise DegenerateGeometry(f"{odd[0].cusps} cusps at rho1={to_str(odd[0].sample)}: an odd "
                                  "count means the cusps are not simple; this design is degenerate "
                                  "(e.g. platform similar to base) and no table is given")
-    return Analysis(g, points, intervals)
+    return Analysis(g, dv.points, intervals)
+
+
+def _solve_counts(g: Geometry, vs: list[Fraction], workers: int, timeout: float | None) -> list[int]:
+    if workers == 1 or len(vs) == 1:
+        return [count_cusps(g, v, timeout=timeout) for v in vs]
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(lambda v: count_cusps(g, v, timeout=timeout), vs))

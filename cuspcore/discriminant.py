@@ -54,13 +54,15 @@ def _rho1_interval(box, bits: int) -> Interval:
 
 
 def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
+    """Boxes of the DV system's real solutions and the minors k whose D_k vanish on all of them."""
     eq = g.equations
     attempts = [dict(minors=(0, 1)), dict(minors=(2, 3)), dict(combination=random.Random(1)),
                 dict(combination=random.Random(2))]
     for attempt in attempts:
         try:
-            return msolve.real_solutions(VARIABLES, [*eq.cusp_curve, *dv_polynomials(g, **attempt)],
-                                         precision=precision, threads=threads, timeout=timeout)
+            boxes = msolve.real_solutions(VARIABLES, [*eq.cusp_curve, *dv_polynomials(g, **attempt)],
+                                          precision=precision, threads=threads, timeout=timeout)
+            return boxes, attempt.get("minors", ())
         except msolve.PositiveDimensional:
             continue
     raise DegenerateGeometry("the critical set of rho1 on the cusp curve is not finite "
@@ -68,8 +70,16 @@ def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
                              "minors): this design is degenerate, e.g. platform similar to base")
 
 
-def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None = None
-                         ) -> tuple[DVPoint, ...]:
+@dataclass(frozen=True)
+class DVSolutions:
+    """The DV points with, for each, the isolating box of its pose (x, y, c, s, b) and the
+    minors k for which D_k vanishes exactly at every one of them."""
+    points: tuple[DVPoint, ...]
+    boxes: tuple
+    vanishing: tuple[int, ...]
+
+
+def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None) -> DVSolutions:
     """The DV points rho1 > 0 of this robot, sorted, as pairwise disjoint exact intervals.
 
     Guarantee: every real critical value of rho1 on C and every real singular point of C with
@@ -77,15 +87,22 @@ def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None
     (distinctness of the points is certified).  Raises ``CertificationError`` when two DV
     points cannot be separated at 2^-512 and ``DegenerateGeometry`` for degenerate designs."""
     for precision in (128, 512):
-        boxes = own_boxes(g, _dv_boxes(g, threads, timeout, precision))
-        points = []
-        for box in boxes:
-            lo, hi = _rho1_interval(box, precision + 32)
-            if box.interval(0)[0] <= 0 <= box.interval(0)[1] and box.interval(1)[0] <= 0 <= box.interval(1)[1]:
+        boxes, vanishing = _dv_boxes(g, threads, timeout, precision)
+        found = []
+        for box in own_boxes(g, boxes):
+            (xl, xh), (yl, yh) = box.interval(0), box.interval(1)
+            if xl <= 0 <= xh and yl <= 0 <= yh:
                 continue  # B1 = A1: rho1 = 0, which is always a boundary
-            points.append(DVPoint(lo, hi))
-        points.sort()
-        if all(a.hi < b.lo for a, b in zip(points, points[1:])):
-            return tuple(points)
+            lo, hi = _rho1_interval(box, precision + 32)
+            found.append((DVPoint(lo, hi), box))
+        found.sort(key=lambda pb: pb[0])
+        if all(a.hi < b.lo for (a, _), (b, _) in zip(found, found[1:])):
+            return DVSolutions(tuple(p for p, _ in found), tuple(b for _, b in found), vanishing)
     raise CertificationError("two DV points could not be separated at 2^-512: "
                              "they may coincide (a non-generic design)")
+
+
+def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None = None
+                         ) -> tuple[DVPoint, ...]:
+    """The DV points rho1 > 0 (see ``dv_solutions`` for the guarantee)."""
+    return dv_solutions(g, threads=threads, timeout=timeout).points

@@ -1,0 +1,160 @@
+"""`cuspcore` command line: analyze, cusps, verify.  Thin: parsing and printing only."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .counting import analyze
+from .cusp import cusps
+from .errors import CertificationError, GeometryError, MsolveError
+from .exact import to_str
+from .model import PAPER_ROBOT, Geometry
+
+ROBOTS = {"paper": PAPER_ROBOT}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit status 2
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _geometry_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", choices=sorted(ROBOTS), help="a named robot (paper: Moroz et al.)")
+    for f in Geometry.FIELDS:
+        p.add_argument(f"--{f}", metavar="Q", help=f"{f} as an exact decimal or p/q")
+    p.add_argument("--mirror", action="store_true", help="mirror platform (sigma = -1)")
+
+
+def geometry_from_args(ns) -> Geometry:
+    """The Geometry named by --robot or given field by field (exact parsing)."""
+    given = {f: getattr(ns, f) for f in Geometry.FIELDS if getattr(ns, f) is not None}
+    if ns.robot:
+        if given:
+            raise GeometryError(f"{next(iter(given))}: give either --robot or the geometry fields")
+        g = ROBOTS[ns.robot]
+        return g.platform_mirror() if ns.mirror else g
+    missing = [f for f in Geometry.FIELDS if f not in given]
+    if missing:
+        raise GeometryError(f"{missing[0]}: missing (give --robot paper or all of "
+                            + ", ".join("--" + f for f in Geometry.FIELDS) + ")")
+    return Geometry(**given, sigma=-1 if ns.mirror else 1)
+
+
+def _fmt(v: float | None) -> str:
+    return "infinity" if v is None else f"{v:.10f}"
+
+
+def analysis_table(a, details=None) -> str:
+    g = a.geometry
+    lines = [f"Robot {g}", "",
+             f"Discriminant variety w.r.t. rho1: {len(a.boundaries)} points rho1 > 0 "
+             "(isolating interval width in brackets)", ""]
+    lines.append(f"  {'rho1 interval':>39}  {'sample':>16}  cusps")
+    for iv in a.intervals:
+        span = f"]{_fmt(iv.lo_float)}, {_fmt(iv.hi_float)}["
+        lines.append(f"  {span:>39}  {to_str(iv.sample):>16}  {iv.cusps:5d}")
+    lines += ["", "  DV points:"]
+    for i, p in enumerate(a.boundaries, 1):
+        lines.append(f"  {i:3d}. {p.value:.12f}   [width {float(p.hi - p.lo):.1e}]")
+    lines += ["", f"max cusps: {a.max_cusps}"]
+    if details:
+        ps, q = details
+        lines += ["", "Structural facts (elimination modulo primes " +
+                  ", ".join(map(str, ps.primes)) + "; Monte-Carlo, see cuspcore.facts):",
+                  f"  singular surface P_sing(rho1,rho2,rho3): total degree {ps.degree_rho} "
+                  f"(degree {ps.degree_R} in R_i = rho_i^2, {ps.terms} terms)",
+                  f"  cusp eliminant Q(rho1,t1): degree {q.degree_t1} in t1, {q.degree_rho1} in "
+                  f"rho1, {'irreducible' if q.irreducible else 'REDUCIBLE'} over Q(b3y)"]
+    return "\n".join(lines)
+
+
+def cusps_table(g, rho1, points) -> str:
+    lines = [f"Robot {g}", f"{len(points)} cusp configurations at rho1 = {rho1}", "",
+             "  " + "".join(f"{h:>10}" for h in ("rho2", "rho3", "B1x", "B1y", "alpha_x", "alpha_y"))
+             + "   isolating box widths (pose, rho)"]
+    for c in points:
+        wpose = max(float(b[1] - b[0]) for b in (c.B1x_box, c.B1y_box, c.alpha_x_box, c.alpha_y_box))
+        wrho = max(float(b[1] - b[0]) for b in (c.rho2_box, c.rho3_box))
+        lines.append("  " + "".join(f"{getattr(c, f):10.3f}" for f in c.FIELDS)
+                     + f"   {wpose:.1e}, {wrho:.1e}")
+    return "\n".join(lines)
+
+
+def _cmd_analyze(ns) -> int:
+    g = geometry_from_args(ns)
+    a = analyze(g, workers=ns.workers, timeout=ns.timeout)
+    details = None
+    if ns.details:
+        from .facts import cusp_eliminant, singular_surface
+        details = (singular_surface(g, threads=ns.workers or 2),
+                   cusp_eliminant(g, threads=ns.workers or 2))
+    if ns.format == "json":
+        out = a.to_dict()
+        if details:
+            ps, q = details
+            out["details"] = {"P_sing": {"total_degree": ps.degree_rho, "degree_in_R": ps.degree_R,
+                                         "terms": ps.terms, "primes": list(ps.primes)},
+                              "Q": {"degree_t1": q.degree_t1, "degree_rho1": q.degree_rho1,
+                                    "irreducible": q.irreducible, "primes": list(q.primes)}}
+        print(json.dumps(out))
+    else:
+        print(analysis_table(a, details))
+    return 0
+
+
+def _cmd_cusps(ns) -> int:
+    g = geometry_from_args(ns)
+    if ns.rho1 is None:
+        raise GeometryError("rho1: missing (give --rho1 VALUE)")
+    points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+    if ns.format == "json":
+        print(json.dumps({"rho1": ns.rho1, "cusps": [p.to_dict() for p in points]}))
+    else:
+        print(cusps_table(g, ns.rho1, points))
+    return 0
+
+
+def _cmd_verify(ns) -> int:
+    from .verify import verify
+    report = verify(geometry_from_args(ns), workers=ns.workers or 1)
+    print(report.table())
+    return 0 if report.ok else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="cuspcore", description="Certified cusp points of 3-RPR manipulators")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name, fn, help_ in (("analyze", _cmd_analyze, "DV points and cusp count per interval"),
+                            ("cusps", _cmd_cusps, "cusp configurations of one slice rho1"),
+                            ("verify", _cmd_verify, "independent checks of the pipeline")):
+        p = sub.add_parser(name, help=help_)
+        _geometry_args(p)
+        p.add_argument("--workers", type=int, default=None, help="msolve processes/threads")
+        p.add_argument("--timeout", type=float, default=None, help="seconds per msolve call")
+        if name != "verify":
+            p.add_argument("--format", choices=("table", "json"), default="table")
+        if name == "analyze":
+            p.add_argument("--details", action="store_true",
+                           help="also P_sing's total degree and Q(rho1,t1)'s degree/irreducibility")
+        if name == "cusps":
+            p.add_argument("--rho1", metavar="Q", help="leg length rho1 > 0 (exact)")
+        p.set_defaults(func=fn)
+    return parser
+
+
+def main(argv=None) -> int:
+    ns = build_parser().parse_args(argv)
+    try:
+        return ns.func(ns)
+    except GeometryError as exc:
+        print(f"cuspcore: error: {exc}", file=sys.stderr)
+        return 2
+    except (CertificationError, MsolveError) as exc:
+        print(f"cuspcore: cannot certify: {exc}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,154 @@
+"""How the cusp count changes across each DV point, decided locally and certified.
+
+At a DV solution p* (isolating box B, sign(b) = sigma) take k with D_k(p*) = 0 exactly (k is
+one of the minors of the DV system).  Interval enclosures over B then certify, when they
+exclude 0:
+
+1. the rows {dE_i : i != k} of the 4x4 Jacobian are independent near p*, so that near p* the
+   cusp curve C is exactly Gamma_k = {E4 = 0, J = 0, M_k = 0} (with J = 0 the row dE_k is in
+   their span, and M_k = 0 puts dJ in it too, which makes every minor M_j vanish);
+2. Gamma_k is smooth at p*: its tangent T (the signed 3x3 minors of [dE4; dJ; dM_k]) is non-zero.
+   Then D_k = (grad r) . T, so D_k(p*) = 0 says p* is a critical point of r = x^2 + y^2 on C;
+3. the second derivative of r along C, T^t (H_r - sum_i lambda_i H_{g_i}) T with the Lagrange
+   multipliers grad r = sum_i lambda_i grad g_i, has a certified sign: p* is a non-degenerate
+   local minimum (two cusps are born: the count rises by 2 when rho1 crosses it) or maximum
+   (it falls by 2).
+
+Any other DV point (a singular point of C, a degenerate critical point, an enclosure that does
+not exclude 0) is left undecided and the counting samples both of its sides instead.
+
+Enclosures: each polynomial is evaluated exactly at the box centre m (a dyadic rational) and
+widened by the bound |p(z) - p(m)| <= rho * sum_a |c_a| |a| K^(|a|-1) for |z_i - m_i| <= rho and
+K = max |m_i| + rho; everything after that is arb interval arithmetic.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from functools import cached_property
+from itertools import combinations
+
+import flint
+
+from .model import POSE, Geometry, gradient
+
+__all__ = ["CrossingAnalyzer"]
+
+_PREC = 256
+
+
+def _hessian(p) -> list:
+    return [[p.derivative(a).derivative(b) for b in POSE] for a in POSE]
+
+
+def _det3(m):
+    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+
+def _excludes_zero(a: flint.arb) -> bool:
+    return not a.contains(0)
+
+
+def _minors(rows):
+    """The four signed 3x3 minors of a 3x4 matrix (a vector orthogonal to its rows)."""
+    return [(-1) ** j * _det3([[r[i] for i in range(4) if i != j] for r in rows]) for j in range(4)]
+
+
+class _Majorant:
+    """Evaluates one polynomial over a box: exact value at the centre plus a rigorous radius."""
+
+    def __init__(self, p):
+        self.p = p
+        by_degree = {}
+        for exps, cf in p.to_dict().items():
+            d = int(sum(int(e) for e in exps))
+            by_degree[d] = by_degree.get(d, 0) + abs(Fraction(int(cf.p), int(cf.q)))
+        self.terms = [(d, w) for d, w in by_degree.items() if d > 0]
+
+    def enclose(self, centre, rho: Fraction, K: Fraction) -> flint.arb:
+        value = flint.arb(self.p(*centre))
+        bound = rho * sum(d * w * K ** (d - 1) for d, w in self.terms)
+        return value + flint.arb(0, flint.arb(flint.fmpq(bound.numerator, bound.denominator)).upper())
+
+
+@dataclass(frozen=True)
+class _Point:
+    centre: list
+    rho: Fraction
+    K: Fraction
+
+
+class CrossingAnalyzer:
+    """Decides, per DV solution box, the change of the count across it (+2, -2, 0 or None)."""
+
+    def __init__(self, g: Geometry, vanishing: tuple[int, ...]):
+        self.g, self.vanishing = g, vanishing
+
+    @cached_property
+    def _polys(self):
+        eq = self.g.equations
+        out = {"E": [[_Majorant(q) for q in gradient(e)] for e in eq.E],
+               "J": [_Majorant(q) for q in gradient(eq.J)],
+               "HJ": [[_Majorant(q) for q in row] for row in _hessian(eq.J)]}
+        for k in self.vanishing:
+            out[k] = ([_Majorant(q) for q in gradient(eq.M[k])],
+                      [[_Majorant(q) for q in row] for row in _hessian(eq.M[k])])
+        return out
+
+    @staticmethod
+    def _point(box) -> _Point:
+        centre = [(lo + hi) / 2 for lo, hi in zip(box.lo, box.hi)]
+        rho = max((hi - lo) / 2 for lo, hi in zip(box.lo, box.hi))
+        K = max(abs(c) for c in centre) + rho
+        return _Point([flint.fmpq(c.numerator, c.denominator) for c in centre], rho, K)
+
+    def change(self, box) -> int | None:
+        """+2 / -2 when the count certainly rises / falls by 2 across this DV point, else None."""
+        old = flint.ctx.prec
+        flint.ctx.prec = _PREC
+        try:
+            pt = self._point(box)
+            for k in self.vanishing:
+                result = self._change_with(k, pt)
+                if result is not None:
+                    return result
+            return None
+        finally:
+            flint.ctx.prec = old
+
+    def _change_with(self, k: int, pt: _Point) -> int | None:
+        P = self._polys
+        enc = lambda m: m.enclose(pt.centre, pt.rho, pt.K)
+        e_rows = [[enc(m) for m in P["E"][i]] for i in range(4) if i != k]
+        if not any(_excludes_zero(d) for d in _minors(e_rows)):
+            return None  # cannot show C = Gamma_k near p*
+        grad_m, hess_m = P[k]
+        rows = [[enc(m) for m in P["E"][3]], [enc(m) for m in P["J"]], [enc(m) for m in grad_m]]
+        T = _minors(rows)
+        cols = next((j for j in range(4) if _excludes_zero(T[j])), None)
+        if cols is None:
+            return None  # Gamma_k not certified smooth: possibly a singular point of C
+        # Lagrange multipliers: grad r = sum_i lambda_i rows[i], solved on the 3 columns != cols
+        keep = [i for i in range(4) if i != cols]
+        x, y = (flint.arb(c) for c in pt.centre[:2])
+        grad_r = [2 * x, 2 * y, flint.arb(0), flint.arb(0)]
+        A = [[rows[i][j] for i in range(3)] for j in keep]  # A lambda = grad_r[keep]
+        det = _det3(A)
+        lam = []
+        for i in range(3):
+            Ai = [[grad_r[j] if c == i else A[r][c] for c in range(3)] for r, j in enumerate(keep)]
+            lam.append(_det3(Ai) / det)
+        H_e4 = [[flint.arb(2) if a == b and a >= 2 else flint.arb(0) for b in range(4)] for a in range(4)]
+        H_r = [[flint.arb(2) if a == b and a < 2 else flint.arb(0) for b in range(4)] for a in range(4)]
+        H_j = [[enc(m) for m in row] for row in P["HJ"]]
+        H_m = [[enc(m) for m in row] for row in hess_m]
+        H = [[H_r[a][b] - lam[0] * H_e4[a][b] - lam[1] * H_j[a][b] - lam[2] * H_m[a][b]
+              for b in range(4)] for a in range(4)]
+        q = sum((T[a] * H[a][b] * T[b] for a in range(4) for b in range(4)), flint.arb(0))
+        if q > 0:
+            return 2
+        if q < 0:
+            return -2
+        return None
