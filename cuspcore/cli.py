@@ -79,7 +79,13 @@ def cusps_table(g, rho1, points) -> str:
         wrho = max(float(b[1] - b[0]) for b in (c.rho2_box, c.rho3_box))
         lines.append("  " + "".join(f"{getattr(c, f):10.3f}" for f in c.FIELDS)
                      + f"   {wpose:.1e}, {wrho:.1e}")
+    if len(points) % 2:
+        lines += ["", "warning: " + ODD_WARNING]
     return "\n".join(lines)
+
+
+ODD_WARNING = ("an odd number of cusps: rho1 is a DV point, or the design is degenerate "
+               "(cusps not simple, e.g. platform similar to base)")
 
 
 def _cmd_analyze(ns) -> int:
@@ -110,7 +116,10 @@ def _cmd_cusps(ns) -> int:
         raise GeometryError("rho1: missing (give --rho1 VALUE)")
     points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
     if ns.format == "json":
-        print(json.dumps({"rho1": ns.rho1, "cusps": [p.to_dict() for p in points]}))
+        out = {"rho1": ns.rho1, "cusps": [p.to_dict() for p in points]}
+        if len(points) % 2:
+            out["warning"] = ODD_WARNING
+        print(json.dumps(out))
     else:
         print(cusps_table(g, ns.rho1, points))
     return 0

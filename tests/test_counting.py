@@ -1,0 +1,33 @@
+"""The two certified counting routes agree, and degenerate designs are refused."""
+import pytest
+
+from cuspcore import DegenerateGeometry, Geometry, analyze
+from cuspcore.counting import _plan
+
+GEOMETRIES = [Geometry("10", "3", "8", "9", "7", "6", 1),
+              Geometry("10", "3", "8", "9", "7", "6", -1),
+              Geometry("12.5", "-4", "9.5", "11", "14", "8.5", 1),
+              Geometry("20", "15", "-7", "6", "19", "16", -1)]
+
+
+@pytest.mark.parametrize("g", GEOMETRIES, ids=str)
+def test_local_crossings_agree_with_solving_every_interval(g):
+    auto, sample = analyze(g), analyze(g, method="sample")
+    assert auto.boundaries == sample.boundaries
+    assert [iv.cusps for iv in auto.intervals] == [iv.cusps for iv in sample.intervals]
+    assert all(iv.cusps % 2 == 0 for iv in auto.intervals)
+    assert auto.intervals[0].solved and auto.intervals[-1].solved
+
+
+def test_plan_solves_both_sides_of_undecided_points():
+    assert _plan([2, 2, -2]) == [0, 3]
+    assert _plan([2, None, -2, 2]) == [0, 1, 2, 4]
+    assert _plan([None, None]) == [0, 1, 2]
+    assert _plan([]) == [0]
+
+
+@pytest.mark.parametrize("sigma", [1, -1])
+def test_platform_similar_to_base_is_refused(sigma):
+    """Base sides 8, 10, 6 and platform 4, 5, 3: cusps are not simple (3 at rho1 = 5)."""
+    with pytest.raises(DegenerateGeometry, match="degenerate"):
+        analyze(Geometry("8", "0", "6", "4", "5", "3", sigma))
