@@ -1,0 +1,18 @@
+"""explore: design-space studies of 3-RPR manipulators on top of ``cuspcore``.
+
+    import explore
+    report = explore.run_study("studies/quickstart.toml")   # results/quickstart/*.parquet
+    df = explore.load("results/quickstart")                  # one row per geometry
+    explore.top(df, 10); explore.intervals(df); explore.summary(df)
+
+The shell interface is ``explore run | top | summary | verify`` (``explore --help``).
+"""
+from .analysis import format_summary, intervals, load, summary, top
+from .design import Candidate, candidates, geometry_id
+from .rows import SCHEMA
+from .runner import ResultsMismatch, RunReport, run_study
+from .spec import StudySpec, StudySpecError, load_spec, parse_spec
+
+__all__ = ["load", "intervals", "top", "summary", "format_summary", "run_study", "RunReport",
+           "ResultsMismatch", "load_spec", "parse_spec", "StudySpec", "StudySpecError",
+           "candidates", "Candidate", "geometry_id", "SCHEMA"]

@@ -1,0 +1,109 @@
+"""Reading a study's results as pandas DataFrames: rows, intervals, the best geometries, a summary.
+
+Everything here is read-only and works on a study still being written (it sees the batches
+already renamed into place).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+
+from .rows import STATUSES
+from .spec import FIELDS
+from .store import read_table
+
+__all__ = ["load", "intervals", "top", "summary", "format_summary", "max_cusps_width"]
+
+
+def load(path) -> pd.DataFrame:
+    """One row per geometry, in sampling order (``sample_index``), with the columns of
+    ``explore.rows.SCHEMA``.  ``boundaries`` holds lists of floats and ``intervals`` lists of
+    dicts {lo, hi, cusps} (hi None: +infinity).  Empty DataFrame if nothing is stored yet."""
+    table = read_table(path)
+    df = table.to_pandas()
+    for col in ("boundaries", "boundaries_exact", "intervals"):
+        df[col] = [None if v is None else list(v) for v in df[col]]
+    for col in ("max_cusps", "n_boundaries"):
+        df[col] = df[col].astype("Int32")
+    return df.sort_values("sample_index", kind="stable").reset_index(drop=True)
+
+
+def intervals(df: pd.DataFrame) -> pd.DataFrame:
+    """One row per (geometry, interval) of the ok rows: geometry_id, interval (0-based position),
+    lo, hi (``inf`` for the last, unbounded one) and cusps (the constant count on ]lo, hi[)."""
+    out = {"geometry_id": [], "interval": [], "lo": [], "hi": [], "cusps": []}
+    for gid, ivs in zip(df["geometry_id"], df["intervals"]):
+        if ivs is None:
+            continue
+        for i, iv in enumerate(ivs):
+            out["geometry_id"].append(gid)
+            out["interval"].append(i)
+            out["lo"].append(float(iv["lo"]))
+            out["hi"].append(math.inf if iv["hi"] is None or pd.isna(iv["hi"]) else float(iv["hi"]))
+            out["cusps"].append(int(iv["cusps"]))
+    res = pd.DataFrame(out)
+    return res.astype({"interval": "int32", "lo": "float64", "hi": "float64", "cusps": "int32"})
+
+
+def max_cusps_width(ivs) -> float:
+    """Total length of the rho1 intervals where the count is maximal (inf if unbounded)."""
+    if ivs is None or len(ivs) == 0:
+        return float("nan")
+    best = max(iv["cusps"] for iv in ivs)
+    width = 0.0
+    for iv in ivs:
+        if iv["cusps"] == best:
+            hi = iv["hi"]
+            width += math.inf if hi is None or pd.isna(hi) else hi - iv["lo"]
+    return width
+
+
+def top(df: pd.DataFrame, n: int = 10) -> pd.DataFrame:
+    """The ``n`` ok geometries with the most cusps; ties go to the widest rho1 range reaching
+    that count (column ``max_width``), then to geometry_id (so the order is deterministic)."""
+    ok = df[df["status"] == "ok"].copy()
+    ok["max_width"] = [max_cusps_width(v) for v in ok["intervals"]]
+    ok = ok.sort_values(["max_cusps", "max_width", "geometry_id"],
+                        ascending=[False, False, True], kind="stable")
+    cols = ["geometry_id", *FIELDS, "sigma", "max_cusps", "max_width", "n_boundaries",
+            "elapsed_s"]
+    return ok[cols].head(n).reset_index(drop=True)
+
+
+def summary(df: pd.DataFrame) -> dict:
+    """Counts by status, the distribution of max_cusps (ok rows) and timing percentiles (s)."""
+    status = {s: int((df["status"] == s).sum()) for s in STATUSES}
+    status.update({s: int(c) for s, c in df["status"].value_counts().items() if s not in status})
+    ok = df[df["status"] == "ok"]
+    dist = {int(k): int(v) for k, v in ok["max_cusps"].value_counts().sort_index().items()}
+    t = df["elapsed_s"].dropna().to_numpy(dtype=float)
+    timing = {}
+    if len(t):
+        timing = {"mean": float(t.mean()), "p50": float(np.percentile(t, 50)),
+                  "p90": float(np.percentile(t, 90)), "p99": float(np.percentile(t, 99)),
+                  "max": float(t.max()), "total": float(t.sum())}
+    errors = df.loc[df["status"] != "ok", "error"].dropna()
+    common = {str(k): int(v) for k, v in
+              errors.str.split(":").str[0].value_counts().head(5).items()}
+    return {"study": sorted(df["study"].unique().tolist()), "geometries": int(len(df)),
+            "status": status, "max_cusps": dist, "elapsed_s": timing, "error_kinds": common}
+
+
+def format_summary(s: dict) -> str:
+    """The summary as readable text."""
+    lines = [f"study {', '.join(s['study']) or '-'}: {s['geometries']} geometries"]
+    lines.append("status:    " + "  ".join(f"{k} {v}" for k, v in s["status"].items()))
+    if s["max_cusps"]:
+        total = sum(s["max_cusps"].values())
+        lines.append("max_cusps: (ok rows)")
+        for k, v in s["max_cusps"].items():
+            lines.append(f"  {k:>3} : {v:>6}  {100 * v / total:5.1f}%  {'#' * max(1, round(40 * v / total))}")
+    if s["elapsed_s"]:
+        t = s["elapsed_s"]
+        lines.append("elapsed_s: " + "  ".join(f"{k} {t[k]:.2f}" for k in
+                                              ("mean", "p50", "p90", "p99", "max", "total")))
+    if s["error_kinds"]:
+        lines.append("errors:    " + "  ".join(f"{k} {v}" for k, v in s["error_kinds"].items()))
+    return "\n".join(lines)

@@ -1,0 +1,154 @@
+"""The ``explore`` command: run | top | summary | verify.
+
+Exit status: 0 success; 1 a verification failed; 2 bad input (one line on stderr, starting
+with ``explore: error:``); 130 interrupted (rows already computed are stored: run again to
+resume).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):            # one line, exit status 2
+        self.exit(2, f"explore: error: {message} (see explore {self.prog.split()[-1]} --help)\n"
+                  if " " in self.prog else f"explore: error: {message} (see explore --help)\n")
+
+
+class BadInput(Exception):
+    """Reported as one line with exit status 2."""
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="explore", description="Design-space studies of 3-RPR manipulators "
+                "(certified cusp counts by cuspcore).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run or resume a study (TOML spec)")
+    r.add_argument("spec", help="study file, e.g. studies/quickstart.toml")
+    r.add_argument("--workers", type=_positive, help="parallel analyses (default: the spec's, 2)")
+    r.add_argument("--backend", choices=["joblib", "dask"], help="default: the spec's (joblib)")
+    r.add_argument("--scheduler", metavar="ADDRESS",
+                   help="dask scheduler address (implies --backend dask; without it dask starts "
+                        "a local cluster)")
+    r.add_argument("--results", default="results", metavar="DIR",
+                   help="parent directory of the dataset (default: results -> results/NAME)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--top", type=int, default=5, metavar="N",
+                   help="print the N best geometries at the end (default 5; 0: none)")
+    t = sub.add_parser("top", help="the geometries with the most cusps")
+    t.add_argument("results", help="a study's dataset, e.g. results/quickstart")
+    t.add_argument("-n", type=_positive, default=10, help="how many (default 10)")
+    t.add_argument("--format", choices=["table", "csv", "json"], default="table")
+    s = sub.add_parser("summary", help="counts by status, max_cusps distribution, timings")
+    s.add_argument("results")
+    s.add_argument("--format", choices=["text", "json"], default="text")
+    v = sub.add_parser("verify", help="re-verify a random sample of ok rows with cuspcore.verify")
+    v.add_argument("results")
+    v.add_argument("--sample", type=_positive, default=20, help="rows to check (default 20)")
+    v.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
+    v.add_argument("--workers", type=_positive, default=2,
+                   help="rows checked in parallel (default 2; 1: in this process)")
+    v.add_argument("--no-compare", action="store_true",
+                   help="skip comparing each stored row with a fresh cuspcore.analyze")
+    return p
+
+
+def _load(path: str):
+    from .analysis import load
+    if not Path(path).is_dir():
+        raise BadInput(f"{path}: no such results directory")
+    df = load(path)
+    if df.empty:
+        raise BadInput(f"{path}: no rows stored yet")
+    return df
+
+
+def _format_top(df) -> str:
+    import pandas as pd
+    with pd.option_context("display.width", 200, "display.max_columns", 30):
+        return df.to_string(index=False, float_format=lambda x: f"{x:.3f}")
+
+
+def cmd_run(a) -> int:
+    from .analysis import load, top
+    from .runner import run_study
+    report = run_study(a.spec, results=a.results, workers=a.workers, backend=a.backend,
+                       scheduler=a.scheduler, progress=not a.no_progress)
+    print(report.line())
+    if a.top > 0:
+        best = top(load(report.path), a.top)
+        if len(best):
+            print(_format_top(best))
+    return 0
+
+
+def cmd_top(a) -> int:
+    from .analysis import top
+    best = top(_load(a.results), a.n)
+    if a.format == "csv":
+        print(best.to_csv(index=False), end="")
+    elif a.format == "json":
+        print(best.to_json(orient="records"))
+    else:
+        print(_format_top(best))
+    return 0
+
+
+def cmd_summary(a) -> int:
+    from .analysis import format_summary, summary
+    s = summary(_load(a.results))
+    print(json.dumps(s, indent=2) if a.format == "json" else format_summary(s))
+    return 0
+
+
+def cmd_verify(a) -> int:
+    from .verify import VerifyUnavailable, verify_rows
+    df = _load(a.results)
+    ok = df[df["status"] == "ok"]
+    if ok.empty:
+        raise BadInput(f"{a.results}: no ok rows to verify")
+    sample = ok.sample(n=min(a.sample, len(ok)), random_state=a.seed).sort_values("sample_index")
+    failures = 0
+    try:
+        for gid, good, text in verify_rows(sample, workers=a.workers, compare=not a.no_compare):
+            print(f"== {gid}: {'ok' if good else 'FAILED'}")
+            print(text, flush=True)
+            failures += not good
+    except VerifyUnavailable as exc:
+        raise BadInput(str(exc)) from None
+    print(f"verified {len(sample)} of {len(ok)} ok rows: {len(sample) - failures} ok, "
+          f"{failures} failed")
+    return 1 if failures else 0
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``explore`` console script; returns the exit status."""
+    args = _parser().parse_args(argv)
+    from .runner import ResultsMismatch
+    from .spec import StudySpecError
+    from .store import StoreBusy
+    try:
+        return {"run": cmd_run, "top": cmd_top, "summary": cmd_summary,
+                "verify": cmd_verify}[args.command](args)
+    except (BadInput, StudySpecError, ResultsMismatch, StoreBusy) as exc:
+        print(f"explore: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("explore: interrupted; the rows computed so far are stored (run again to resume)",
+              file=sys.stderr)
+        return 130

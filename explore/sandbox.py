@@ -1,0 +1,134 @@
+"""Run one function call in a forked child process with a hard wall-clock limit.
+
+Why a child per geometry: a timeout passed to ``cuspcore.analyze`` bounds each msolve call, but
+not the whole analysis, and cannot stop a hang inside compiled code; a segfault would take the
+worker process down with it.  Here the child runs in its own process group, so on timeout the
+parent kills it together with any msolve it started; a crash becomes an outcome, not an
+exception; the child dies with its parent (Linux PDEATHSIG) so a killed study leaves no
+orphans; its temporary files live in a directory the parent removes.  Forking a process that has
+already imported cuspcore costs a few milliseconds, against seconds of analysis.
+"""
+from __future__ import annotations
+
+import ctypes
+import os
+import pickle
+import select
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+__all__ = ["Outcome", "call_in_child", "CAN_FORK"]
+
+CAN_FORK = hasattr(os, "fork") and sys.platform != "darwin"
+_PR_SET_PDEATHSIG = 1
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """``kind``: 'ok' (``value`` is the return value), 'raised' (``value`` is 'Type: message'),
+    'timeout' (killed at the limit) or 'crashed' (``value`` says how the child died)."""
+    kind: str
+    value: Any
+    elapsed: float
+
+
+def _die_with_parent(parent: int):
+    """Ask the kernel to SIGTERM us when our parent dies; SIGTERM then kills our whole group."""
+    signal.signal(signal.SIGTERM, lambda *_: os.killpg(0, signal.SIGKILL))
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:        # the parent died before prctl took effect
+        os.killpg(0, signal.SIGKILL)
+
+
+def _child(fn, args, write_fd: int, tmp: str, parent: int):
+    code = 0
+    try:
+        os.setpgid(0, 0)
+        _die_with_parent(parent)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
+        tempfile.tempdir = tmp
+        try:
+            payload = ("ok", fn(*args))
+        except BaseException as exc:                   # noqa: BLE001 - reported, not hidden
+            payload = ("raised", f"{type(exc).__name__}: {exc}")
+        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(write_fd, view):]
+    except BaseException:                               # noqa: BLE001
+        code = 70
+    finally:
+        os._exit(code)
+
+
+def _describe(status: int) -> str:
+    if os.WIFSIGNALED(status):
+        sig = os.WTERMSIG(status)
+        try:
+            name = signal.Signals(sig).name
+        except ValueError:
+            name = str(sig)
+        return f"analysis process killed by signal {sig} ({name})"
+    return f"analysis process exited with status {os.WEXITSTATUS(status)} without a result"
+
+
+def call_in_child(fn: Callable, *args, timeout: float | None = None) -> Outcome:
+    """``fn(*args)`` in a forked child, killed (with its process group) after ``timeout``
+    seconds.  Never raises for what happens in the child.  Without fork: runs in-process."""
+    t0 = time.monotonic()
+    if not CAN_FORK:
+        try:
+            return Outcome("ok", fn(*args), time.monotonic() - t0)
+        except Exception as exc:                        # noqa: BLE001
+            return Outcome("raised", f"{type(exc).__name__}: {exc}", time.monotonic() - t0)
+    tmp = tempfile.mkdtemp(prefix="explore-")
+    read_fd, write_fd = os.pipe()
+    parent = os.getpid()
+    pid = os.fork()
+    if pid == 0:
+        os.close(read_fd)
+        _child(fn, args, write_fd, tmp, parent)
+    os.close(write_fd)
+    try:
+        os.setpgid(pid, pid)      # also from here: no window where killpg would miss the child
+    except OSError:
+        pass
+    chunks, timed_out = [], False
+    try:
+        while True:
+            left = None if timeout is None else timeout - (time.monotonic() - t0)
+            if left is not None and left <= 0:
+                timed_out = True
+                break
+            ready, _, _ = select.select([read_fd], [], [], left)
+            if ready:
+                chunk = os.read(read_fd, 1 << 16)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+    finally:
+        # the child is not reaped yet, so its pid (= group id) cannot have been reused
+        try:
+            os.killpg(pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        _, status = os.waitpid(pid, 0)
+        os.close(read_fd)
+        shutil.rmtree(tmp, ignore_errors=True)
+    elapsed = time.monotonic() - t0
+    if timed_out:
+        return Outcome("timeout", f"exceeded the per-geometry timeout of {timeout:g} s", elapsed)
+    try:
+        kind, value = pickle.loads(b"".join(chunks))
+    except Exception:                                   # noqa: BLE001 - no or garbled result
+        return Outcome("crashed", _describe(status), elapsed)
+    return Outcome(kind, value, elapsed)

@@ -1,0 +1,86 @@
+"""Re-verification of stored ok rows: ``cuspcore.verify.verify`` on each geometry, plus a check
+that the stored row equals a fresh ``cuspcore.analyze`` (counts exactly, DV points to 1e-9).
+
+``cuspcore.verify`` is imported lazily: a cuspcore without it only disables this command.
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+
+from .spec import FIELDS
+
+__all__ = ["verify_rows", "compare_row", "VerifyUnavailable"]
+
+
+class VerifyUnavailable(ImportError):
+    """This cuspcore has no ``cuspcore.verify`` module."""
+
+
+def _verifier():
+    try:
+        found = importlib.util.find_spec("cuspcore.verify") is not None
+    except (ImportError, ValueError):
+        found = False
+    if not found:
+        raise VerifyUnavailable("cuspcore.verify is not available in this cuspcore installation")
+    return importlib.import_module("cuspcore.verify").verify
+
+
+def compare_row(row: dict, analysis) -> list[str]:
+    """Differences between a stored row and an ``Analysis`` of the same geometry (empty: equal)."""
+    diffs = []
+    if row["max_cusps"] != analysis.max_cusps:
+        diffs.append(f"max_cusps stored {row['max_cusps']} != {analysis.max_cusps}")
+    stored = list(row["intervals"])
+    if len(stored) != len(analysis.intervals):
+        diffs.append(f"{len(stored)} intervals stored != {len(analysis.intervals)}")
+        return diffs
+    for i, (s, iv) in enumerate(zip(stored, analysis.intervals)):
+        hi = s["hi"]
+        hi = None if hi is None or (isinstance(hi, float) and math.isnan(hi)) else hi
+        same_hi = (hi is None and iv.hi_float is None) or (
+            hi is not None and iv.hi_float is not None and math.isclose(hi, iv.hi_float,
+                                                                        rel_tol=1e-9, abs_tol=1e-12))
+        if s["cusps"] != iv.cusps or not math.isclose(s["lo"], iv.lo_float, rel_tol=1e-9,
+                                                      abs_tol=1e-12) or not same_hi:
+            diffs.append(f"interval {i}: stored ({s['lo']}, {hi}, {s['cusps']}) != "
+                         f"({iv.lo_float}, {iv.hi_float}, {iv.cusps})")
+    return diffs
+
+
+def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
+    from cuspcore import Geometry, analyze
+    g = Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
+    verify = _verifier()
+    try:
+        result = verify(g, workers=1)
+        good, text = bool(result.ok), str(result.table())
+    except Exception as exc:        # noqa: BLE001 - a verifier that fails is a failed check
+        good, text = False, f"verify raised {type(exc).__name__}: {exc}"
+    if compare:
+        try:
+            diffs = compare_row(row, analyze(g, workers=1))
+        except Exception as exc:    # noqa: BLE001
+            diffs = [f"analyze raised {type(exc).__name__}: {exc}"]
+        if diffs:
+            good = False
+            text += "\nstored row differs from a fresh analysis:\n  " + "\n  ".join(diffs)
+        else:
+            text += "\nstored row equals a fresh analysis"
+    return row["geometry_id"], good, text
+
+
+def verify_rows(df, workers: int = 2, compare: bool = True):
+    """Yield ``(geometry_id, ok, report text)`` for every row of ``df`` (ok rows of a study),
+    in order; ``workers`` > 1 checks rows in parallel processes (each single-threaded)."""
+    _verifier()          # fail before starting anything
+    rows = [dict(r) for r in df.to_dict(orient="records")]
+    if workers == 1:
+        for r in rows:
+            yield _check(r, compare)
+        return
+    from joblib import Parallel, delayed
+    yield from Parallel(n_jobs=workers, backend="loky", return_as="generator")(
+        delayed(_check)(r, compare) for r in rows)
