@@ -107,6 +107,9 @@ def _cmd_analyze(ns) -> int:
         print(json.dumps(out))
     else:
         print(analysis_table(a, details))
+    if ns.plot:
+        from .plots import plot_counts
+        plot_counts(a).figure.savefig(ns.plot, dpi=150, bbox_inches="tight")
     return 0
 
 
@@ -122,6 +125,9 @@ def _cmd_cusps(ns) -> int:
         print(json.dumps(out))
     else:
         print(cusps_table(g, ns.rho1, points))
+    if ns.plot:
+        from .plots import plot_cusps
+        plot_cusps(points, rho1=ns.rho1).figure.savefig(ns.plot, dpi=150, bbox_inches="tight")
     return 0
 
 
@@ -144,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--timeout", type=float, default=None, help="seconds per msolve call")
         if name != "verify":
             p.add_argument("--format", choices=("table", "json"), default="table")
+            p.add_argument("--plot", metavar="FILE.png", help="also save a plot (needs matplotlib)")
         if name == "analyze":
             p.add_argument("--details", action="store_true",
                            help="also P_sing's total degree and Q(rho1,t1)'s degree/irreducibility")

@@ -75,9 +75,6 @@ class Geometry:
         """b3y^2 = d3^2 - b3x^2 > 0 (exact)."""
         return self.d3 ** 2 - self.b3x ** 2
 
-    def b3y_float(self) -> float:
-        return self.sigma * float(self.beta) ** 0.5
-
     # -- transformations ---------------------------------------------------------------
     def mirror(self) -> "Geometry":
         """The whole robot reflected in the x-axis (A3y -> -A3y, sigma -> -sigma): same cusps."""

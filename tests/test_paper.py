@@ -120,3 +120,10 @@ def test_cli_table_prints_table3(capsys):
     assert main(["analyze", "--robot", "paper"]) == 0
     text = capsys.readouterr().out
     assert "max cusps: 10" in text and "infinity" in text
+
+
+def test_plots_are_written(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "counts.png"
+    assert main(["analyze", "--robot", "paper", "--plot", str(out)]) == 0
+    assert out.stat().st_size > 10_000
