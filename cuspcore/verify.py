@@ -37,7 +37,7 @@ from .exact import simplest_between, to_str
 from .model import VARIABLES, Geometry
 
 __all__ = ["Check", "VerifyReport", "verify", "full_cusp_system", "direct_solutions",
-           "direct_count", "same_dv", "random_samples", "dk_polynomial", "Multiplicity",
+           "direct_count", "rational_b3y", "same_dv", "random_samples", "dk_polynomial", "Multiplicity",
            "dk_multiplicity", "large_rho1"]
 
 FULL_VARIABLES = (*VARIABLES, "R2", "R3")   # x, y, c, s, b, R2, R3
@@ -184,27 +184,53 @@ def _lift(p, ctx):
     return ctx.from_dict({(*e, 0, 0): cf for e, cf in p.to_dict().items()})
 
 
+def rational_b3y(g: Geometry) -> Fraction | None:
+    """b3y = sigma*sqrt(beta) when beta is the square of a rational, else None."""
+    beta = g.beta
+    rn, rd = math.isqrt(beta.numerator), math.isqrt(beta.denominator)
+    if rn * rn == beta.numerator and rd * rd == beta.denominator:
+        return g.sigma * Fraction(rn, rd)
+    return None
+
+
 def full_cusp_system(g: Geometry, rho1: Fraction) -> list:
     """The paper's cusp system at rho1 in (x, y, c, s, b, R2, R3): E1 - rho1^2, E2 - R2,
-    E3 - R3, E4, J, M1..M4 and b^2 - beta (R2, R3 unknowns; both platform orientations)."""
+    E3 - R3, E4, J, M1..M4 and b^2 - beta (R2, R3 unknowns; both platform orientations).
+    When b3y is rational the last equation is b - b3y instead: this robot only, so that a
+    positive-dimensional component of the other orientation (a platform directly similar to
+    the base) cannot hide this one's finitely many cusps."""
     ctx = _full_ctx()
     eq = g.equations
-    R2, R3 = ctx.gens()[5:]
+    b, R2, R3 = ctx.gens()[4:]
     E1, E2, E3, E4 = (_lift(e, ctx) for e in eq.E)
+    b3y = rational_b3y(g)
+    last = _lift(eq.beta_eq, ctx) if b3y is None else b - _fmpq(b3y)
     return [E1 - _fmpq(rho1 * rho1), E2 - R2, E3 - R3, E4, _lift(eq.J, ctx),
-            *(_lift(m, ctx) for m in eq.M), _lift(eq.beta_eq, ctx)]
+            *(_lift(m, ctx) for m in eq.M), last]
 
 
-def direct_solutions(g: Geometry, rho1: Fraction, *, timeout: float | None = None):
-    """Certified boxes of the real solutions of ``full_cusp_system``, split by the sign of b:
-    (this robot's, the mirror platform's).  Raises ``msolve.PositiveDimensional``."""
-    boxes = msolve.real_solutions(FULL_VARIABLES, full_cusp_system(g, rho1), timeout=timeout)
+def _sign_split(g: Geometry, boxes):
     own, other = [], []
     for box in boxes:
         blo, bhi = box.interval(4)
         if blo <= 0 <= bhi:
             raise ArithmeticError("a box of the full system does not fix the sign of b")
         (own if (blo > 0) == (g.sigma > 0) else other).append(box)
+    return own, other
+
+
+def direct_solutions(g: Geometry, rho1: Fraction, *, timeout: float | None = None):
+    """Certified boxes of the real solutions of ``full_cusp_system``, split by the sign of b:
+    (this robot's, the mirror platform's); with a rational b3y the two are solved separately.
+    Raises ``msolve.PositiveDimensional`` when the robot's own cusp set is not finite."""
+    solve = lambda h: msolve.real_solutions(FULL_VARIABLES, full_cusp_system(h, rho1), timeout=timeout)
+    if rational_b3y(g) is None:
+        return _sign_split(g, solve(g))
+    own = _sign_split(g, solve(g))[0]
+    try:
+        other = _sign_split(g, solve(g.platform_mirror()))[1]
+    except msolve.PositiveDimensional:
+        other = None    # the mirror platform is degenerate: nothing to compare with
     return own, other
 
 
@@ -283,7 +309,7 @@ def _consistency_check(g: Geometry, a: Analysis, i: int, v: Fraction, points,
         ok = ok and len(points) == len(own) == matched
         parts.append(f"cusps() gave {len(points)} points, {matched} matching a direct box "
                      f"(pose and R2=rho2^2, R3=rho3^2 overlap)")
-    if isinstance(mirror, Analysis):
+    if isinstance(mirror, Analysis) and other is not None:
         m = mirror.count_at(v, timeout=timeout)
         ok = ok and m == len(other)
         parts.append(f"mirror platform: {len(other)} solutions with sign(b)=-sigma vs its "

@@ -1,0 +1,52 @@
+"""Geometries on which a property failed, kept as explicit regression tests.
+
+Each is marked ``xfail(strict=True)`` while the bug in cuspcore is open: once it is fixed the
+test passes, strict xfail turns that into a failure, and the marker must be removed.
+"""
+import pytest
+
+from cuspcore import CertificationError, DegenerateGeometry, Geometry, analyze
+from cuspcore.verify import verify
+
+# Found by test_properties.test_invariants (the strategy's first, minimal example) and checked
+# by hand: |A1A2| = |A1A3| and d1 = d3, so the reflection in the bisector of the base angle at
+# A1 maps the robot onto itself (legs 2 and 3 swapped, sigma kept) and keeps rho1.  Critical
+# points of rho1 on the cusp curve then come in mirror pairs with the SAME rho1, and
+# discriminant.dv_solutions refuses the design (CertificationError "two DV points could not be
+# separated") although nothing is degenerate: the coinciding values are one DV point.
+SYMMETRIC = [Geometry(5, 0, 5, 5, 5, 5, 1),
+             Geometry(10, 6, 8, 7, 9, 7, 1),        # |A3| = 10 = A2x, d1 = d3 = 7
+             Geometry("12.5", "3.5", "-12", "8.25", "11.1", "8.25", -1)]   # |A3| = 12.5
+
+# The platform mirror of the degenerate design of DESIGN.md section 4: the platform (4, 5, 3) is
+# similar to the base (8, 10, 6) but with the opposite orientation.  b3y = -3 is rational, and
+# with b fixed to -3 the DV system and the slice systems are zero-dimensional (checked with
+# msolve by hand: 14 real DV solutions, even counts).  The pipeline keeps b as an unknown with
+# b^2 = 9, so its systems also contain the positive-dimensional component b = +3 of the directly
+# similar robot, and analyze raises DegenerateGeometry for a robot that is not degenerate.
+INVERSELY_SIMILAR = [Geometry(8, 0, 6, 4, 5, 3, -1), Geometry(8, 0, -6, 4, 5, 3, 1)]
+
+
+def _verified(g):
+    report = verify(g, n_random=2, workers=2)
+    assert report.ok, report.table()
+    return report
+
+
+@pytest.mark.xfail(strict=True, raises=CertificationError, reason="discriminant.dv_solutions: coinciding DV values of a "
+                                       "symmetric design are not merged (CertificationError)")
+@pytest.mark.parametrize("g", SYMMETRIC, ids=str)
+def test_symmetric_design(g):
+    a = analyze(g)
+    assert all(iv.cusps % 2 == 0 for iv in a.intervals)
+    _verified(g)
+
+
+@pytest.mark.xfail(strict=True, raises=DegenerateGeometry, reason="b kept as an unknown with b^2 = beta: the other "
+                                       "orientation's positive-dimensional component makes "
+                                       "analyze refuse this robot (DegenerateGeometry)")
+@pytest.mark.parametrize("g", INVERSELY_SIMILAR, ids=str)
+def test_inversely_similar_platform_is_not_degenerate(g):
+    a = analyze(g)
+    assert all(iv.cusps % 2 == 0 for iv in a.intervals)
+    _verified(g)
