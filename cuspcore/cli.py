@@ -57,7 +57,9 @@ def analysis_table(a, details=None) -> str:
         lines.append(f"  {span:>39}  {to_str(iv.sample):>16}  {iv.cusps:5d}")
     lines += ["", "  DV points:"]
     for i, p in enumerate(a.boundaries, 1):
-        lines.append(f"  {i:3d}. {p.value:.12f}   [width {float(p.hi - p.lo):.1e}]")
+        note = (f"  ({p.solutions} DV solutions with rho1 equal to 2^-512)"
+                if p.solutions > 1 else "")
+        lines.append(f"  {i:3d}. {p.value:.12f}   [width {float(p.hi - p.lo):.1e}]{note}")
     lines += ["", f"max cusps: {a.max_cusps}"]
     if details:
         ps, q = details

@@ -127,7 +127,7 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
     vs = samples(dv.points)
     if method == "auto":
         analyzer = CrossingAnalyzer(g, dv.vanishing)
-        changes = [analyzer.change(box) for box in dv.boxes]
+        changes = [_cluster_change([analyzer.change(box) for box in boxes]) for boxes in dv.boxes]
     else:
         changes = [None] * len(dv.points)
     todo = _plan(changes)
@@ -152,6 +152,11 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
                                  "count means the cusps are not simple; this design is degenerate "
                                  "(e.g. platform similar to base) and no table is given")
     return Analysis(g, dv.points, intervals)
+
+
+def _cluster_change(changes: list[int | None]) -> int | None:
+    """Crossing a boundary changes the count by the sum of its solutions' changes."""
+    return None if None in changes else sum(changes)
 
 
 def _solve_counts(g: Geometry, vs: list[Fraction], workers: int, timeout: float | None) -> list[int]:

@@ -6,16 +6,22 @@ point the gradients of E4, J, M_k and x^2+y^2 are linearly dependent for every k
 D_k = det[grad E4; grad J; grad M_k; grad(x^2+y^2)] (k = 1, 2) vanish: the real solutions of
 {C, D_1, D_2} (zero-dimensional for generic designs) contain every DV point.  A candidate that is
 not critical is harmless: the counts on both of its sides are then equal.
+
+Distinct DV solutions may share their value of rho1 (a symmetric design, e.g. an isosceles
+base with an equilateral platform, maps a DV solution to another one with the same rho1).
+Solutions whose rho1 enclosures still overlap at 2^-512 form one boundary that records how many
+solutions it holds; the claim made is then exactly what is certified: the DV lies in the union of
+the boundaries' intervals, and the counts hold on the gaps between them.
 """
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 from . import msolve
 from .cusp import own_boxes
-from .errors import CertificationError, DegenerateGeometry
+from .errors import DegenerateGeometry
 from .exact import Interval, i_add, i_sq, sqrt_interval, to_str
 from .model import VARIABLES, Geometry, _det, gradient
 
@@ -24,9 +30,11 @@ __all__ = ["DVPoint", "dv_polynomials", "discriminant_variety"]
 
 @dataclass(frozen=True, order=True)
 class DVPoint:
-    """One point rho1 > 0 of the DV, known by an exact isolating interval [lo, hi]."""
+    """One point rho1 > 0 of the DV, known by an exact isolating interval [lo, hi].  ``solutions``
+    > 1: that many DV solutions whose rho1 agree to 2^-512 (equal, as symmetry makes them)."""
     lo: Fraction
     hi: Fraction
+    solutions: int = field(default=1, compare=False)
 
     @property
     def value(self) -> float:
@@ -72,20 +80,33 @@ def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
 
 @dataclass(frozen=True)
 class DVSolutions:
-    """The DV points with, for each, the isolating box of its pose (x, y, c, s, b) and the
-    minors k for which D_k vanishes exactly at every one of them."""
+    """The DV points with, for each, the isolating boxes (x, y, c, s, b) of its solutions, and
+    the minors k for which D_k vanishes exactly at every solution."""
     points: tuple[DVPoint, ...]
-    boxes: tuple
+    boxes: tuple[tuple, ...]
     vanishing: tuple[int, ...]
+
+
+def _clusters(found):
+    """Groups (interval, box) pairs sorted by lo into runs of overlapping intervals."""
+    groups = []
+    for (lo, hi), box in found:
+        if groups and lo <= groups[-1][1]:
+            groups[-1][1] = max(groups[-1][1], hi)
+            groups[-1][2].append(box)
+        else:
+            groups.append([lo, hi, [box]])
+    return groups
 
 
 def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None) -> DVSolutions:
     """The DV points rho1 > 0 of this robot, sorted, as pairwise disjoint exact intervals.
 
     Guarantee: every real critical value of rho1 on C and every real singular point of C with
-    sign(b) = sigma lies in exactly one returned interval, and the intervals are disjoint
-    (distinctness of the points is certified).  Raises ``CertificationError`` when two DV
-    points cannot be separated at 2^-512 and ``DegenerateGeometry`` for degenerate designs."""
+    sign(b) = sigma lies in one returned interval, and the intervals are disjoint.  A point
+    with ``solutions == 1`` is one DV value (certified); with more, that many DV solutions
+    whose rho1 could not be told apart at 2^-512.  Raises ``DegenerateGeometry`` for degenerate
+    designs (positive-dimensional critical set)."""
     for precision in (128, 512):
         boxes, vanishing = _dv_boxes(g, threads, timeout, precision)
         found = []
@@ -93,13 +114,13 @@ def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None)
             (xl, xh), (yl, yh) = box.interval(0), box.interval(1)
             if xl <= 0 <= xh and yl <= 0 <= yh:
                 continue  # B1 = A1: rho1 = 0, which is always a boundary
-            lo, hi = _rho1_interval(box, precision + 32)
-            found.append((DVPoint(lo, hi), box))
-        found.sort(key=lambda pb: pb[0])
-        if all(a.hi < b.lo for (a, _), (b, _) in zip(found, found[1:])):
-            return DVSolutions(tuple(p for p, _ in found), tuple(b for _, b in found), vanishing)
-    raise CertificationError("two DV points could not be separated at 2^-512: "
-                             "they may coincide (a non-generic design)")
+            found.append((_rho1_interval(box, precision + 32), box))
+        found.sort(key=lambda ib: ib[0])
+        groups = _clusters(found)
+        if all(len(members) == 1 for *_, members in groups):
+            break
+    points = tuple(DVPoint(lo, hi, len(members)) for lo, hi, members in groups)
+    return DVSolutions(points, tuple(tuple(members) for *_, members in groups), vanishing)
 
 
 def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None = None

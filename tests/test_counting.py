@@ -31,3 +31,15 @@ def test_platform_similar_to_base_is_refused(sigma):
     """Base sides 8, 10, 6 and platform 4, 5, 3: cusps are not simple (3 at rho1 = 5)."""
     with pytest.raises(DegenerateGeometry, match="degenerate"):
         analyze(Geometry("8", "0", "6", "4", "5", "3", sigma))
+
+
+def test_symmetric_design_with_coinciding_dv_values():
+    """Isosceles right base and equilateral platform: the reflection in y = x (legs 2 and 3
+    swapped) is a symmetry of the robot, so DV solutions come in pairs sharing rho1.  Such pairs
+    form one boundary holding 2 solutions, and the counts still agree with solving every
+    interval (found by the hypothesis property tests)."""
+    g = Geometry("5", "0", "5", "5", "5", "5", 1)
+    auto, sample = analyze(g), analyze(g, method="sample")
+    assert any(p.solutions == 2 for p in auto.boundaries)
+    assert [iv.cusps for iv in auto.intervals] == [iv.cusps for iv in sample.intervals]
+    assert all(iv.cusps % 2 == 0 for iv in auto.intervals)
