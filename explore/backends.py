@@ -44,7 +44,9 @@ class LokyBackend:
     def _pool(self):
         from joblib.externals.loky import get_reusable_executor
         if self._executor is None:
-            self._executor = get_reusable_executor(max_workers=self.workers, reuse=True)
+            from .sandbox import die_with_parent
+            self._executor = get_reusable_executor(max_workers=self.workers, reuse=True,
+                                                   initializer=die_with_parent)
         return self._executor
 
     def submit(self, fn, arg):

@@ -43,10 +43,10 @@ def analysis_result(values: dict, sigma: int, timeout: float | None) -> dict:
         return failure("error", f"{type(exc).__name__}: {exc}")
 
 
-def evaluate(task: Task) -> dict:
-    """The row's result columns plus ``elapsed_s`` (wall time of the sandbox) and ``version``."""
-    out = call_in_child(analysis_result, task.values, task.sigma, task.timeout,
-                        timeout=task.timeout)
+def evaluate(task: Task, work=analysis_result) -> dict:
+    """The row's result columns plus ``elapsed_s`` (wall time of the sandbox) and ``version``.
+    ``work(values, sigma, timeout)`` is what runs in the sandbox (replaceable for tests)."""
+    out = call_in_child(work, task.values, task.sigma, task.timeout, timeout=task.timeout)
     if out.kind == "ok":
         result = out.value
     elif out.kind == "timeout":

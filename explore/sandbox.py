@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
-__all__ = ["Outcome", "call_in_child", "CAN_FORK"]
+__all__ = ["Outcome", "call_in_child", "CAN_FORK", "die_with_parent"]
 
 CAN_FORK = hasattr(os, "fork") and sys.platform != "darwin"
 _PR_SET_PDEATHSIG = 1
@@ -37,14 +37,28 @@ class Outcome:
     elapsed: float
 
 
-def _die_with_parent(parent: int):
-    """Ask the kernel to SIGTERM us when our parent dies; SIGTERM then kills our whole group."""
-    signal.signal(signal.SIGTERM, lambda *_: os.killpg(0, signal.SIGKILL))
+def _prctl_deathsig(sig: int) -> bool:
+    if not sys.platform.startswith("linux"):
+        return False
     try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        return ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, int(sig)) == 0
     except (OSError, AttributeError):
-        pass
+        return False
+
+
+def die_with_parent():
+    """For pool worker processes: be killed when the process that started us dies (Linux), so a
+    study killed with SIGKILL leaves no idle workers behind."""
+    parent = os.getppid()
+    if _prctl_deathsig(signal.SIGKILL) and os.getppid() != parent:
+        os._exit(1)
+
+
+def _die_with_parent(parent: int):
+    """Ask the kernel to SIGTERM us when our parent dies; SIGTERM then kills our whole group
+    (the msolve processes of this analysis included)."""
+    signal.signal(signal.SIGTERM, lambda *_: os.killpg(0, signal.SIGKILL))
+    _prctl_deathsig(signal.SIGTERM)
     if os.getppid() != parent:        # the parent died before prctl took effect
         os.killpg(0, signal.SIGKILL)
 

@@ -1,0 +1,324 @@
+"""Running studies: schema, one row per geometry, statuses, equality with cuspcore.analyze,
+kill + resume, timeouts, crashes, the dask backend, and the analysis helpers and CLI."""
+import functools
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+import explore
+from cuspcore import Geometry, MsolveTimeout, analyze
+from explore.evaluate import analysis_result, evaluate
+from explore.rows import SCHEMA
+from explore.store import ResultStore, StoreBusy
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# ~20 small designs (fast to analyse); d3 = 9 never closes a triangle: those rows are invalid
+SMALL = """
+name = "small"
+sampler = "random"
+seed = 5
+n = 20
+decimals = 1
+sigma = "both"
+timeout = 60
+batch_size = 2
+[params]
+A2x = { range = [5, 8] }
+A3x = { values = [0, 1] }
+A3y = { values = [4, 5, 6] }
+d1 = { values = [3, 4, 5] }
+d2 = { values = [3, 4] }
+d3 = { values = [3, 4, 9] }
+[constraints]
+platform_triangle = false
+"""
+
+RESULT_COLUMNS = [c for c in SCHEMA.names if c != "elapsed_s"]
+
+
+def write_spec(tmp, text=SMALL, **changes) -> Path:
+    lines = [ln for ln in text.strip().splitlines()
+             if ln.split("=")[0].strip() not in changes]
+    head = [f"{k} = {v!r}".replace("'", '"') for k, v in changes.items()]
+    path = Path(tmp) / "study.toml"
+    path.write_text("\n".join(head + lines) + "\n")
+    return path
+
+
+def comparable(df: pd.DataFrame) -> dict:
+    """geometry_id -> the row's deterministic columns, as plain Python values."""
+    out = {}
+    for rec in df[RESULT_COLUMNS].to_dict(orient="records"):
+        clean = {}
+        for k, v in rec.items():
+            if hasattr(v, "tolist"):
+                v = v.tolist()
+            if isinstance(v, float) and math.isnan(v) or v is pd.NA:
+                v = None
+            clean[k] = v
+        out[clean["geometry_id"]] = clean
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """An uninterrupted run of the small study (joblib, 2 workers)."""
+    tmp = tmp_path_factory.mktemp("ref")
+    spec = write_spec(tmp)
+    report = explore.run_study(spec, results=tmp / "results", progress=False)
+    return spec, report, explore.load(report.path)
+
+
+def test_schema_rows_and_statuses(reference):
+    spec, report, df = reference
+    cands = explore.candidates(explore.load_spec(spec))
+    assert report.total == len(cands) == 20 and report.computed == 20
+    # read directly with pandas + pyarrow: the explicit schema, one row per geometry
+    direct = pd.read_parquet(report.path, engine="pyarrow")
+    assert len(direct) == 20 and direct["geometry_id"].is_unique
+    assert pq.ParquetDataset(report.path).schema.equals(SCHEMA, check_metadata=False)
+    assert list(df.columns) == SCHEMA.names
+    assert list(df["geometry_id"]) == [c.geometry_id for c in cands]
+    assert set(df["status"]) <= {"ok", "invalid", "error", "timeout"}
+    for c, row in zip(cands, df.itertuples()):
+        assert row.study == "small" and row.sigma == c.sigma and row.version
+        assert row.A2x == c.values["A2x"] and row.A2x_float == float(c.values["A2x"])
+        if c.invalid:
+            assert row.status == "invalid" and row.error == c.invalid and row.error
+            assert row.intervals is None and pd.isna(row.max_cusps)
+    assert (df["status"] == "invalid").sum() >= 1 and (df["status"] == "ok").sum() >= 8
+
+
+def test_rows_equal_cuspcore_analyze(reference):
+    _, _, df = reference
+    for row in df.itertuples():
+        if row.status == "invalid":
+            continue
+        g = Geometry(row.A2x, row.A3x, row.A3y, row.d1, row.d2, row.d3, sigma=int(row.sigma))
+        try:
+            a = analyze(g, workers=1)
+        except MsolveTimeout:
+            pytest.fail("no timeouts expected for these small designs")
+        except (ArithmeticError, RuntimeError) as exc:
+            assert row.status == "error" and row.error.startswith(type(exc).__name__)
+            continue
+        assert row.status == "ok", row.error
+        assert row.max_cusps == a.max_cusps and row.n_boundaries == len(a.boundaries)
+        assert list(row.boundaries) == [p.value for p in a.boundaries]
+        assert [dict(iv) for iv in row.intervals] == \
+            [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps} for iv in a.intervals]
+
+
+def test_resume_is_a_no_op_and_ids_never_duplicate(reference, tmp_path):
+    spec, report, df = reference
+    again = explore.run_study(spec, results=report.path.parent, progress=False)
+    assert again.computed == 0 and again.skipped == 20
+    assert comparable(explore.load(report.path)) == comparable(df)
+
+
+def _session_processes(sid: int) -> list[int]:
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                fields = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[3]) == sid and fields[0] != "Z":
+                pids.append(int(entry))
+    return pids
+
+
+def test_kill_and_resume_equals_uninterrupted(reference, tmp_path):
+    _, _, ref = reference
+    spec = write_spec(tmp_path)
+    results = tmp_path / "results"
+    proc = subprocess.Popen([sys.executable, "-m", "explore", "run", str(spec), "--results",
+                             str(results), "--no-progress"], cwd=ROOT, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    out = results / "small"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if out.is_dir() and any(p.name.startswith("part-") for p in out.iterdir()):
+            break
+        assert proc.poll() is None, proc.stderr.read().decode()
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)            # midway: the first batch is stored
+    proc.wait()
+    stored = explore.load(out)
+    assert 0 < len(stored) < 20, "the kill should come midway"
+    assert stored["geometry_id"].is_unique
+    # every visible file is a complete part; no worker or analysis outlives the killed run
+    visible = sorted(p.name for p in out.iterdir() if not p.name.startswith((".", "_")))
+    assert visible and all(n.startswith("part-") and n.endswith(".parquet") for n in visible)
+    for name in visible:
+        pq.read_table(out / name)
+    deadline = time.monotonic() + 30
+    while _session_processes(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not _session_processes(proc.pid), "orphan processes after SIGKILL"
+    report = explore.run_study(spec, results=results, progress=False)
+    assert report.skipped == len(stored) and report.computed == 20 - len(stored)
+    resumed = explore.load(out)
+    assert len(resumed) == 20 and resumed["geometry_id"].is_unique
+    assert list(resumed["geometry_id"]) == list(ref["geometry_id"])
+    assert comparable(resumed) == comparable(ref)
+    assert not [p for p in out.iterdir() if p.name.startswith(".tmp-")]
+
+
+def test_tiny_timeout_gives_timeout_rows(tmp_path):
+    spec = write_spec(tmp_path, timeout=0.001, n=4)
+    report = explore.run_study(spec, results=tmp_path, progress=False)
+    df = explore.load(report.path)
+    assert len(df) == 4
+    for row in df.itertuples():
+        if row.status != "invalid":
+            assert row.status == "timeout" and "timeout" in row.error
+            assert row.intervals is None and row.elapsed_s < 5
+
+
+def sleepy(slow: str, values, sigma, timeout):
+    """Sandbox work for the tests: the design whose A2x is ``slow`` hangs."""
+    if values["A2x"] == slow:
+        time.sleep(3600)
+    return analysis_result(values, sigma, timeout)
+
+
+def segfault(values, sigma, timeout):
+    os.kill(os.getpid(), signal.SIGSEGV)
+
+
+def kill_worker(victim: str, task):
+    """Worker-side evaluate for the tests: the worker running ``victim`` dies."""
+    if task.geometry_id == victim:
+        os._exit(3)
+    return evaluate(task)
+
+
+def test_one_timeout_and_invalid_rows_the_rest_completes(tmp_path):
+    spec = write_spec(tmp_path, timeout=10)
+    cands = explore.candidates(explore.load_spec(spec))
+    slow = next(c for c in cands if c.invalid is None).values["A2x"]
+    t0 = time.monotonic()
+    report = explore.run_study(spec, results=tmp_path, progress=False,
+                               _evaluate=functools.partial(evaluate,
+                                                           work=functools.partial(sleepy, slow)))
+    assert time.monotonic() - t0 < 60
+    df = explore.load(report.path)
+    assert len(df) == 20
+    hung = df[df["A2x"] == slow]
+    assert len(hung) >= 1
+    for row in hung.itertuples():
+        if row.status != "invalid":
+            assert row.status == "timeout"
+            assert row.error == "exceeded the per-geometry timeout of 10 s (killed)"
+            assert 10 <= row.elapsed_s < 15
+    rest = df[df["A2x"] != slow]
+    assert set(rest["status"]) <= {"ok", "invalid", "error"} and (rest["status"] == "ok").any()
+    assert (df["status"] == "invalid").any() and df.loc[df.status == "invalid", "error"].all()
+
+
+def test_crashes_become_error_rows(tmp_path):
+    spec = write_spec(tmp_path, n=6)
+    report = explore.run_study(spec, results=tmp_path / "a", progress=False,
+                               _evaluate=functools.partial(evaluate, work=segfault))
+    df = explore.load(report.path)
+    computed = df[df["status"] != "invalid"]
+    assert len(df) == 6 and (computed["status"] == "error").all()
+    assert computed["error"].str.contains("signal 11").all()
+    cands = [c for c in explore.candidates(explore.load_spec(spec)) if c.invalid is None]
+    victim = cands[0].geometry_id
+    report = explore.run_study(spec, results=tmp_path / "b", progress=False,
+                               _evaluate=functools.partial(kill_worker, victim))
+    df = explore.load(report.path).set_index("geometry_id")
+    assert len(df) == 6
+    assert df.loc[victim, "status"] == "error"
+    assert "worker process died" in df.loc[victim, "error"]
+    others = df.drop(index=victim)
+    assert set(others["status"]) <= {"ok", "invalid", "error"}
+    assert not others["error"].fillna("").str.contains("worker process died").any()
+
+
+def test_dask_backend_gives_identical_rows(reference, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    spec, _, ref = reference
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        report = explore.run_study(spec, results=tmp_path, scheduler=cluster.scheduler_address,
+                                   progress=False)
+    df = explore.load(report.path)
+    assert list(df["geometry_id"]) == list(ref["geometry_id"])
+    assert comparable(df) == comparable(ref)
+
+
+def test_changed_spec_and_busy_store_are_refused(reference, tmp_path):
+    spec, report, _ = reference
+    other = write_spec(tmp_path, seed=99)
+    with pytest.raises(explore.ResultsMismatch, match="does not sample"):
+        explore.run_study(other, results=report.path.parent, progress=False)
+    with ResultStore(report.path):
+        with pytest.raises(StoreBusy):
+            explore.run_study(spec, results=report.path.parent, progress=False)
+
+
+def test_analysis_helpers(reference):
+    _, report, df = reference
+    iv = explore.intervals(df)
+    ok = df[df["status"] == "ok"]
+    assert list(iv.columns) == ["geometry_id", "interval", "lo", "hi", "cusps"]
+    assert len(iv) == sum(len(v) for v in ok["intervals"])
+    assert set(iv["geometry_id"]) == set(ok["geometry_id"])
+    last = iv.groupby("geometry_id").tail(1)
+    assert (last["hi"] == math.inf).all() and (iv["lo"] < iv["hi"]).all()
+    best = explore.top(df, 3)
+    assert len(best) == 3 and best["max_cusps"].iloc[0] == ok["max_cusps"].max()
+    assert list(best["max_cusps"]) == sorted(best["max_cusps"], reverse=True)
+    s = explore.summary(df)
+    assert s["geometries"] == 20 and sum(s["status"].values()) == 20
+    assert sum(s["max_cusps"].values()) == len(ok)
+    assert s["elapsed_s"]["p50"] <= s["elapsed_s"]["p90"] <= s["elapsed_s"]["max"]
+
+
+def test_cli_top_summary_and_verify(reference, monkeypatch, capsys):
+    _, report, df = reference
+    from explore.cli import main
+    assert main(["top", str(report.path), "-n", "4", "--format", "csv"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 5 and lines[0].startswith("geometry_id,")
+    assert main(["summary", str(report.path)]) == 0
+    out = capsys.readouterr().out
+    assert "status:" in out and "max_cusps:" in out and "p90" in out
+    assert main(["top", str(report.path / "nope")]) == 2
+    assert capsys.readouterr().err.startswith("explore: error:")
+
+    # cuspcore.verify is written elsewhere: a stand-in with the same interface
+    import importlib.machinery
+    import types
+
+    class Result:
+        def __init__(self, ok):
+            self.ok = ok
+
+        def table(self):
+            return "all checks passed" if self.ok else "parity check FAILED"
+
+    fake = types.ModuleType("cuspcore.verify")
+    fake.__spec__ = importlib.machinery.ModuleSpec("cuspcore.verify", None)
+    fake.verify = lambda g, workers=1: Result(True)
+    monkeypatch.setitem(sys.modules, "cuspcore.verify", fake)
+    assert main(["verify", str(report.path), "--sample", "2", "--workers", "1"]) == 0
+    out = capsys.readouterr().out
+    assert "verified 2 of" in out and "stored row equals a fresh analysis" in out
+    fake.verify = lambda g, workers=1: Result(False)
+    assert main(["verify", str(report.path), "--sample", "1", "--workers", "1",
+                 "--no-compare"]) == 1
+    assert "FAILED" in capsys.readouterr().out
