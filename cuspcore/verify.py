@@ -310,10 +310,10 @@ def _consistency_check(g: Geometry, a: Analysis, i: int, v: Fraction, points,
         parts.append(f"cusps() gave {len(points)} points, {matched} matching a direct box "
                      f"(pose and R2=rho2^2, R3=rho3^2 overlap)")
     if isinstance(mirror, Analysis) and other is not None:
-        m = mirror.count_at(v, timeout=timeout)
+        m = _safe(mirror.count_at, v, timeout=timeout)
         ok = ok and m == len(other)
         parts.append(f"mirror platform: {len(other)} solutions with sign(b)=-sigma vs its "
-                     f"analysis {m}")
+                     f"analysis {m if isinstance(m, int) else _error(m)}")
     return Check(name, ok, "; ".join(parts))
 
 
@@ -553,6 +553,8 @@ def verify(geometry: Geometry, *, analysis: Analysis | None = None, n_random: in
     the transformed robots run at once (1 msolve process each)."""
     start = time.perf_counter()
     g = geometry
+    if analysis is not None and analysis.geometry != g:
+        raise ValueError(f"the analysis given is of {analysis.geometry}, not of {g}")
     scales = tuple(Fraction(k) for k in scales)
     jobs = {"platform": g.platform_mirror(), "mirror": g.mirror()}
     jobs.update({f"k={to_str(k)}": g.scaled(k) for k in scales})

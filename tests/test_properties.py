@@ -113,3 +113,14 @@ def test_strategy_gives_design_study_geometries(g):
     assert d[2] <= d[0] + d[1] - MARGIN
     assert min_altitude_squared(g.d1, g.d2, g.d3) >= MIN_ALTITUDE ** 2
     assert g.beta > 0 and g.sigma in (1, -1)
+
+
+def test_a_profile_of_ours_is_active():
+    """Importing hypothesis_profiles loaded ``ci`` (or the profile chosen on the command line):
+    at least 25 derandomized-or-more examples, no deadline for multi-second examples."""
+    name = settings.get_current_profile_name()
+    assert name in hypothesis_profiles.PROFILES, name
+    assert settings.default.deadline is None
+    assert settings.default.max_examples >= hypothesis_profiles.CI_EXAMPLES
+    if name == "ci":
+        assert settings.default.derandomize and settings.default.database is None
