@@ -44,10 +44,14 @@ FULL_VARIABLES = (*VARIABLES, "R2", "R3")   # x, y, c, s, b, R2, R3
 DEFAULT_SCALES = (Fraction(2), Fraction(3, 2))
 
 # Tolerances of check (e), relative to the size of the polynomial near the cusp (see
-# ``dk_multiplicity``).  The enclosures come from boxes of width ~1e-19 (rho) and ~1e-38 (pose),
-# so at a true triple root P, P', P'' are ~1e-17 relative; a cusp found wrongly would give O(1).
-TOL_ZERO = 1e-10        # |P^(j)| / scale_j, j = 0, 1, 2, must stay below this (and contain 0)
-TOL_NONZERO = 1e-9      # |P'''| / scale_3 must stay above this (and exclude 0)
+# ``dk_multiplicity``).  R_i is known to ~1e-19 from the rho boxes and far better from the pose
+# box (msolve's pose boxes are 1e-38 wide or narrower) by inverse kinematics; the intersection
+# is used, so at a true triple root P, P', P'' come out below 1e-50 relative (measured), while a
+# point that is not a cusp gives O(1).
+# |P'''| can be small at a true cusp (1e-9 for cusps about to merge, inside a DV interval
+# 1.7e-16 wide), so it is compared with the size of P, P', P'', not with a fixed threshold.
+TOL_ZERO = 1e-12        # |P^(j)| / scale_j, j = 0, 1, 2, must stay below this (and contain 0)
+GAP = 1e6               # |P'''| / scale_3 must exceed GAP * max_j |P^(j)| / scale_j (and exclude 0)
 CLUSTER = 1e-4          # relative radius around t of the triple-root cluster of the mid DK
 SEPARATION = 10         # ... and the 4th nearest root must be this many times farther away:
                         # close to a DV point another root approaches (4 roots at a swallowtail)
@@ -398,6 +402,24 @@ def _ball(iv) -> flint.arb:
     return lo.union(hi)
 
 
+def _leg_squares(g: Geometry, rho1: Fraction, point, b):
+    """Balls for (R1, R2, R3) at a cusp: R1 = rho1^2 exactly; R2, R3 the intersection of
+    rho_i^2 from the rho boxes with the inverse kinematics of the pose box.  Both enclose the
+    true value, so disjoint enclosures (None) mean that the cusp's data are inconsistent."""
+    x, y, c, s = (_ball(iv) for iv in (point.B1x_box, point.B1y_box, point.alpha_x_box,
+                                       point.alpha_y_box))
+    A2x, A3x, A3y, d1, b3x = (flint.arb(_fmpq(q)) for q in (g.A2x, g.A3x, g.A3y, g.d1, g.b3x))
+    ik2 = (x + d1 * c - A2x) ** 2 + (y + d1 * s) ** 2
+    ik3 = (x + b3x * c - b * s - A3x) ** 2 + (y + b3x * s + b * c - A3y) ** 2
+    out = [flint.arb(_fmpq(rho1 * rho1))]
+    for ik, box in ((ik2, point.rho2_box), (ik3, point.rho3_box)):
+        rho = _ball(box) ** 2
+        if not rho.overlaps(ik):
+            return None
+        out.append(rho.intersection(ik))
+    return tuple(out)
+
+
 def _univariate(poly, degree: int, values) -> list:
     """Coefficients in t (arb balls) of a polynomial in (t, b, R1, R2, R3) at ball values."""
     co = [flint.arb(0) for _ in range(degree + 1)]
@@ -450,7 +472,7 @@ def dk_multiplicity(g: Geometry, rho1: Fraction, point) -> Multiplicity:
     Certified: P'''(t; R) != 0 over the whole box (so multiplicity <= 3 at the true cusp, which
     lies in the box), D != 0 (so the root t is the pose), and 0 lies in P, P', P'' over the box
     (necessary for a triple root).  Multiplicity >= 3 is shown numerically: the enclosures of
-    P, P', P'' are below TOL_ZERO relative to their scale while |P'''| is above TOL_NONZERO, the
+    P, P', P'' are below TOL_ZERO relative to their scale and |P'''| is GAP times above, the
     DK has degree 6 with non-zero leading coefficient, and the 3 roots of the midpoint
     polynomial nearest t (the triple root split by the rounding of the boxes) lie within
     CLUSTER of t and SEPARATION times closer than the other 3."""
@@ -462,8 +484,11 @@ def dk_multiplicity(g: Geometry, rho1: Fraction, point) -> Multiplicity:
         c, s = _ball(point.alpha_x_box), _ball(point.alpha_y_box)
         t = -s / (1 - c) if rotated else s / (1 + c)
         b = g.sigma * flint.arb(_fmpq(g.beta)).sqrt()
-        values = (b, flint.arb(_fmpq(rho1 * rho1)), _ball(point.rho2_box) ** 2,
-                  _ball(point.rho3_box) ** 2)
+        R = _leg_squares(g, rho1, point, b)
+        if R is None:
+            return Multiplicity(False, rotated, float(t.mid()), (math.inf,) * 3, 0.0, dk.degree,
+                                0, 0, 0, "the rho boxes and the pose box give disjoint R2 or R3")
+        values = (b, *R)
         co = _univariate(dk.P, dk.degree, values)
         D = flint.arb_poly(_univariate(dk.D, dk.D.degrees()[0], values))(t)
         t_abs = float(abs(t.mid()))
@@ -478,8 +503,8 @@ def dk_multiplicity(g: Geometry, rho1: Fraction, point) -> Multiplicity:
             reasons.append("an enclosure of P, P' or P'' excludes 0 (no triple root in the box)")
         if max(small) > TOL_ZERO:
             reasons.append(f"P, P', P'' not small ({max(small):.1e} > {TOL_ZERO:.0e})")
-        if vals[3].contains(0) or third < TOL_NONZERO:
-            reasons.append(f"P''' not bounded away from 0 ({third:.1e})")
+        if vals[3].contains(0) or third < GAP * max(small):
+            reasons.append(f"P''' not bounded away from 0 ({third:.1e}, P..P'' {max(small):.1e})")
         if D.contains(0):
             reasons.append("the Cramer determinant may vanish")
         if dk.degree != 6 or co[-1].contains(0):
@@ -520,8 +545,8 @@ def _multiplicity_check(g: Geometry, v: Fraction, points) -> Check:
     summary = (f"{len(points)} cusps; DK sextic in t=tan(a/2) ({sum(r.rotated for r in results)} "
                f"rotated by pi) over the exact boxes: P, P', P'' contain 0 with relative size "
                f"<= {max(max(r.small) for r in results):.1e} (tol {TOL_ZERO:.0e}), P''' "
-               f"excludes 0 with relative size >= {min(r.third for r in results):.1e} (tol "
-               f"{TOL_NONZERO:.0e}), Cramer determinant != 0, degree 6 (6 complex assembly modes), "
+               f"excludes 0 with relative size >= {min(r.third for r in results):.1e} (>= "
+               f"{GAP:.0e}x the former), Cramer determinant != 0, degree 6 (6 complex assembly modes), "
                f"3 of them clustered at t (radius {CLUSTER:.0e}, others >= {SEPARATION}x "
                f"farther) in the midpoint DK; real assembly modes besides the cusp: "
                f"{', '.join(str(r.n_real_other) for r in results)}")

@@ -1,12 +1,15 @@
 """Geometries on which a property failed, kept as explicit regression tests.
 
-Each is marked ``xfail(strict=True)`` while the bug in cuspcore is open: once it is fixed the
-test passes, strict xfail turns that into a failure, and the marker must be removed.
+Bugs still open in cuspcore are marked ``xfail(strict=True, raises=...)``: once fixed the test
+passes, strict xfail turns that into a failure, and the marker must be removed.  Bugs already
+fixed (in cuspcore.verify) are plain tests.
 """
+from fractions import Fraction
+
 import pytest
 
-from cuspcore import CertificationError, DegenerateGeometry, Geometry, analyze
-from cuspcore.verify import verify
+from cuspcore import CertificationError, DegenerateGeometry, Geometry, analyze, cusps
+from cuspcore.verify import direct_count, dk_multiplicity, verify
 
 # Found by test_properties.test_invariants (the strategy's first, minimal example) and checked
 # by hand: |A1A2| = |A1A3| and d1 = d3, so the reflection in the bisector of the base angle at
@@ -50,3 +53,18 @@ def test_inversely_similar_platform_is_not_degenerate(g):
     a = analyze(g)
     assert all(iv.cusps % 2 == 0 for iv in a.intervals)
     _verified(g)
+
+
+def test_cusps_about_to_merge():
+    """Found by the thorough profile (shrunk): a DV interval only 1.7e-16 wide near rho1 = 5.188,
+    where cusps are about to merge and |P'''| of the DK is only ~1e-9 relative.  verify's
+    multiplicity check used a fixed threshold for |P'''| and the rho boxes alone (R to 1e-19);
+    it now intersects them with the inverse kinematics of the pose box and compares |P'''| with
+    the size of P, P', P''.  The cusps are counted independently by the full 9-equation solve."""
+    g = Geometry("5.1", "0", "5.11", "5", "5.2", "7.4", 1)
+    v = Fraction(2039873928, 393162055)
+    points = cusps(g, v)
+    assert len(points) == direct_count(g, v) == analyze(g).count_at(v)
+    for p in points:
+        m = dk_multiplicity(g, v, p)
+        assert m.passed, m.reason

@@ -7,7 +7,8 @@ from fractions import Fraction
 import flint
 import pytest
 
-from cuspcore import PAPER_ROBOT, Geometry, analyze, cusps
+from cuspcore import PAPER_ROBOT, CuspPoint, Geometry, analyze, cusps
+from cuspcore.exact import sqrt_interval
 from cuspcore.verify import (Check, VerifyReport, direct_count, dk_multiplicity, dk_polynomial,
                              full_cusp_system, rational_b3y, same_dv, verify)
 
@@ -93,6 +94,20 @@ def test_multiplicity_check_rejects_a_perturbed_cusp():
     shift = Fraction(1, 10 ** 9)
     off = replace(point, rho2_box=(point.rho2_box[0] + shift, point.rho2_box[1] + shift))
     m = dk_multiplicity(PAPER_ROBOT, v, off)
+    assert not m.passed and "disjoint" in m.reason
+
+
+def test_multiplicity_check_rejects_a_simple_assembly_mode():
+    """A genuine DK solution that is not a cusp (exact rational pose, b3y = 3 rational): P
+    vanishes there but P' does not, and the check must say so."""
+    g = Geometry("15.91", "2", "10", "4", "5", "3", 1)
+    x, y, t = Fraction(3), Fraction(-4), Fraction(1, 3)          # rho1 = 5
+    c, s = (1 - t * t) / (1 + t * t), 2 * t / (1 + t * t)
+    R2 = (x + 4 * c - g.A2x) ** 2 + (y + 4 * s) ** 2
+    R3 = (x - 3 * s - g.A3x) ** 2 + (y + 3 * c - g.A3y) ** 2    # b3x = 0, b3y = 3
+    point = CuspPoint((x, x), (y, y), (c, c), (s, s), sqrt_interval((R2, R2), 64),
+                      sqrt_interval((R3, R3), 64))
+    m = dk_multiplicity(g, Fraction(5), point)
     assert not m.passed and "excludes 0" in m.reason
 
 
