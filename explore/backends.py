@@ -19,10 +19,14 @@ import cuspcore
 
 from .rows import failure
 
-__all__ = ["execute", "LokyBackend", "DaskBackend", "WATCHDOG_GRACE"]
+__all__ = ["execute", "LokyBackend", "DaskBackend", "BackendError", "WATCHDOG_GRACE"]
 
 WATCHDOG_GRACE = 30.0     # seconds past a task's timeout before the pool is declared stuck
 POLL = 1.0
+
+
+class BackendError(RuntimeError):
+    """The backend cannot start (dask missing, scheduler unreachable)."""
 
 
 def _error(message: str) -> dict:
@@ -77,20 +81,33 @@ class DaskBackend:
     name = "dask"
 
     def __init__(self, workers: int, scheduler: str | None = None):
-        from dask.distributed import Client, LocalCluster
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise BackendError("the dask backend needs dask.distributed: "
+                               "pip install 'dask[distributed]'") from None
         self._cluster = None
-        if scheduler:
-            self.client = Client(scheduler)
-        else:
-            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=None)
-            self.client = Client(self._cluster)
+        try:
+            if scheduler:
+                self.client = Client(scheduler, timeout=30)
+            else:
+                self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
+                                             processes=True, dashboard_address=None)
+                self.client = Client(self._cluster)
+        except (OSError, TimeoutError) as exc:
+            raise BackendError(f"cannot connect to the dask scheduler {scheduler}: {exc}") from None
         self._n = 0
+        self._slots, self._slots_at = 1, float("-inf")
 
     @property
     def slots(self) -> int:
-        threads = sum(self.client.nthreads().values()) or 1
-        return 2 * threads       # one running and one queued per thread hides the latency
+        """Two tasks per worker thread (one running, one queued hides the latency); refreshed
+        every few seconds, as workers may join or leave the cluster."""
+        now = time.monotonic()
+        if now - self._slots_at > 5:
+            self._slots = 2 * max(1, sum(self.client.nthreads().values()))
+            self._slots_at = now
+        return self._slots
 
     def submit(self, fn, arg):
         self._n += 1
@@ -105,8 +122,8 @@ class DaskBackend:
             return {f for f in futures if f.done()}
 
     def is_crash(self, exc: BaseException) -> bool:
-        from distributed.scheduler import KilledWorker
-        return isinstance(exc, KilledWorker)
+        # raised after dask itself retried the task on other workers: final
+        return type(exc).__name__ == "KilledWorker"
 
     def restart(self):
         pass            # dask replaces dead workers itself
@@ -141,17 +158,19 @@ def execute(tasks: Iterable, fn: Callable, backend, timeout: float | None) -> It
         for fut in done:
             task, _, suspect = inflight.pop(fut)
             try:
-                yield task, fut.result()
+                result = fut.result()
             except Exception as exc:      # noqa: BLE001 - one task never stops the study
-                if backend.is_crash(exc):
+                if not backend.is_crash(exc):
+                    result = _error(f"{type(exc).__name__}: {exc}")
+                elif suspect or backend.name == "dask":
                     crashed = True
-                    if suspect:
-                        yield task, _error(f"worker process died while analysing this geometry "
-                                           f"({type(exc).__name__}: {exc})")
-                    else:
-                        suspects.append(task)
+                    result = _error(f"worker process died while analysing this geometry "
+                                    f"({type(exc).__name__}: {exc})")
                 else:
-                    yield task, _error(f"{type(exc).__name__}: {exc}")
+                    crashed = True
+                    suspects.append(task)
+                    continue
+            yield task, result
         if crashed:
             # the pool is broken: every other task in flight is lost with it
             for fut, (task, _, suspect) in list(inflight.items()):

@@ -84,9 +84,20 @@ def _format_top(df) -> str:
         return df.to_string(index=False, float_format=lambda x: f"{x:.3f}")
 
 
+def _sigterm_as_interrupt():
+    """SIGTERM (e.g. from a batch system) stops the run like Ctrl-C: the rows already computed
+    are written before exiting."""
+    import signal
+
+    def handler(signum, frame):
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, handler)
+
+
 def cmd_run(a) -> int:
     from .analysis import load, top
     from .runner import run_study
+    _sigterm_as_interrupt()
     report = run_study(a.spec, results=a.results, workers=a.workers, backend=a.backend,
                        scheduler=a.scheduler, progress=not a.no_progress)
     print(report.line())
@@ -139,13 +150,14 @@ def cmd_verify(a) -> int:
 def main(argv=None) -> int:
     """Entry point of the ``explore`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
+    from .backends import BackendError
     from .runner import ResultsMismatch
     from .spec import StudySpecError
     from .store import StoreBusy
     try:
         return {"run": cmd_run, "top": cmd_top, "summary": cmd_summary,
                 "verify": cmd_verify}[args.command](args)
-    except (BadInput, StudySpecError, ResultsMismatch, StoreBusy) as exc:
+    except (BadInput, StudySpecError, ResultsMismatch, StoreBusy, BackendError) as exc:
         print(f"explore: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -11,6 +11,7 @@ already imported cuspcore costs a few milliseconds, against seconds of analysis.
 from __future__ import annotations
 
 import ctypes
+import faulthandler
 import os
 import pickle
 import select
@@ -69,6 +70,7 @@ def _child(fn, args, write_fd: int, tmp: str, parent: int):
         os.setpgid(0, 0)
         _die_with_parent(parent)
         signal.signal(signal.SIGINT, signal.SIG_IGN)   # Ctrl-C is the parent's business
+        faulthandler.disable()     # a crash is reported in the row, not dumped on the terminal
         tempfile.tempdir = tmp
         try:
             payload = ("ok", fn(*args))

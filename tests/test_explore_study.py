@@ -205,7 +205,7 @@ def kill_worker(victim: str, task):
 
 
 def test_one_timeout_and_invalid_rows_the_rest_completes(tmp_path):
-    spec = write_spec(tmp_path, timeout=10)
+    spec = write_spec(tmp_path, timeout=6)
     cands = explore.candidates(explore.load_spec(spec))
     slow = next(c for c in cands if c.invalid is None).values["A2x"]
     t0 = time.monotonic()
@@ -220,8 +220,8 @@ def test_one_timeout_and_invalid_rows_the_rest_completes(tmp_path):
     for row in hung.itertuples():
         if row.status != "invalid":
             assert row.status == "timeout"
-            assert row.error == "exceeded the per-geometry timeout of 10 s (killed)"
-            assert 10 <= row.elapsed_s < 15
+            assert row.error == "exceeded the per-geometry timeout of 6 s (killed)"
+            assert 6 <= row.elapsed_s < 11
     rest = df[df["A2x"] != slow]
     assert set(rest["status"]) <= {"ok", "invalid", "error"} and (rest["status"] == "ok").any()
     assert (df["status"] == "invalid").any() and df.loc[df.status == "invalid", "error"].all()
