@@ -100,3 +100,31 @@ def test_geometry_id_is_exact_and_stable():
     assert geometry_id(v, 1) == "04cd723ee0c56c20"      # pinned: ids must never change
     assert exact_str(Fraction("-0.05")) == "-0.05" and exact_str(Fraction(1, 3)) == "1/3"
     assert exact_str(Fraction(-7, 2)) == "-3.5" and exact_str(Fraction(12)) == "12"
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@given(st.fractions(max_denominator=10 ** 6))
+def test_exact_str_round_trips(q):
+    assert Fraction(exact_str(q)) == q
+
+
+@settings(max_examples=30, deadline=None)
+@given(lo=st.integers(1, 30), width=st.integers(1, 10), decimals=st.integers(0, 3),
+       seed=st.integers(0, 2 ** 32), sampler=st.sampled_from(["random", "sobol", "latin"]))
+def test_samples_stay_in_range_on_the_decimal_grid(lo, width, decimals, seed, sampler):
+    s = parse_spec({"name": "h", "n": 8, "decimals": decimals, "seed": seed, "sampler": sampler,
+                    "constraints": {"platform_triangle": False},
+                    "params": {"A2x": {"range": [lo, lo + width]}, "A3x": 0, "A3y": 5,
+                               "d1": 4, "d2": 4, "d3": 4}})
+    try:
+        cands = candidates(s)
+    except Exception as exc:     # only when the decimals hold fewer than 8 values
+        assert str(exc).startswith("n: asks for 8 distinct designs")
+        assert (width * 10 ** decimals + 1) < 8
+        return
+    values = [Fraction(c.values["A2x"]) for c in cands]
+    assert len(set(values)) == 8 and all(lo <= v <= lo + width for v in values)
+    assert all((v * 10 ** decimals).denominator == 1 for v in values)
+    assert candidates(s) == cands

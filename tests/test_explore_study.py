@@ -322,3 +322,30 @@ def test_cli_top_summary_and_verify(reference, monkeypatch, capsys):
     assert main(["verify", str(report.path), "--sample", "1", "--workers", "1",
                  "--no-compare"]) == 1
     assert "FAILED" in capsys.readouterr().out
+
+
+TABLE_3 = [0, 2, 4, 2, 4, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 10, 8, 6, 8, 6, 4]
+
+
+@pytest.mark.slow
+def test_paper_study_reproduces_table_3(tmp_path):
+    report = explore.run_study(ROOT / "studies" / "paper.toml", results=tmp_path, progress=False)
+    df = explore.load(report.path)
+    assert list(df["sigma"]) == [1, -1] and (df["status"] == "ok").all()
+    iv = explore.intervals(df)
+    assert list(iv[iv["geometry_id"] == df["geometry_id"][0]]["cusps"]) == TABLE_3
+    assert df["n_boundaries"].tolist() == [22, 20]
+
+
+@pytest.mark.slow
+def test_quickstart_through_the_cli(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "explore", "run", "studies/quickstart.toml",
+                        "--results", str(tmp_path), "--no-progress"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("quickstart: 40 geometries")
+    df = explore.load(tmp_path / "quickstart")
+    assert len(df) == 40 and df["geometry_id"].is_unique
+    p = subprocess.run([sys.executable, "-m", "explore", "top", str(tmp_path / "quickstart"),
+                        "-n", "10"], cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0 and len(p.stdout.strip().splitlines()) == 11
