@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
+import inspect
 import math
 
 from .spec import FIELDS
@@ -50,26 +51,36 @@ def compare_row(row: dict, analysis) -> list[str]:
     return diffs
 
 
+def _accepts_analysis(verify) -> bool:
+    try:
+        return "analysis" in inspect.signature(verify).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
     from cuspcore import Geometry, analyze
     g = Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
     verify = _verifier()
+    analysis, notes = None, ""
+    if compare:
+        # one fresh analysis serves both the comparison and (when it takes one) the verifier
+        try:
+            analysis = analyze(g, workers=1)
+            diffs = compare_row(row, analysis)
+        except Exception as exc:    # noqa: BLE001
+            diffs = [f"analyze raised {type(exc).__name__}: {exc}"]
+        notes = ("\nstored row differs from a fresh analysis:\n  " + "\n  ".join(diffs) if diffs
+                 else "\nstored row equals a fresh analysis")
+    extra = {"analysis": analysis} if analysis is not None and _accepts_analysis(verify) else {}
     try:
-        result = verify(g, workers=1)
+        result = verify(g, workers=1, **extra)
         good, text = bool(result.ok), str(result.table())
     except Exception as exc:        # noqa: BLE001 - a verifier that fails is a failed check
         good, text = False, f"verify raised {type(exc).__name__}: {exc}"
-    if compare:
-        try:
-            diffs = compare_row(row, analyze(g, workers=1))
-        except Exception as exc:    # noqa: BLE001
-            diffs = [f"analyze raised {type(exc).__name__}: {exc}"]
-        if diffs:
-            good = False
-            text += "\nstored row differs from a fresh analysis:\n  " + "\n  ".join(diffs)
-        else:
-            text += "\nstored row equals a fresh analysis"
-    return row["geometry_id"], good, text
+    if compare and "differs" in notes:
+        good = False
+    return row["geometry_id"], good, text + notes
 
 
 def verify_rows(df, workers: int = 2, compare: bool = True):
