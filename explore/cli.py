@@ -1,6 +1,6 @@
 """The ``explore`` command: run | top | summary | verify.
 
-Exit status: 0 success; 1 a verification failed; 2 bad input (one line on stderr, starting
+Exit status: 0 success; 1 a verification failed or an I/O error; 2 bad input (one line on stderr, starting
 with ``explore: error:``); 130 interrupted (rows already computed are stored: run again to
 resume).
 """
@@ -160,6 +160,9 @@ def main(argv=None) -> int:
     except (BadInput, StudySpecError, ResultsMismatch, StoreBusy, BackendError) as exc:
         print(f"explore: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:          # disk full, permissions, ...: one line, not a traceback
+        print(f"explore: error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("explore: interrupted; the rows computed so far are stored (run again to resume)",
               file=sys.stderr)
