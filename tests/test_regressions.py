@@ -2,13 +2,13 @@
 
 Bugs still open in cuspcore are marked ``xfail(strict=True, raises=...)``: once fixed the test
 passes, strict xfail turns that into a failure, and the marker must be removed.  Bugs already
-fixed (in cuspcore.verify) are plain tests.
+fixed are plain tests.
 """
 from fractions import Fraction
 
 import pytest
 
-from cuspcore import CertificationError, DegenerateGeometry, Geometry, analyze, cusps
+from cuspcore import DegenerateGeometry, Geometry, analyze, cusps
 from cuspcore.verify import direct_count, dk_multiplicity, verify
 
 # Found by test_properties.test_invariants (the strategy's first, minimal example) and checked
@@ -17,6 +17,7 @@ from cuspcore.verify import direct_count, dk_multiplicity, verify
 # points of rho1 on the cusp curve then come in mirror pairs with the SAME rho1, and
 # discriminant.dv_solutions refuses the design (CertificationError "two DV points could not be
 # separated") although nothing is degenerate: the coinciding values are one DV point.
+# Fixed in cuspcore by commit 85da46d (solutions sharing rho1 form one boundary).
 SYMMETRIC = [Geometry(5, 0, 5, 5, 5, 5, 1),
              Geometry(10, 6, 8, 7, 9, 7, 1),        # |A3| = 10 = A2x, d1 = d3 = 7
              Geometry("12.5", "3.5", "-12", "8.25", "11.1", "8.25", -1)]   # |A3| = 12.5
@@ -36,8 +37,6 @@ def _verified(g):
     return report
 
 
-@pytest.mark.xfail(strict=True, raises=CertificationError, reason="discriminant.dv_solutions: coinciding DV values of a "
-                                       "symmetric design are not merged (CertificationError)")
 @pytest.mark.parametrize("g", SYMMETRIC, ids=str)
 def test_symmetric_design(g):
     a = analyze(g)
