@@ -30,6 +30,7 @@ from itertools import combinations
 
 import flint
 
+from .exact import arb_precision
 from .model import POSE, Geometry, gradient
 
 __all__ = ["CrossingAnalyzer"]
@@ -106,17 +107,13 @@ class CrossingAnalyzer:
 
     def change(self, box) -> int | None:
         """+2 / -2 when the count certainly rises / falls by 2 across this DV point, else None."""
-        old = flint.ctx.prec
-        flint.ctx.prec = _PREC
-        try:
+        with arb_precision(_PREC):
             pt = self._point(box)
             for k in self.vanishing:
                 result = self._change_with(k, pt)
                 if result is not None:
                     return result
             return None
-        finally:
-            flint.ctx.prec = old
 
     def _change_with(self, k: int, pt: _Point) -> int | None:
         P = self._polys

@@ -2,11 +2,31 @@
 and the shortest rational in an open interval.  Nothing here ever goes through a float."""
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
 from decimal import Decimal, InvalidOperation
 from fractions import Fraction
 from math import floor, isqrt
 
+import flint
+
 Interval = tuple[Fraction, Fraction]
+
+_PRECISION_LOCK = threading.RLock()
+
+
+@contextmanager
+def arb_precision(bits: int):
+    """Run a block with flint's (process-global) arb precision at least ``bits``, restoring it
+    after.  A lock keeps threads from changing the precision under each other's feet (balls
+    stay valid either way, but a lowered precision could leave a sign undecided)."""
+    with _PRECISION_LOCK:
+        old = flint.ctx.prec
+        flint.ctx.prec = max(old, bits)
+        try:
+            yield
+        finally:
+            flint.ctx.prec = old
 
 
 def parse_rational(value, field: str, error=ValueError) -> Fraction:

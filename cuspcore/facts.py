@@ -27,7 +27,8 @@ __all__ = ["SingularSurface", "CuspEliminant", "singular_surface", "cusp_elimina
 
 def split_primes(g: Geometry, count: int = 2, start: int = (1 << 30)) -> list[tuple[int, int]]:
     """``count`` primes p = 3 mod 4 below ``start`` with beta a non-zero square mod p, each with
-    a square root of beta mod p (an image of b3y)."""
+    a square root of beta mod p: the image of b3y (when b3y is irrational, either root is the
+    image of b3y under one of the two primes above p, and the facts do not depend on it)."""
     out, p = [], start | 1
     beta = g.beta
     while len(out) < count:
@@ -36,7 +37,11 @@ def split_primes(g: Geometry, count: int = 2, start: int = (1 << 30)) -> list[tu
             continue
         a = beta.numerator * pow(beta.denominator, -1, p) % p
         if a and pow(a, (p - 1) // 2, p) == 1:
-            out.append((p, pow(a, (p + 1) // 4, p)))
+            root = pow(a, (p + 1) // 4, p)
+            exact = g.b3y_rational
+            if exact is not None:  # both roots are rational robots: take this one's
+                root = exact.numerator * pow(exact.denominator, -1, p) % p
+            out.append((p, root))
     return out
 
 

@@ -4,13 +4,15 @@ Pose X = (x, y, c, s): B1 = (x, y), (c, s) = (cos a, sin a).  The platform coord
 b3y = sigma * sqrt(d3^2 - b3x^2) is usually irrational; the polynomials keep it as an unknown
 ``b`` with ``b^2 = beta`` (beta = d3^2 - b3x^2), so that every coefficient is a small rational.
 A solution with b > 0 belongs to the robot with sigma = +1, one with b < 0 to sigma = -1: the
-algebra is exact over Q and both platform orientations are solved at once.
+algebra is exact over Q and both platform orientations are solved at once.  When b3y is
+rational (beta a square in Q) the equation is b = b3y instead, and only this robot is solved.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from functools import cached_property
+from math import isqrt
 from typing import ClassVar
 
 import flint
@@ -75,6 +77,15 @@ class Geometry:
         """b3y^2 = d3^2 - b3x^2 > 0 (exact)."""
         return self.d3 ** 2 - self.b3x ** 2
 
+    @property
+    def b3y_rational(self) -> Fraction | None:
+        """b3y itself when it is rational (beta a square in Q), else None."""
+        beta = self.beta
+        n, d = isqrt(beta.numerator), isqrt(beta.denominator)
+        if n * n == beta.numerator and d * d == beta.denominator:
+            return self.sigma * Fraction(n, d)
+        return None
+
     # -- transformations ---------------------------------------------------------------
     def mirror(self) -> "Geometry":
         """The whole robot reflected in the x-axis (A3y -> -A3y, sigma -> -sigma): same cusps."""
@@ -137,7 +148,7 @@ class PoseEquations:
     are given without them, so E_i = R_i on a pose).  J and M_k do not depend on the R_i."""
     ctx: object
     E: tuple        # (|B1-A1|^2, |B2-A2|^2, |B3-A3|^2, c^2+s^2-1)
-    beta_eq: object  # b^2 - beta
+    beta_eq: object  # b^2 - beta, or b - b3y when b3y is rational
     J: object
     M: tuple        # the 4 minors of [dE1; dE2; dE3; dE4; dJ] containing dJ
 
@@ -154,7 +165,11 @@ class PoseEquations:
         J = _det(grads)
         gJ = gradient(J)
         M = tuple(_det([grads[i] for i in range(4) if i != k] + [gJ]) for k in range(4))
-        return PoseEquations(ctx, (E1, E2, E3, E4), b ** 2 - _q(g.beta), J, M)
+        # A rational b3y is fixed exactly: solving both orientations at once would let a
+        # degenerate mirror platform (e.g. one directly similar to the base) poison this robot.
+        b3y = g.b3y_rational
+        beta_eq = b ** 2 - _q(g.beta) if b3y is None else b - _q(b3y)
+        return PoseEquations(ctx, (E1, E2, E3, E4), beta_eq, J, M)
 
     @property
     def cusp_curve(self) -> list:

@@ -107,7 +107,8 @@ def _run(variables, polys, characteristic: int, options: list[str], timeout: flo
             raise MsolveError(f"msolve wrote no output file: {exc}") from exc
 
 
-_NUM = re.compile(r"\s*(-?\d+)(?:\s*/\s*2\^(\d+))?\s*")
+# dyadic bounds 'n / 2^k'; exact solutions may also come as 'n / m' or 'n'
+_NUM = re.compile(r"\s*(-?\d+)(?:\s*/\s*(?:2\^(\d+)|(\d+)))?\s*")
 
 
 class _Parser:
@@ -146,7 +147,13 @@ class _Parser:
                               f"{self.s[self.i:self.i + 20]!r}")
         self.i = m.end()
         num = int(m.group(1))
-        return Fraction(num, 1 << int(m.group(2))) if m.group(2) else Fraction(num)
+        if m.group(2):
+            return Fraction(num, 1 << int(m.group(2)))
+        if m.group(3):
+            if int(m.group(3)) == 0:
+                raise MsolveError("zero denominator in msolve output")
+            return Fraction(num, int(m.group(3)))
+        return Fraction(num)
 
 
 def _parse_real(text: str, nvars: int) -> list[Box]:

@@ -33,7 +33,7 @@ import flint
 from . import msolve
 from .counting import Analysis, analyze
 from .cusp import cusps
-from .exact import simplest_between, to_str
+from .exact import arb_precision, simplest_between, to_str
 from .model import VARIABLES, Geometry
 
 __all__ = ["Check", "VerifyReport", "verify", "full_cusp_system", "direct_solutions",
@@ -476,9 +476,7 @@ def dk_multiplicity(g: Geometry, rho1: Fraction, point) -> Multiplicity:
     DK has degree 6 with non-zero leading coefficient, and the 3 roots of the midpoint
     polynomial nearest t (the triple root split by the rounding of the boxes) lie within
     CLUSTER of t and SEPARATION times closer than the other 3."""
-    old = flint.ctx.prec
-    flint.ctx.prec = max(old, ARB_PREC)
-    try:
+    with arb_precision(ARB_PREC):
         rotated = point.alpha_x_box[1] < 0      # cos a < 0: rotate so that |t| <= 1
         dk = dk_polynomial(g, rotated)
         c, s = _ball(point.alpha_x_box), _ball(point.alpha_y_box)
@@ -530,8 +528,6 @@ def dk_multiplicity(g: Geometry, rho1: Fraction, point) -> Multiplicity:
         return Multiplicity(not reasons, rotated, float(t.mid()), small, third, dk.degree,
                             0 if roots is None else len(roots), n_cluster, n_real,
                             "; ".join(reasons))
-    finally:
-        flint.ctx.prec = old
 
 
 def _multiplicity_check(g: Geometry, v: Fraction, points) -> Check:

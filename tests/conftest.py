@@ -1,11 +1,3 @@
-import pytest
-
-
-def pytest_addoption(parser):
-    parser.addoption("--runslow", action="store_true", help="also run tests marked slow")
-
-
-def pytest_collection_modifyitems(config, items):
-    if config.getoption("--runslow"):
-        for item in items:
-            item.add_marker(pytest.mark.slow)  # keeps them selected by '-m slow' style filters
+"""Test configuration.  Slow cases are marked ``slow`` and deselected by default (pyproject's
+addopts); run them with ``scripts/test -m slow``, or everything with ``scripts/test -m ''``."""
+import hypothesis_profiles  # noqa: F401  (registers the ci / thorough profiles before hypothesis loads one)

@@ -25,9 +25,10 @@ SYMMETRIC = [Geometry(5, 0, 5, 5, 5, 5, 1),
 # The platform mirror of the degenerate design of DESIGN.md section 4: the platform (4, 5, 3) is
 # similar to the base (8, 10, 6) but with the opposite orientation.  b3y = -3 is rational, and
 # with b fixed to -3 the DV system and the slice systems are zero-dimensional (checked with
-# msolve by hand: 14 real DV solutions, even counts).  The pipeline keeps b as an unknown with
-# b^2 = 9, so its systems also contain the positive-dimensional component b = +3 of the directly
-# similar robot, and analyze raises DegenerateGeometry for a robot that is not degenerate.
+# msolve by hand: 14 real DV solutions, even counts).  The pipeline kept b as an unknown with
+# b^2 = 9, so its systems also contained the positive-dimensional component b = +3 of the directly
+# similar robot, and analyze raised DegenerateGeometry for a robot that is not degenerate.
+# Fixed in cuspcore.model: a rational b3y is fixed by the equation b = b3y.
 INVERSELY_SIMILAR = [Geometry(8, 0, 6, 4, 5, 3, -1), Geometry(8, 0, -6, 4, 5, 3, 1)]
 
 
@@ -44,14 +45,16 @@ def test_symmetric_design(g):
     _verified(g)
 
 
-@pytest.mark.xfail(strict=True, raises=DegenerateGeometry, reason="b kept as an unknown with b^2 = beta: the other "
-                                       "orientation's positive-dimensional component makes "
-                                       "analyze refuse this robot (DegenerateGeometry)")
 @pytest.mark.parametrize("g", INVERSELY_SIMILAR, ids=str)
 def test_inversely_similar_platform_is_not_degenerate(g):
     a = analyze(g)
     assert all(iv.cusps % 2 == 0 for iv in a.intervals)
-    _verified(g)
+    with pytest.raises(DegenerateGeometry):  # its platform mirror is the degenerate design
+        analyze(g.platform_mirror())
+    report = verify(g, n_random=2, workers=2)
+    assert [c.name for c in report.failures] == [c.name for c in report.checks
+                                                 if c.name.startswith("parity") and "mirror" in c.name]
+    assert all("DegenerateGeometry" in c.detail for c in report.failures)
 
 
 def test_cusps_about_to_merge():
