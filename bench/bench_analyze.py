@@ -19,11 +19,13 @@ import subprocess
 import sys
 import time
 from fractions import Fraction
+from pathlib import Path
 
-from cuspcore import PAPER_ROBOT, analyze, cusps
-from cuspcore import msolve
-from cuspcore.counting import samples
-from cuspcore.cusp import own_boxes
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from cuspcore import PAPER_ROBOT, analyze, count_cusps, cusps  # noqa: E402
+from cuspcore import msolve  # noqa: E402
+from cuspcore.cusp import own_boxes  # noqa: E402
 
 
 def wall(fn, repeat: int) -> list[float]:
@@ -70,7 +72,6 @@ def main() -> None:
             own_boxes(g, msolve.real_solutions(names, polys))
 
     def baseline7():
-        from cuspcore import count_cusps
         for v in vs:
             count_cusps(g, v)
 
