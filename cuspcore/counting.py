@@ -9,6 +9,7 @@ single-threaded msolve process each.
 from __future__ import annotations
 
 import os
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from fractions import Fraction
@@ -138,8 +139,10 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
             counts.append(solved[i])
         else:
             counts.append(counts[-1] + changes[i - 1])
-            ok = ok and (i not in solved or solved[i] == counts[-1])
+            ok = ok and counts[-1] >= 0 and (i not in solved or solved[i] == counts[-1])
     if not ok:  # a local decision disagrees with a solved count: trust only solved counts
+        warnings.warn(f"{g}: the certified crossings disagree with a solved count; every "
+                      "interval is solved instead (please report this geometry)", RuntimeWarning)
         rest = [i for i in range(len(vs)) if i not in solved]
         solved.update(zip(rest, _solve_counts(g, [vs[i] for i in rest], workers, timeout)))
         counts = [solved[i] for i in range(len(vs))]

@@ -46,3 +46,15 @@ def test_symmetric_design_with_coinciding_dv_values():
     assert any(p.solutions == 2 for p in auto.boundaries)
     assert [iv.cusps for iv in auto.intervals] == [iv.cusps for iv in sample.intervals]
     assert all(iv.cusps % 2 == 0 for iv in auto.intervals)
+
+
+def test_a_wrong_crossing_is_caught_by_the_solved_counts(monkeypatch):
+    """Safety net: if a local decision were wrong, the solved last interval disagrees and every
+    interval is solved instead (with a warning), so the table stays right."""
+    from cuspcore import crossing
+    g = GEOMETRIES[0]
+    expected = [iv.cusps for iv in analyze(g, method="sample").intervals]
+    monkeypatch.setattr(crossing.CrossingAnalyzer, "change", lambda self, box: 2)
+    with pytest.warns(RuntimeWarning, match="disagree"):
+        a = analyze(g)
+    assert [iv.cusps for iv in a.intervals] == expected and all(iv.solved for iv in a.intervals)
