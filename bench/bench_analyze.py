@@ -18,7 +18,6 @@ import statistics
 import subprocess
 import sys
 import time
-from fractions import Fraction
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -26,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from cuspcore import PAPER_ROBOT, analyze, count_cusps, cusps  # noqa: E402
 from cuspcore import msolve  # noqa: E402
 from cuspcore.cusp import own_boxes  # noqa: E402
+from cuspcore.verify import FULL_VARIABLES, full_cusp_system  # noqa: E402
 
 
 def wall(fn, repeat: int) -> list[float]:
@@ -41,20 +41,6 @@ def process(*args: str) -> None:
     subprocess.run([sys.executable, "-m", "cuspcore", *args], check=True, stdout=subprocess.DEVNULL)
 
 
-def nine_equation_system(g, v: Fraction):
-    """The paper's cusp system at rho1 = v, with rho2^2, rho3^2 as unknowns R2, R3."""
-    import flint
-    names = ("x", "y", "c", "s", "b", "R2", "R3")
-    ctx = flint.fmpq_mpoly_ctx.get(names, "degrevlex")
-    lift = lambda p: ctx.from_dict({tuple(m) + (0, 0): c for m, c in p.to_dict().items()})
-    eq = g.equations
-    R2, R3 = ctx.gens()[5:]
-    E = [lift(e) for e in eq.E]
-    v2 = flint.fmpq(v.numerator ** 2, v.denominator ** 2)
-    return names, [E[0] - v2, E[1] - R2, E[2] - R3, E[3], lift(eq.J), *map(lift, eq.M),
-                   lift(eq.beta_eq)]
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
@@ -67,9 +53,8 @@ def main() -> None:
     mem_children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 
     def baseline9():
-        for v in vs:
-            names, polys = nine_equation_system(g, v)
-            own_boxes(g, msolve.real_solutions(names, polys))
+        for v in vs:  # the paper's system, built independently by cuspcore.verify
+            own_boxes(g, msolve.real_solutions(FULL_VARIABLES, full_cusp_system(g, v)))
 
     def baseline7():
         for v in vs:

@@ -20,7 +20,7 @@ import flint
 
 from . import msolve
 from .errors import CertificationError
-from .model import VARIABLES, Geometry
+from .model import VARIABLES, Geometry, lift
 
 __all__ = ["SingularSurface", "CuspEliminant", "singular_surface", "cusp_eliminant", "split_primes"]
 
@@ -43,12 +43,6 @@ def split_primes(g: Geometry, count: int = 2, start: int = (1 << 30)) -> list[tu
                 root = exact.numerator * pow(exact.denominator, -1, p) % p
             out.append((p, root))
     return out
-
-
-def _lift(poly, ctx):
-    """A polynomial in (x, y, c, s, b) into a context with more variables after them."""
-    extra = ctx.nvars() - len(VARIABLES)
-    return ctx.from_dict({tuple(m) + (0,) * extra: c for m, c in poly.to_dict().items()})
 
 
 def _parse_mod(text: str, ctx, names):
@@ -124,8 +118,8 @@ def singular_surface(g: Geometry, *, threads: int = 1, timeout: float | None = N
     def polys(ctx):
         eq = g.equations
         *_, R1, R2, R3 = ctx.gens()
-        E = [_lift(e, ctx) for e in eq.E]
-        return [E[0] - R1, E[1] - R2, E[2] - R3, E[3], _lift(eq.J, ctx)]
+        E = [lift(e, ctx) for e in eq.E]
+        return [E[0] - R1, E[1] - R2, E[2] - R3, E[3], lift(eq.J, ctx)]
 
     for p, b0 in primes:
         gens = _eliminant(g, polys, ("R1", "R2", "R3"), p, b0, threads, timeout)
@@ -148,7 +142,7 @@ def cusp_eliminant(g: Geometry, *, threads: int = 1, timeout: float | None = Non
         eq = g.equations
         x, y = ctx.gens()[:2]
         r, t = ctx.gens()[-2:]
-        curve = [_lift(p, ctx) for p in eq.cusp_curve[:-1]]  # b is fixed mod p instead
+        curve = [lift(p, ctx) for p in eq.cusp_curve[:-1]]  # b is fixed mod p instead
         return [*curve, x ** 2 + y ** 2 - r ** 2, t * x - y]
 
     for p, b0 in primes:

@@ -138,6 +138,13 @@ def _det(rows):
     return total
 
 
+def lift(poly, ctx):
+    """A polynomial of Q[x, y, c, s, b] in a context ``ctx`` whose first variables are those and
+    that has more variables after them (e.g. R1, R2, R3)."""
+    extra = ctx.nvars() - len(VARIABLES)
+    return ctx.from_dict({tuple(m) + (0,) * extra: c for m, c in poly.to_dict().items()})
+
+
 def gradient(p) -> list:
     return [p.derivative(v) for v in POSE]
 

@@ -34,7 +34,7 @@ from . import msolve
 from .counting import Analysis, analyze
 from .cusp import cusps
 from .exact import arb_precision, simplest_between, to_str
-from .model import VARIABLES, Geometry
+from .model import VARIABLES, Geometry, lift
 
 __all__ = ["Check", "VerifyReport", "verify", "full_cusp_system", "direct_solutions",
            "direct_count", "rational_b3y", "same_dv", "random_samples", "dk_polynomial", "Multiplicity",
@@ -183,18 +183,9 @@ def _full_ctx():
     return flint.fmpq_mpoly_ctx.get(FULL_VARIABLES, "degrevlex")
 
 
-def _lift(p, ctx):
-    """A polynomial of Q[x, y, c, s, b] seen in Q[x, y, c, s, b, R2, R3]."""
-    return ctx.from_dict({(*e, 0, 0): cf for e, cf in p.to_dict().items()})
-
-
 def rational_b3y(g: Geometry) -> Fraction | None:
     """b3y = sigma*sqrt(beta) when beta is the square of a rational, else None."""
-    beta = g.beta
-    rn, rd = math.isqrt(beta.numerator), math.isqrt(beta.denominator)
-    if rn * rn == beta.numerator and rd * rd == beta.denominator:
-        return g.sigma * Fraction(rn, rd)
-    return None
+    return g.b3y_rational
 
 
 def full_cusp_system(g: Geometry, rho1: Fraction) -> list:
@@ -205,12 +196,11 @@ def full_cusp_system(g: Geometry, rho1: Fraction) -> list:
     the base) cannot hide this one's finitely many cusps."""
     ctx = _full_ctx()
     eq = g.equations
-    b, R2, R3 = ctx.gens()[4:]
-    E1, E2, E3, E4 = (_lift(e, ctx) for e in eq.E)
-    b3y = rational_b3y(g)
-    last = _lift(eq.beta_eq, ctx) if b3y is None else b - _fmpq(b3y)
-    return [E1 - _fmpq(rho1 * rho1), E2 - R2, E3 - R3, E4, _lift(eq.J, ctx),
-            *(_lift(m, ctx) for m in eq.M), last]
+    R2, R3 = ctx.gens()[5:]
+    E1, E2, E3, E4 = (lift(e, ctx) for e in eq.E)
+    # eq.beta_eq is b^2 - beta, or b - b3y when b3y is rational (see cuspcore.model)
+    return [E1 - _fmpq(rho1 * rho1), E2 - R2, E3 - R3, E4, lift(eq.J, ctx),
+            *(lift(m, ctx) for m in eq.M), lift(eq.beta_eq, ctx)]
 
 
 def _sign_split(g: Geometry, boxes):

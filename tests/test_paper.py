@@ -79,8 +79,10 @@ def test_table2_cusps_at_14_98():
         match = [t for t in unmatched if all(abs(a - b) <= 1e-3 for a, b in zip(row, t))]
         assert len(match) == 1, row
         unmatched.remove(match[0])
-        # the exact boxes are tight and contain the displayed value
-        assert p.rho2_box[0] <= Fraction(p.rho2) <= p.rho2_box[1] or p.rho2_box[1] - p.rho2_box[0] < 1e-15
+        # the exact boxes are tight and the displayed float is their midpoint
+        for lo, hi in (p.rho2_box, p.rho3_box, p.B1x_box, p.B1y_box, p.alpha_x_box, p.alpha_y_box):
+            assert 0 <= hi - lo < Fraction(1, 10 ** 15)
+        assert abs(Fraction(p.rho2) - (p.rho2_box[0] + p.rho2_box[1]) / 2) < Fraction(1, 10 ** 12)
     assert not unmatched
 
 
@@ -100,7 +102,8 @@ def test_cli_json_contract(capsys):
     assert [truncate3(v) for v in out["boundaries"]] == TABLE3_DV
     assert len(out["boundaries_exact"]) == 22
     for (lo, hi), v in zip(out["boundaries_exact"], out["boundaries"]):
-        assert Fraction(lo) <= Fraction(v) <= Fraction(hi) or Fraction(hi) - Fraction(lo) < 1e-15
+        assert 0 <= Fraction(hi) - Fraction(lo) < Fraction(1, 10 ** 15)
+        assert abs(Fraction(v) - (Fraction(lo) + Fraction(hi)) / 2) < Fraction(1, 10 ** 12)
     assert [iv["cusps"] for iv in out["intervals"]] == TABLE3_COUNTS
     assert out["intervals"][0]["lo"] == 0.0 and out["intervals"][-1]["hi"] is None
     for iv in out["intervals"]:
