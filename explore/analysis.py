@@ -6,13 +6,14 @@ already renamed into place).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
 
 from .rows import STATUSES
 from .spec import FIELDS
-from .store import read_table
+from .store import DatasetWarning, scan
 
 __all__ = ["load", "intervals", "top", "summary", "format_summary", "max_cusps_width"]
 
@@ -20,14 +21,23 @@ __all__ = ["load", "intervals", "top", "summary", "format_summary", "max_cusps_w
 def load(path) -> pd.DataFrame:
     """One row per geometry, in sampling order (``sample_index``), with the columns of
     ``explore.rows.SCHEMA``.  ``boundaries`` holds lists of floats and ``intervals`` lists of
-    dicts {lo, hi, cusps} (hi None: +infinity).  Empty DataFrame if nothing is stored yet."""
-    table = read_table(path)
-    df = table.to_pandas()
+    dicts {lo, hi, cusps} (hi None: +infinity).  Empty DataFrame if nothing is stored yet.
+
+    Only verified rows are returned (page checksums, row digests, certified-count sanity):
+    each file that cannot be used (damaged, foreign, duplicated) is reported as a
+    ``DatasetWarning`` naming it, and listed in ``df.attrs["problems"]``."""
+    s = scan(path)
+    for problem in s.problems:
+        warnings.warn(problem.line(), DatasetWarning, stacklevel=2)
+    df = s.table().to_pandas()
     for col in ("boundaries", "boundaries_exact", "intervals"):
         df[col] = [None if v is None else list(v) for v in df[col]]
     for col in ("max_cusps", "n_boundaries"):
         df[col] = df[col].astype("Int32")
-    return df.sort_values("sample_index", kind="stable").reset_index(drop=True)
+    df["trial"] = df["trial"].astype("Int64")
+    df = df.sort_values("sample_index", kind="stable").reset_index(drop=True)
+    df.attrs["problems"] = [p.line() for p in s.problems]
+    return df
 
 
 def intervals(df: pd.DataFrame) -> pd.DataFrame:

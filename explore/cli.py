@@ -50,6 +50,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--top", type=int, default=5, metavar="N",
                    help="print the N best geometries at the end (default 5; 0: none)")
+    r.add_argument("--retry", nargs="?", const="all", choices=["all", "error", "timeout"],
+                   help="recompute the stored failed rows (error and timeout, or one kind) with "
+                        "the spec's current timeout, replacing them")
     t = sub.add_parser("top", help="the geometries with the most cusps")
     t.add_argument("results", help="a study's dataset, e.g. results/quickstart")
     t.add_argument("-n", type=_positive, default=10, help="how many (default 10)")
@@ -69,10 +72,18 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _load(path: str):
+    """The dataset's verified rows; what cannot be used is one warning line each on stderr."""
+    import warnings
+
     from .analysis import load
+    from .store import DatasetWarning
     if not Path(path).is_dir():
         raise BadInput(f"{path}: no such results directory")
-    df = load(path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DatasetWarning)      # printed below, one line each
+        df = load(path)
+    for line in df.attrs["problems"]:
+        print(f"explore: warning: {line}", file=sys.stderr)
     if df.empty:
         raise BadInput(f"{path}: no rows stored yet")
     return df
@@ -95,14 +106,14 @@ def _sigterm_as_interrupt():
 
 
 def cmd_run(a) -> int:
-    from .analysis import load, top
+    from .analysis import top
     from .runner import run_study
     _sigterm_as_interrupt()
     report = run_study(a.spec, results=a.results, workers=a.workers, backend=a.backend,
-                       scheduler=a.scheduler, progress=not a.no_progress)
+                       scheduler=a.scheduler, progress=not a.no_progress, retry=a.retry)
     print(report.line())
     if a.top > 0:
-        best = top(load(report.path), a.top)
+        best = top(_load(str(report.path)), a.top)
         if len(best):
             print(_format_top(best))
     return 0

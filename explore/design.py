@@ -11,18 +11,22 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from fractions import Fraction
 from math import ceil, floor
+from typing import Iterator
 
 from cuspcore import Geometry, GeometryError
 
 from .samplers import grid_indices, grid_levels, unit_chunks
-from .spec import FIELDS, ParamSpec, StudySpec, StudySpecError
+from .spec import FIELDS, MAX_GEOMETRIES, ParamSpec, StudySpec, StudySpecError
 
-__all__ = ["Candidate", "geometry_id", "exact_str", "candidates", "param_levels"]
+__all__ = ["Candidate", "geometry_id", "exact_str", "candidates", "iter_candidates",
+           "iter_designs", "study_size", "param_levels"]
 
 MAX_DRAW_FACTOR = 200        # give up after this many draws per wanted design ...
 MIN_DRAWS = 20_000           # ... but never before this many
+PROBE_DESIGNS = 500          # designs drawn up front to find infeasible constraints early
 
 
 def exact_str(q: Fraction) -> str:
@@ -60,7 +64,16 @@ class Candidate:
     geometry_id: str
     values: dict            # field -> exact string
     sigma: int
-    invalid: str | None     # GeometryError message when cuspcore refuses the geometry
+
+    @cached_property
+    def invalid(self) -> str | None:
+        """The GeometryError message when cuspcore refuses the geometry, else None (checked
+        on first use: a resumed study does not validate the designs it skips)."""
+        try:
+            self.geometry()
+        except GeometryError as exc:
+            return str(exc)
+        return None
 
     def geometry(self) -> Geometry:
         return Geometry(*(self.values[f] for f in FIELDS), sigma=self.sigma)
@@ -121,15 +134,10 @@ def _violation(v: dict[str, Fraction], spec: StudySpec) -> str | None:
 
 def _candidate(index: int, values: dict[str, Fraction], sigma: int) -> Candidate:
     strings = {f: exact_str(values[f]) for f in FIELDS}
-    try:
-        Geometry(*(strings[f] for f in FIELDS), sigma=sigma)
-        invalid = None
-    except GeometryError as exc:
-        invalid = str(exc)
-    return Candidate(index, geometry_id(values, sigma), strings, sigma, invalid)
+    return Candidate(index, geometry_id(values, sigma), strings, sigma)
 
 
-def _grid_designs(spec: StudySpec) -> list[dict]:
+def _grid_levels(spec: StudySpec) -> list[list[Fraction]]:
     varying = spec.varying
     steps = [p.steps if p.kind == "range" else None for p in varying]
     budget = None if spec.n is None else spec.n // len(spec.sigmas)
@@ -141,19 +149,24 @@ def _grid_designs(spec: StudySpec) -> list[dict]:
     counts = grid_levels(given, budget)
     levels = [param_levels(p, spec.decimals, c) for p, c in zip(varying, counts)]
     total = math.prod(len(lv) for lv in levels) * len(spec.sigmas)
-    if total > 1_000_000:
-        raise StudySpecError(f"n: the grid has {total} geometries (more than 1000000); "
-                             "lower the steps")
+    if total > MAX_GEOMETRIES:
+        raise StudySpecError(f"n: the grid has {total} geometries (more than "
+                             f"{MAX_GEOMETRIES}); lower the steps")
+    return levels
+
+
+def _grid_designs(spec: StudySpec) -> Iterator[dict]:
+    varying = spec.varying
+    levels = _grid_levels(spec)
     fixed = {f: spec.params[f].value for f in FIELDS if not spec.params[f].varies}
-    designs = []
     for idx in grid_indices([len(lv) for lv in levels]):
         v = dict(fixed)
         v.update({p.name: lv[i] for p, lv, i in zip(varying, levels, idx)})
-        designs.append(v)
-    return designs
+        if _violation(v, spec) is None:
+            yield v
 
 
-def _sampled_designs(spec: StudySpec) -> list[dict]:
+def _sampled_designs(spec: StudySpec) -> Iterator[dict]:
     varying = spec.varying
     grids = [(_decimal_grid(p, spec.decimals) if p.kind == "range" else None) for p in varying]
     want = spec.n // len(spec.sigmas)
@@ -162,7 +175,9 @@ def _sampled_designs(spec: StudySpec) -> list[dict]:
         raise StudySpecError(f"n: asks for {want} distinct designs but the parameters allow only "
                              f"{room} at {spec.decimals} decimals")
     fixed = {f: spec.params[f].value for f in FIELDS if not spec.params[f].varies}
-    seen, designs, rejected = set(), [], {}
+    # hashes, not designs: memory stays ~60 bytes per design (a collision, ~1e-7 at 10^6
+    # designs, would only skip one design, the same one in every run)
+    seen, rejected, found = set(), {}, 0
     draws, limit = 0, max(MIN_DRAWS, MAX_DRAW_FACTOR * want)
     for block in unit_chunks(spec.sampler, len(varying), want, spec.seed):
         for row in block:
@@ -170,7 +185,7 @@ def _sampled_designs(spec: StudySpec) -> list[dict]:
             v = dict(fixed)
             v.update({p.name: _from_unit(p, u, spec.decimals, g)
                       for p, u, g in zip(varying, row, grids)})
-            key = tuple(v[f] for f in FIELDS)
+            key = hash(tuple(v[f] for f in FIELDS))
             if key in seen:
                 continue
             why = _violation(v, spec)
@@ -178,30 +193,51 @@ def _sampled_designs(spec: StudySpec) -> list[dict]:
                 rejected[why] = rejected.get(why, 0) + 1
                 continue
             seen.add(key)
-            designs.append(v)
-            if len(designs) == want:
-                return designs
+            found += 1
+            yield v
+            if found == want:
+                return
         if draws >= limit:
             break
-    if not designs:
+    if not found:
         worst = max(rejected, key=rejected.get) if rejected else "platform_triangle"
         raise StudySpecError(f"constraints.{worst}: no design satisfies the constraints in "
                              f"{draws} draws (impossible for these parameter ranges?)")
-    raise StudySpecError(f"n: only {len(designs)} distinct designs satisfying the constraints "
+    raise StudySpecError(f"n: only {found} distinct designs satisfying the constraints "
                          f"were found in {draws} draws, {want} are needed")
 
 
-def candidates(spec: StudySpec) -> list[Candidate]:
-    """The study's geometries in order: each sampled design once per orientation (sigma)."""
+def iter_designs(spec: StudySpec) -> Iterator[dict]:
+    """The study's designs (field -> exact Fraction) in order, generated lazily (constant
+    memory in n but for ~60 bytes per design of duplicate detection)."""
+    return _grid_designs(spec) if spec.sampler == "grid" else _sampled_designs(spec)
+
+
+def iter_candidates(spec: StudySpec) -> Iterator[Candidate]:
+    """The study's geometries in order, lazily: each design once per orientation (sigma)."""
+    index = 0
+    for v in iter_designs(spec):
+        for sigma in spec.sigmas:
+            yield _candidate(index, v, sigma)
+            index += 1
+
+
+def study_size(spec: StudySpec) -> int:
+    """The number of geometries of the study, checked before anything runs: raises
+    ``StudySpecError`` for a grid that no design of which meets the constraints, or when the
+    first draws show that the constraints reject too many designs to reach n."""
     if spec.sampler == "grid":
-        designs = [v for v in _grid_designs(spec) if _violation(v, spec) is None]
-        if not designs:
+        count = sum(1 for _ in _grid_designs(spec))
+        if not count:
             raise StudySpecError("constraints: no point of the grid satisfies the constraints "
                                  "(zero geometries)")
-    else:
-        designs = _sampled_designs(spec)
-    out = []
-    for v in designs:
-        for sigma in spec.sigmas:
-            out.append(_candidate(len(out), v, sigma))
-    return out
+        return count * len(spec.sigmas)
+    probe = min(spec.n // len(spec.sigmas), PROBE_DESIGNS)
+    for _ in zip(range(probe), _sampled_designs(spec)):
+        pass
+    return spec.n
+
+
+def candidates(spec: StudySpec) -> list[Candidate]:
+    """The study's geometries in order, as a list (see ``iter_candidates``)."""
+    return list(iter_candidates(spec))

@@ -1,11 +1,18 @@
-"""The result row of one geometry: its explicit Arrow schema and how rows are built.
+"""The result row of one geometry: its explicit Arrow schema, how rows are built, and the row
+digest that lets a reader prove a row is the one that was written.
 
 A row always has the candidate's identity columns; ``status`` says which result columns are
 filled: ``ok`` -> max_cusps, n_boundaries, boundaries, boundaries_exact, intervals; ``invalid``
 / ``error`` / ``timeout`` -> ``error`` holds the message and the result columns are null.
+``trial`` and ``strategy`` are set by searches (null in studies).  ``row_digest`` is the
+SHA-256 of every other value of the row (``row_digest``): a byte flipped on disk that changes a
+value read back changes the digest, so the row is reported, never used.
 """
 from __future__ import annotations
 
+import hashlib
+import json
+import math
 from fractions import Fraction
 
 import pyarrow as pa
@@ -13,10 +20,12 @@ import pyarrow as pa
 from .design import Candidate
 from .spec import FIELDS
 
-__all__ = ["SCHEMA", "STATUSES", "RESULT_COLUMNS", "identity", "ok_result", "failure",
-           "float_column"]
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "STATUSES", "FAILED", "RESULT_COLUMNS", "identity",
+           "ok_result", "failure", "float_column", "row_digest", "row_problem"]
 
+SCHEMA_VERSION = b"2"
 STATUSES = ("ok", "invalid", "error", "timeout")
+FAILED = ("error", "timeout")            # statuses that `--retry` recomputes
 
 INTERVAL = pa.struct([("lo", pa.float64()), ("hi", pa.float64()), ("cusps", pa.int32())])
 EXACT_POINT = pa.struct([("lo", pa.string()), ("hi", pa.string())])
@@ -39,18 +48,24 @@ SCHEMA = pa.schema(
        ("boundaries_exact", pa.list_(EXACT_POINT)),     # their isolating intervals, "p/q"
        ("intervals", pa.list_(INTERVAL)),               # hi null: +infinity
        ("elapsed_s", pa.float64()),
-       ("version", pa.string())],                        # cuspcore version
-    metadata={b"explore.schema": b"1"})
+       ("version", pa.string()),                        # cuspcore version
+       ("trial", pa.int64()),                           # search trial number (null: a study)
+       ("strategy", pa.string()),                       # search strategy (null: a study)
+       ("row_digest", pa.string())],                    # sha256 of all the values above
+    metadata={b"explore.schema": SCHEMA_VERSION})
 
 RESULT_COLUMNS = ("max_cusps", "n_boundaries", "boundaries", "boundaries_exact", "intervals")
+_DIGESTED = tuple(n for n in SCHEMA.names if n != "row_digest")
 
 
-def identity(c: Candidate, study: str) -> dict:
+def identity(c: Candidate, study: str, trial: int | None = None,
+             strategy: str | None = None) -> dict:
     """The columns that depend only on the candidate (deterministic)."""
     row = {"geometry_id": c.geometry_id, "study": study, "sample_index": c.index}
     row.update({f: c.values[f] for f in FIELDS})
     row.update({float_column(f): float(Fraction(c.values[f])) for f in FIELDS})
     row["sigma"] = c.sigma
+    row["trial"], row["strategy"] = trial, strategy
     return row
 
 
@@ -73,5 +88,51 @@ def ok_result(analysis) -> dict:
 
 def failure(status: str, message: str) -> dict:
     """Result columns of a geometry that did not produce an analysis."""
-    assert status in STATUSES[1:], status
+    if status not in STATUSES[1:]:
+        raise ValueError(f"status: a failed row is one of {', '.join(STATUSES[1:])}, "
+                         f"got {status!r}")
     return {"status": status, "error": message, **{k: None for k in RESULT_COLUMNS}}
+
+
+def _canonical(value):
+    """Values as Arrow reads them back, in a form json encodes exactly (floats by repr)."""
+    if isinstance(value, float):
+        return {"f": value.hex()} if math.isfinite(value) else {"f": repr(value)}
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_canonical(v) for v in value]
+    return value
+
+
+def row_digest(row: dict) -> str:
+    """SHA-256 (hex) of every value of the row but the digest itself, in schema order, as
+    Arrow reads them back (the store computes it from the table it writes)."""
+    body = json.dumps([_canonical(row.get(k)) for k in _DIGESTED], separators=(",", ":"),
+                      ensure_ascii=True)
+    return hashlib.sha256(body.encode()).hexdigest()
+
+
+def row_problem(row: dict) -> str | None:
+    """Why a row read back cannot be used, or None: a digest that does not match its values,
+    or values that no certified analysis produces (unknown status, odd counts, max_cusps not
+    the intervals' maximum, DV points and intervals that do not fit together)."""
+    if row.get("row_digest") != row_digest(row):
+        return "its values do not match the row digest written with it"
+    status = row.get("status")
+    if status not in STATUSES:
+        return f"unknown status {status!r}"
+    if status != "ok":
+        return None
+    ivs, bounds = row.get("intervals"), row.get("boundaries")
+    if not ivs or bounds is None or row.get("max_cusps") is None:
+        return "an ok row without its intervals"
+    counts = [iv["cusps"] for iv in ivs]
+    if any(c is None or c < 0 or c % 2 for c in counts):
+        return f"odd or negative counts {counts}"
+    if row["max_cusps"] != max(counts):
+        return f"max_cusps {row['max_cusps']} is not the largest interval count {max(counts)}"
+    if not (row.get("n_boundaries") == len(bounds) == len(ivs) - 1
+            == len(row.get("boundaries_exact") or [])):
+        return "the numbers of DV points and intervals do not fit together"
+    return None

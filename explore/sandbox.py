@@ -23,7 +23,7 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable
 
-__all__ = ["Outcome", "call_in_child", "CAN_FORK", "die_with_parent"]
+__all__ = ["Outcome", "call_in_child", "stream_in_child", "CAN_FORK", "die_with_parent"]
 
 CAN_FORK = hasattr(os, "fork") and sys.platform != "darwin"
 _PR_SET_PDEATHSIG = 1
@@ -32,10 +32,14 @@ _PR_SET_PDEATHSIG = 1
 @dataclass(frozen=True)
 class Outcome:
     """``kind``: 'ok' (``value`` is the return value), 'raised' (``value`` is 'Type: message'),
-    'timeout' (killed at the limit) or 'crashed' (``value`` says how the child died)."""
+    'timeout' (killed at the limit) or 'crashed' (``value`` says how the child died).
+    ``items`` are the values a streaming call (``stream_in_child``) sent before it ended, with
+    the seconds after the start at which each arrived (``times``)."""
     kind: str
     value: Any
     elapsed: float
+    items: tuple = ()
+    times: tuple = ()
 
 
 def _prctl_deathsig(sig: int) -> bool:
@@ -64,7 +68,14 @@ def _die_with_parent(parent: int):
         os.killpg(0, signal.SIGKILL)
 
 
-def _child(fn, args, write_fd: int, tmp: str, parent: int):
+def _send(fd: int, message):
+    data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+    view = memoryview(len(data).to_bytes(8, "little") + data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _child(fn, args, write_fd: int, tmp: str, parent: int, stream: bool):
     code = 0
     try:
         os.setpgid(0, 0)
@@ -73,17 +84,29 @@ def _child(fn, args, write_fd: int, tmp: str, parent: int):
         faulthandler.disable()     # a crash is reported in the row, not dumped on the terminal
         tempfile.tempdir = tmp
         try:
-            payload = ("ok", fn(*args))
+            if stream:
+                for item in fn(*args):
+                    _send(write_fd, ("item", item))
+                _send(write_fd, ("ok", None))
+            else:
+                _send(write_fd, ("ok", fn(*args)))
         except BaseException as exc:                   # noqa: BLE001 - reported, not hidden
-            payload = ("raised", f"{type(exc).__name__}: {exc}")
-        data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-        view = memoryview(data)
-        while view:
-            view = view[os.write(write_fd, view):]
+            _send(write_fd, ("raised", f"{type(exc).__name__}: {exc}"))
     except BaseException:                               # noqa: BLE001
         code = 70
     finally:
         os._exit(code)
+
+
+def _messages(buffer: bytearray):
+    """Complete (length-prefixed) messages at the start of ``buffer``, removed from it."""
+    while len(buffer) >= 8:
+        size = int.from_bytes(buffer[:8], "little")
+        if len(buffer) < 8 + size:
+            return
+        data = bytes(buffer[8:8 + size])
+        del buffer[:8 + size]
+        yield pickle.loads(data)
 
 
 def _describe(status: int) -> str:
@@ -100,27 +123,45 @@ def _describe(status: int) -> str:
 def call_in_child(fn: Callable, *args, timeout: float | None = None) -> Outcome:
     """``fn(*args)`` in a forked child, killed (with its process group) after ``timeout``
     seconds.  Never raises for what happens in the child.  Without fork: runs in-process."""
+    return _run(fn, args, timeout, stream=False)
+
+
+def stream_in_child(fn: Callable, *args, timeout: float | None = None) -> Outcome:
+    """Like ``call_in_child`` for a function returning an iterable: each item is sent to the
+    parent as soon as the child produces it, so that the items produced before a timeout or a
+    crash are kept (``Outcome.items``); ``kind`` is 'ok' when the iteration ended normally."""
+    return _run(fn, args, timeout, stream=True)
+
+
+def _run(fn, args, timeout, stream: bool) -> Outcome:
     t0 = time.monotonic()
     if not CAN_FORK:
+        items, times = [], []
         try:
-            return Outcome("ok", fn(*args), time.monotonic() - t0)
+            if not stream:
+                return Outcome("ok", fn(*args), time.monotonic() - t0)
+            for item in fn(*args):
+                items.append(item)
+                times.append(time.monotonic() - t0)
+            return Outcome("ok", None, time.monotonic() - t0, tuple(items), tuple(times))
         except Exception as exc:                        # noqa: BLE001
-            return Outcome("raised", f"{type(exc).__name__}: {exc}", time.monotonic() - t0)
+            return Outcome("raised", f"{type(exc).__name__}: {exc}", time.monotonic() - t0,
+                           tuple(items), tuple(times))
     tmp = tempfile.mkdtemp(prefix="explore-")
     read_fd, write_fd = os.pipe()
     parent = os.getpid()
     pid = os.fork()
     if pid == 0:
         os.close(read_fd)
-        _child(fn, args, write_fd, tmp, parent)
+        _child(fn, args, write_fd, tmp, parent, stream)
     os.close(write_fd)
     try:
         os.setpgid(pid, pid)      # also from here: no window where killpg would miss the child
     except OSError:
         pass
-    chunks, timed_out = [], False
+    buffer, items, times, end, timed_out = bytearray(), [], [], None, False
     try:
-        while True:
+        while end is None:
             left = None if timeout is None else timeout - (time.monotonic() - t0)
             if left is not None and left <= 0:
                 timed_out = True
@@ -130,7 +171,16 @@ def call_in_child(fn: Callable, *args, timeout: float | None = None) -> Outcome:
                 chunk = os.read(read_fd, 1 << 16)
                 if not chunk:
                     break
-                chunks.append(chunk)
+                buffer += chunk
+                try:
+                    for kind, value in _messages(buffer):
+                        if kind == "item":
+                            items.append(value)
+                            times.append(time.monotonic() - t0)
+                        else:
+                            end = (kind, value)
+                except Exception:                       # noqa: BLE001 - garbled: a crash
+                    break
     finally:
         # the child is not reaped yet, so its pid (= group id) cannot have been reused
         try:
@@ -141,10 +191,10 @@ def call_in_child(fn: Callable, *args, timeout: float | None = None) -> Outcome:
         os.close(read_fd)
         shutil.rmtree(tmp, ignore_errors=True)
     elapsed = time.monotonic() - t0
+    done = tuple(items), tuple(times)
     if timed_out:
-        return Outcome("timeout", f"exceeded the per-geometry timeout of {timeout:g} s", elapsed)
-    try:
-        kind, value = pickle.loads(b"".join(chunks))
-    except Exception:                                   # noqa: BLE001 - no or garbled result
-        return Outcome("crashed", _describe(status), elapsed)
-    return Outcome(kind, value, elapsed)
+        return Outcome("timeout", f"exceeded the per-geometry timeout of {timeout:g} s",
+                       elapsed, *done)
+    if end is None:
+        return Outcome("crashed", _describe(status), elapsed, *done)
+    return Outcome(end[0], end[1], elapsed, *done)

@@ -15,7 +15,7 @@ import pytest
 
 import explore
 from cuspcore import Geometry, MsolveTimeout, analyze
-from explore.evaluate import analysis_result, evaluate
+from explore.evaluate import evaluate, orientation_results
 from explore.rows import SCHEMA
 from explore.store import ResultStore, StoreBusy
 
@@ -42,7 +42,7 @@ d3 = { values = [3, 4, 9] }
 platform_triangle = false
 """
 
-RESULT_COLUMNS = [c for c in SCHEMA.names if c != "elapsed_s"]
+RESULT_COLUMNS = [c for c in SCHEMA.names if c not in ("elapsed_s", "row_digest")]
 
 
 def write_spec(tmp, text=SMALL, **changes) -> Path:
@@ -173,6 +173,7 @@ def test_kill_and_resume_equals_uninterrupted(reference, tmp_path):
     assert list(resumed["geometry_id"]) == list(ref["geometry_id"])
     assert comparable(resumed) == comparable(ref)
     assert not [p for p in out.iterdir() if p.name.startswith(".tmp-")]
+    assert not list((out / "_staging").iterdir())
 
 
 def test_sigterm_stores_the_rows_computed_and_exits_130(tmp_path):
@@ -181,7 +182,7 @@ def test_sigterm_stores_the_rows_computed_and_exits_130(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "explore", "run", str(spec), "--results",
                              str(results), "--no-progress"], cwd=ROOT, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    time.sleep(5)                                       # start-up, then a few analyses
+    time.sleep(10)                                      # start-up, then a few analyses
     proc.send_signal(signal.SIGTERM)
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 130 and "interrupted" in err, err
@@ -204,20 +205,20 @@ def test_tiny_timeout_gives_timeout_rows(tmp_path):
             assert row.intervals is None and row.elapsed_s < 5
 
 
-def sleepy(slow: str, values, sigma, timeout):
+def sleepy(slow: str, values, sigmas, timeout):
     """Sandbox work for the tests: the design whose A2x is ``slow`` hangs."""
     if values["A2x"] == slow:
         time.sleep(3600)
-    return analysis_result(values, sigma, timeout)
+    return orientation_results(values, sigmas, timeout)
 
 
-def segfault(values, sigma, timeout):
+def segfault(values, sigmas, timeout):
     os.kill(os.getpid(), signal.SIGSEGV)
 
 
 def kill_worker(victim: str, task):
     """Worker-side evaluate for the tests: the worker running ``victim`` dies."""
-    if task.geometry_id == victim:
+    if victim in task.key:
         os._exit(3)
     return evaluate(task)
 
@@ -238,7 +239,9 @@ def test_one_timeout_and_invalid_rows_the_rest_completes(tmp_path):
     for row in hung.itertuples():
         if row.status != "invalid":
             assert row.status == "timeout"
-            assert row.error == "exceeded the per-geometry timeout of 6 s (killed)"
+            # both orientations of the design are one task with twice the limit
+            assert row.error == ("exceeded the per-geometry timeout of 6 s (killed; "
+                                 "2 orientations analysed together)")
             assert 6 <= row.elapsed_s < 11
     rest = df[df["A2x"] != slow]
     assert set(rest["status"]) <= {"ok", "invalid", "error"} and (rest["status"] == "ok").any()
@@ -255,13 +258,17 @@ def test_crashes_become_error_rows(tmp_path):
     assert computed["error"].str.contains("signal 11").all()
     cands = [c for c in explore.candidates(explore.load_spec(spec)) if c.invalid is None]
     victim = cands[0].geometry_id
+    # both orientations of a design are one task: the worker dies for both
+    design = [c.geometry_id for c in cands if c.values == cands[0].values]
+    assert len(design) == 2
     report = explore.run_study(spec, results=tmp_path / "b", progress=False,
                                _evaluate=functools.partial(kill_worker, victim))
     df = explore.load(report.path).set_index("geometry_id")
     assert len(df) == 6
-    assert df.loc[victim, "status"] == "error"
-    assert "worker process died" in df.loc[victim, "error"]
-    others = df.drop(index=victim)
+    for gid in design:
+        assert df.loc[gid, "status"] == "error"
+        assert "worker process died" in df.loc[gid, "error"]
+    others = df.drop(index=design)
     assert set(others["status"]) <= {"ok", "invalid", "error"}
     assert not others["error"].fillna("").str.contains("worker process died").any()
 
@@ -281,7 +288,7 @@ def test_dask_backend_gives_identical_rows(reference, tmp_path):
 def test_changed_spec_and_busy_store_are_refused(reference, tmp_path):
     spec, report, _ = reference
     other = write_spec(tmp_path, seed=99)
-    with pytest.raises(explore.ResultsMismatch, match="does not sample"):
+    with pytest.raises(explore.ResultsMismatch, match="seed: 5 in the stored study, 99 now"):
         explore.run_study(other, results=report.path.parent, progress=False)
     with ResultStore(report.path):
         with pytest.raises(StoreBusy):
