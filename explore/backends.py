@@ -15,19 +15,21 @@ per worker thread are in flight, so an interrupt loses little work.
 """
 from __future__ import annotations
 
+import logging
 import re
 import sys
 import time
 from collections import deque
-from concurrent.futures import FIRST_COMPLETED, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from dataclasses import dataclass
 from typing import Callable, Iterable, Iterator
 
 __all__ = ["execute", "make_backend", "LokyBackend", "DaskBackend", "BackendError",
-           "NoWorkers", "Lost", "WATCHDOG_GRACE", "WORKER_WAIT", "BACKENDS"]
+           "NoWorkers", "Lost", "WATCHDOG_GRACE", "WORKER_WAIT", "CONNECT_TIMEOUT", "BACKENDS"]
 
 WATCHDOG_GRACE = 30.0     # seconds past a task's timeout before the pool is declared stuck
 WORKER_WAIT = 120.0       # seconds a dask cluster may have no worker before the run stops
+CONNECT_TIMEOUT = 30.0    # seconds to reach a dask scheduler
 POLL = 1.0
 BACKENDS = ("joblib", "dask")
 _ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$")
@@ -83,6 +85,11 @@ class LokyBackend:
     def check(self):
         """Raise ``BackendError`` if the backend cannot go on (never, for a local pool)."""
 
+    def lost(self, exc: BaseException) -> BackendError | None:
+        """The error that stops the run when ``exc`` means the backend is gone (never here:
+        a broken pool is restarted)."""
+        return None
+
     def is_crash(self, exc: BaseException) -> bool:
         from joblib.externals.loky.process_executor import BrokenProcessPool
         return isinstance(exc, BrokenProcessPool)
@@ -105,12 +112,17 @@ class DaskBackend:
     long the cluster may have no worker before ``NoWorkers`` stops the run."""
     name = "dask"
 
-    def __init__(self, workers: int, scheduler: str | None = None, wait: float = WORKER_WAIT):
+    def __init__(self, workers: int, scheduler: str | None = None, wait: float = WORKER_WAIT,
+                 connect_timeout: float = CONNECT_TIMEOUT, quiet: bool = False):
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:
             raise BackendError("the dask backend needs dask.distributed: "
                                "pip install 'dask[distributed]'") from None
+        if quiet:   # dask logs a lost scheduler with tracebacks; explore says it in one line
+            for name in list(logging.root.manager.loggerDict):
+                if name == "distributed" or name.startswith("distributed."):
+                    logging.getLogger(name).setLevel(logging.CRITICAL)
         if scheduler is not None and not _ADDRESS.match(scheduler):
             raise BackendError(f"scheduler: {scheduler!r} is not a dask scheduler address "
                                "(expected e.g. tcp://HOST:8786)")
@@ -118,7 +130,7 @@ class DaskBackend:
         self._cluster = None
         try:
             if scheduler:
-                self.client = Client(scheduler, timeout=30)
+                self.client = Client(scheduler, timeout=connect_timeout)
             else:
                 self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                              processes=True, dashboard_address=None)
@@ -135,9 +147,9 @@ class DaskBackend:
         """A client call; a lost scheduler becomes one ``BackendError`` line."""
         try:
             return fn(*args, **kwargs)
-        except (OSError, TimeoutError) as exc:
-            raise BackendError(f"lost the dask scheduler {self.address}: {_one_line(exc)}; "
-                               "the rows computed so far are stored (run again to resume)") from None
+        except (OSError, TimeoutError, CancelledError) as exc:
+            raise self.lost(exc if not isinstance(exc, TimeoutError) else OSError(str(exc))) \
+                from None
 
     def _nthreads(self) -> int:
         now = time.monotonic()
@@ -163,8 +175,17 @@ class DaskBackend:
             return set(dask_wait(futures, timeout=timeout, return_when="FIRST_COMPLETED").done)
         except TimeoutError:        # nothing finished within the poll interval
             return {f for f in futures if f.done()}
-        except OSError as exc:
-            return self._call(_raise, exc)
+        except (OSError, CancelledError) as exc:
+            raise self.lost(exc) from None
+
+    def lost(self, exc: BaseException) -> BackendError | None:
+        """The error that stops the run when ``exc`` (from a future or a client call) means
+        the cluster is gone rather than that the task failed: a cancelled future (explore only
+        cancels futures it has given up on), or a lost connection."""
+        if isinstance(exc, (CancelledError, OSError)):
+            return BackendError(f"lost the dask scheduler {self.address}: {_one_line(exc)}; "
+                                "the rows computed so far are stored (run again to resume)")
+        return None
 
     def started(self, futures) -> set:
         """Futures that a worker is processing now (queued ones have not started)."""
@@ -208,19 +229,16 @@ class DaskBackend:
         self.close()
 
 
-def _raise(exc: BaseException):
-    raise exc
-
-
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0] if text else ''}".rstrip(": ")
 
 
-def make_backend(name: str, workers: int, scheduler: str | None = None):
-    """The backend called ``name`` (one of ``BACKENDS``)."""
+def make_backend(name: str, workers: int, scheduler: str | None = None, **dask_options):
+    """The backend called ``name`` (one of ``BACKENDS``); ``dask_options`` (wait,
+    connect_timeout, quiet) go to ``DaskBackend``."""
     if name == "dask":
-        return DaskBackend(workers, scheduler)
+        return DaskBackend(workers, scheduler, **dask_options)
     if name == "joblib":
         return LokyBackend(workers)
     raise BackendError(f"backend: must be one of {', '.join(BACKENDS)}, got {name!r}")
@@ -263,6 +281,9 @@ def execute(tasks: Iterable, fn: Callable, backend) -> Iterator[tuple]:
             try:
                 result = fut.result()
             except Exception as exc:      # noqa: BLE001 - one task never stops the study
+                gone = backend.lost(exc)
+                if gone is not None:      # the task did not fail: it was never finished
+                    raise gone from None
                 if not backend.is_crash(exc):
                     result = Lost("error", f"{type(exc).__name__}: {exc}")
                 elif suspect or backend.name == "dask":

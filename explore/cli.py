@@ -45,6 +45,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--scheduler", metavar="ADDRESS",
                    help="dask scheduler address (implies --backend dask; without it dask starts "
                         "a local cluster)")
+    r.add_argument("--worker-wait", type=float, default=None, metavar="SECONDS",
+                   help="dask: stop (exit 2, unrun designs left for the next run) when no "
+                        "worker has been connected for this long (default 120)")
+    r.add_argument("--connect-timeout", type=float, default=None, metavar="SECONDS",
+                   help="dask: seconds to reach the scheduler (default 30)")
     r.add_argument("--results", default="results", metavar="DIR",
                    help="parent directory of the dataset (default: results -> results/NAME)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -105,12 +110,24 @@ def _sigterm_as_interrupt():
     signal.signal(signal.SIGTERM, handler)
 
 
+def _dask_options(a) -> dict:
+    out = {"quiet": True}
+    for key, flag, value in (("wait", "--worker-wait", a.worker_wait),
+                             ("connect_timeout", "--connect-timeout", a.connect_timeout)):
+        if value is not None:
+            if not 0 < value < float("inf"):
+                raise BadInput(f"{flag}: a positive number of seconds, got {value}")
+            out[key] = value
+    return out
+
+
 def cmd_run(a) -> int:
     from .analysis import top
     from .runner import run_study
     _sigterm_as_interrupt()
     report = run_study(a.spec, results=a.results, workers=a.workers, backend=a.backend,
-                       scheduler=a.scheduler, progress=not a.no_progress, retry=a.retry)
+                       scheduler=a.scheduler, progress=not a.no_progress, retry=a.retry,
+                       dask_options=_dask_options(a))
     print(report.line())
     if a.top > 0:
         best = top(_load(str(report.path)), a.top)

@@ -206,13 +206,14 @@ def _echo(line: str):
 def run_study(spec, *, results: str | Path = "results", workers: int | None = None,
               backend: str | None = None, scheduler: str | None = None,
               progress: bool = True, retry: str | None = None, echo=_echo,
-              _evaluate=evaluate) -> RunReport:
+              dask_options: dict | None = None, _evaluate=evaluate) -> RunReport:
     """Run (or resume) the study ``spec`` (a ``StudySpec`` or a TOML path); rows go to
     ``results/<name>/``.  ``retry`` ('all', 'error' or 'timeout') recomputes stored failed
     rows of that kind with the spec's current timeout.  Raises ``StudySpecError`` for a bad
     spec, ``ResultsMismatch`` if the directory holds another study, ``StoreBusy`` if another
     run writes it, ``BackendError`` if the backend cannot start or loses its cluster.
-    ``echo`` receives one-line notes (repairs of the dataset, warnings)."""
+    ``echo`` receives one-line notes (repairs of the dataset, warnings); ``dask_options``
+    (``wait``, ``connect_timeout`` in seconds) tune the dask backend."""
     t0 = time.monotonic()
     spec_path = str(spec) if not isinstance(spec, StudySpec) else spec.source
     if not isinstance(spec, StudySpec):
@@ -228,7 +229,7 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
     total = study_size(spec)
     path = Path(results) / spec.name
     # the backend first: a scheduler that cannot be reached leaves no directory behind
-    runner = make_backend(spec.backend, spec.workers, spec.scheduler)
+    runner = make_backend(spec.backend, spec.workers, spec.scheduler, **(dask_options or {}))
     store = ResultStore(path)
     try:
         store.__enter__()
