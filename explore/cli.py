@@ -1,4 +1,4 @@
-"""The ``explore`` command: run | top | summary | verify.
+"""The ``explore`` command: run | search | records | top | summary | verify.
 
 Exit status: 0 success; 1 a verification failed or an I/O error; 2 bad input (one line on stderr, starting
 with ``explore: error:``); 130 interrupted (rows already computed are stored: run again to
@@ -34,12 +34,8 @@ def _positive(text: str) -> int:
     return v
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="explore", description="Design-space studies of 3-RPR manipulators "
-                "(certified cusp counts by cuspcore).")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    r = sub.add_parser("run", help="run or resume a study (TOML spec)")
-    r.add_argument("spec", help="study file, e.g. studies/quickstart.toml")
+def _common_run_options(r):
+    """The options that `run` and `search` share."""
     r.add_argument("--workers", type=_positive, help="parallel analyses (default: the spec's, 2)")
     r.add_argument("--backend", choices=["joblib", "dask"], help="default: the spec's (joblib)")
     r.add_argument("--scheduler", metavar="ADDRESS",
@@ -58,6 +54,34 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--retry", nargs="?", const="all", choices=["all", "error", "timeout"],
                    help="recompute the stored failed rows (error and timeout, or one kind) with "
                         "the spec's current timeout, replacing them")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="explore", description="Design-space studies of 3-RPR manipulators "
+                "(certified cusp counts by cuspcore).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run or resume a study (TOML spec)")
+    r.add_argument("spec", help="study file, e.g. studies/quickstart.toml")
+    _common_run_options(r)
+    se = sub.add_parser("search", help="search for many-cusp designs (a study file with a "
+                        "[search] table)")
+    se.add_argument("spec", help="study file with a [search] table, e.g. "
+                    "studies/search_many_cusps.toml")
+    se.add_argument("--budget", type=_positive, help="designs this run evaluates "
+                    "(default: the spec's search.budget)")
+    se.add_argument("--storage", metavar="URL", help="optuna storage, any SQLAlchemy URL "
+                    "(default: sqlite in the results directory; share one to search together)")
+    _common_run_options(se)
+    rec = sub.add_parser("records", help="the best certified witness of each max_cusps value, "
+                         "re-verified with an independent proof")
+    rec.add_argument("results", nargs="+", help="one or more datasets")
+    rec.add_argument("--per-value", type=_positive, default=1, metavar="K",
+                     help="witnesses per max_cusps value (default 1)")
+    rec.add_argument("--min-cusps", type=int, default=0, metavar="N",
+                     help="only values of max_cusps >= N")
+    rec.add_argument("--no-verify", action="store_true",
+                     help="skip cuspcore verify (the Krawczyk proof and the direct solve stay)")
+    rec.add_argument("--format", choices=["table", "json"], default="table")
     t = sub.add_parser("top", help="the geometries with the most cusps")
     t.add_argument("results", help="a study's dataset, e.g. results/quickstart")
     t.add_argument("-n", type=_positive, default=10, help="how many (default 10)")
@@ -136,6 +160,37 @@ def cmd_run(a) -> int:
     return 0
 
 
+def cmd_search(a) -> int:
+    from .analysis import top
+    from .search import run_search
+    _sigterm_as_interrupt()
+    report = run_search(a.spec, results=a.results, storage=a.storage, budget=a.budget,
+                        workers=a.workers, backend=a.backend, scheduler=a.scheduler,
+                        progress=not a.no_progress, retry=a.retry,
+                        dask_options=_dask_options(a))
+    print(report.line())
+    if a.top > 0:
+        best = top(_load(str(report.path)), a.top)
+        if len(best):
+            print(_format_top(best))
+    return 0
+
+
+def cmd_records(a) -> int:
+    from .records import find_records, format_records
+    for path in a.results:
+        if not Path(path).is_dir():
+            raise BadInput(f"{path}: no such results directory")
+    frames = [_load(path) for path in a.results]
+    records = find_records(frames, per_value=a.per_value, min_cusps=a.min_cusps,
+                           verify=not a.no_verify)
+    if a.format == "json":
+        print(json.dumps([r.to_dict() for r in records], indent=2))
+    else:
+        print(format_records(records))
+    return 0 if all(r.ok for r in records) else 1
+
+
 def cmd_top(a) -> int:
     from .analysis import top
     best = top(_load(a.results), a.n)
@@ -183,8 +238,8 @@ def main(argv=None) -> int:
     from .spec import StudySpecError
     from .store import StoreBusy
     try:
-        return {"run": cmd_run, "top": cmd_top, "summary": cmd_summary,
-                "verify": cmd_verify}[args.command](args)
+        return {"run": cmd_run, "search": cmd_search, "records": cmd_records, "top": cmd_top,
+                "summary": cmd_summary, "verify": cmd_verify}[args.command](args)
     except (BadInput, StudySpecError, ResultsMismatch, StoreBusy, BackendError) as exc:
         print(f"explore: error: {exc}", file=sys.stderr)
         return 2

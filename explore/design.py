@@ -22,7 +22,7 @@ from .samplers import grid_indices, grid_levels, unit_chunks
 from .spec import FIELDS, MAX_GEOMETRIES, ParamSpec, StudySpec, StudySpecError
 
 __all__ = ["Candidate", "geometry_id", "exact_str", "candidates", "iter_candidates",
-           "iter_designs", "study_size", "param_levels"]
+           "iter_designs", "study_size", "param_levels", "violation"]
 
 MAX_DRAW_FACTOR = 200        # give up after this many draws per wanted design ...
 MIN_DRAWS = 20_000           # ... but never before this many
@@ -115,7 +115,7 @@ def _from_unit(p: ParamSpec, u: float, decimals: int, grid) -> Fraction:
     return Fraction(k0 + min(int(u * (k1 - k0 + 1)), k1 - k0), 10 ** decimals)
 
 
-def _violation(v: dict[str, Fraction], spec: StudySpec) -> str | None:
+def violation(v: dict[str, Fraction], spec: StudySpec) -> str | None:
     """The name of the first constraint the design breaks, or None."""
     c = spec.constraints
     d1, d2, d3 = v["d1"], v["d2"], v["d3"]
@@ -162,7 +162,7 @@ def _grid_designs(spec: StudySpec) -> Iterator[dict]:
     for idx in grid_indices([len(lv) for lv in levels]):
         v = dict(fixed)
         v.update({p.name: lv[i] for p, lv, i in zip(varying, levels, idx)})
-        if _violation(v, spec) is None:
+        if violation(v, spec) is None:
             yield v
 
 
@@ -188,7 +188,7 @@ def _sampled_designs(spec: StudySpec) -> Iterator[dict]:
             key = hash(tuple(v[f] for f in FIELDS))
             if key in seen:
                 continue
-            why = _violation(v, spec)
+            why = violation(v, spec)
             if why:
                 rejected[why] = rejected.get(why, 0) + 1
                 continue

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
@@ -28,7 +29,7 @@ from .spec import StudySpec, load_spec
 from .store import ResultStore
 
 __all__ = ["run_study", "RunReport", "ResultsMismatch", "evaluate_tasks", "Progress",
-           "RETRY_KINDS"]
+           "RETRY_KINDS", "open_results", "check_identity", "with_overrides", "invalid_row"]
 
 FLUSH_SECONDS = 30.0        # also write a batch at least this often (a slow study loses little)
 RETRY_KINDS = {"all": FAILED, "error": ("error",), "timeout": ("timeout",)}
@@ -173,30 +174,70 @@ def _tapped(tasks: Iterable[Task], after_each: Callable[[], None]) -> Iterator[T
     after_each()
 
 
-def _check_identity(store: ResultStore, spec: StudySpec, spec_path: str, echo) -> None:
-    """Refuse a results directory written by a study with another identity; record it."""
-    current = spec_identity(spec)
-    meta = store.read_meta()
-    if meta is not None and "identity" in meta:
-        changes = identity_changes(meta["identity"], current)
+def check_identity(store: ResultStore, current: dict, meta: dict, echo,
+                   wanted: Callable[[], set] | None = None) -> dict:
+    """Refuse a results directory written with another identity (``ResultsMismatch`` naming
+    the keys that differ); record ``current`` (with ``meta``) in ``_study.json`` when it is
+    new or n grew.  Without a ``_study.json`` but with rows, warn, and compare the stored ids
+    with ``wanted()`` when given.  Returns the meta stored in the end."""
+    stored = store.read_meta()
+    if stored is not None and "identity" in stored:
+        changes = identity_changes(stored["identity"], current)
         if changes:
             raise ResultsMismatch(f"{store.path}: holds rows of a study that differs from this "
                                   f"spec: {'; '.join(changes)} (use --results DIR, or restore "
                                   "the spec, or remove the directory)")
-        stored_n = meta["identity"].get("n", "")
-        if stored_n.isdigit() and current["n"].isdigit() and int(stored_n) >= int(current["n"]):
-            return
+        old_n, new_n = stored["identity"].get("n", ""), current.get("n", "")
+        if not (new_n.isdigit() and old_n.isdigit() and int(new_n) > int(old_n)):
+            return stored
+        meta = {**stored, **{k: v for k, v in meta.items() if k not in stored}}
     elif store.ids:
-        echo(f"{store.path}/_study.json is missing: it is re-created from the current spec, "
-             "whose designs are checked against the stored rows")
-        wanted = {c.geometry_id for c in iter_candidates(spec)}
-        foreign = len(store.ids - wanted)
+        echo(f"{store.path}/_study.json is missing: it is re-created from the current spec")
+        foreign = len(store.ids - wanted()) if wanted is not None else 0
         if foreign:
             raise ResultsMismatch(f"{store.path}: holds {foreign} geometries that this spec "
                                   "does not sample (was the study changed?); use --results DIR "
                                   "or remove the directory")
-    store.write_meta({"name": spec.name, "identity": current, "source": spec.source,
-                      "spec": _spec_text(spec), "cuspcore_version": cuspcore.__version__})
+    meta = {**meta, "identity": current, "cuspcore_version": cuspcore.__version__}
+    store.write_meta(meta)
+    return meta
+
+
+def _study_meta(spec: StudySpec) -> dict:
+    return {"name": spec.name, "source": spec.source, "spec": _spec_text(spec)}
+
+
+def with_overrides(spec: StudySpec, workers=None, backend=None, scheduler=None) -> StudySpec:
+    """The spec with the command line's choices of workers, backend and scheduler."""
+    if workers is not None:
+        spec = replace(spec, workers=workers)
+    if backend is not None:
+        spec = replace(spec, backend=backend)
+    if scheduler is not None:
+        spec = replace(spec, scheduler=scheduler, backend="dask")
+    return spec
+
+
+def invalid_row(c: Candidate, study: str, **trial) -> dict:
+    """The row of a candidate that cuspcore refuses (no computation)."""
+    return {**identity(c, study, **trial), **failure("invalid", c.invalid), "elapsed_s": 0.0,
+            "version": cuspcore.__version__}
+
+
+@contextmanager
+def open_results(path: Path, spec: StudySpec, echo, dask_options: dict | None):
+    """(store, backend) for a run: the backend first, so that a scheduler that cannot be
+    reached leaves no directory behind; the store's repairs are echoed; on an exception the
+    backend is aborted (``evaluate_tasks`` closes it when it ends normally)."""
+    backend = make_backend(spec.backend, spec.workers, spec.scheduler, **(dask_options or {}))
+    try:
+        with ResultStore(path) as store:
+            for line in store.repairs:
+                echo(line)
+            yield store, backend
+    except BaseException:
+        backend.abort()
+        raise
 
 
 def _echo(line: str):
@@ -220,30 +261,12 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
         spec = load_spec(spec)
     if retry is not None and retry not in RETRY_KINDS:
         raise ValueError(f"retry: one of {', '.join(RETRY_KINDS)}, got {retry!r}")
-    if workers is not None:
-        spec = replace(spec, workers=workers)
-    if backend is not None:
-        spec = replace(spec, backend=backend)
-    if scheduler is not None:
-        spec = replace(spec, scheduler=scheduler, backend="dask")
+    spec = with_overrides(spec, workers, backend, scheduler)
     total = study_size(spec)
     path = Path(results) / spec.name
-    # the backend first: a scheduler that cannot be reached leaves no directory behind
-    runner = make_backend(spec.backend, spec.workers, spec.scheduler, **(dask_options or {}))
-    store = ResultStore(path)
-    try:
-        store.__enter__()
-    except BaseException:
-        runner.abort()
-        raise
-    try:
-        for line in store.repairs:
-            echo(line)
-        try:
-            _check_identity(store, spec, spec_path, echo)
-        except BaseException:
-            runner.abort()
-            raise
+    with open_results(path, spec, echo, dask_options) as (store, runner):
+        check_identity(store, spec_identity(spec), _study_meta(spec), echo,
+                       wanted=lambda: {c.geometry_id for c in iter_candidates(spec)})
         stored = store.ids
         redo = store.failed_ids(RETRY_KINDS[retry]) if retry else set()
         report = RunReport(spec.name, path, total, 0, spec_path=spec_path)
@@ -266,9 +289,7 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
                 if not wanted:
                     continue
                 if wanted[0].invalid is not None:
-                    invalid_rows.extend({**identity(x, spec.name), **failure("invalid", x.invalid),
-                                         "elapsed_s": 0.0, "version": cuspcore.__version__}
-                                        for x in wanted)
+                    invalid_rows.extend(invalid_row(x, spec.name) for x in wanted)
                     continue
                 todo[wanted[0].geometry_id] = wanted
                 yield Task(wanted[0].geometry_id, wanted[0].values,
@@ -293,8 +314,6 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
         report.retried = len(redo)
         report.by_status = store.status_counts()
         report.best_max_cusps = store.best_max_cusps()
-    finally:
-        store.__exit__()
     report.wall_s = time.monotonic() - t0
     return report
 

@@ -39,6 +39,8 @@ from decimal import Decimal, InvalidOperation
 from fractions import Fraction
 from pathlib import Path
 
+from .searchspec import SearchSpec, parse_search
+
 __all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",
            "FIELDS", "SAMPLERS", "BACKENDS"]
 
@@ -50,7 +52,7 @@ MAX_DECIMALS = 12
 MAX_GEOMETRIES = 1_000_000
 
 _TOP_KEYS = {"name", "description", "sampler", "seed", "n", "decimals", "sigma", "timeout",
-             "workers", "backend", "scheduler", "batch_size", "params", "constraints"}
+             "workers", "backend", "scheduler", "batch_size", "params", "constraints", "search"}
 _PARAM_KEYS = {"value", "range", "values", "steps"}
 _CONSTRAINT_KEYS = {"platform_triangle", "min_base_area", "min_platform_area"}
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
@@ -106,6 +108,7 @@ class StudySpec:
     constraints: Constraints = field(default_factory=Constraints)
     description: str = ""
     source: str = ""          # the path it came from, for messages
+    search: SearchSpec | None = None     # the [search] table (explore search)
 
     @property
     def varying(self) -> list[ParamSpec]:
@@ -288,7 +291,7 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
             raise StudySpecError(f"n: a study needs at least one geometry, got n = {n}")
         if n > MAX_GEOMETRIES:
             raise StudySpecError(f"n: at most {MAX_GEOMETRIES} geometries, got {n}")
-    elif sampler != "grid":
+    elif sampler != "grid" and "search" not in data:
         raise StudySpecError(f"n: required for the {sampler} sampler (number of geometries)")
     sigmas = _sigmas(data.get("sigma", 1))
     if n is not None and sampler != "grid" and n % len(sigmas):
@@ -313,10 +316,13 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
     if not isinstance(description, str):
         raise StudySpecError("description: expected a string")
     constraints = _constraints(data.get("constraints", {}))
+    search = (parse_search(data["search"], StudySpecError, _exact, FIELDS)
+              if "search" in data else None)
     spec = StudySpec(name=name, params=params, sampler=sampler, seed=seed, n=n,
                      decimals=decimals, sigmas=sigmas, timeout=float(timeout), workers=workers,
                      backend=backend, scheduler=scheduler, batch_size=batch_size,
-                     constraints=constraints, description=description, source=source)
+                     constraints=constraints, description=description, source=source,
+                     search=search)
     if sampler == "grid" and n is None and any(p.kind == "range" and p.steps is None
                                                for p in spec.varying):
         p = next(p for p in spec.varying if p.kind == "range" and p.steps is None)

@@ -388,10 +388,8 @@ class ResultStore:
                              "current spec") from None
 
     def write_meta(self, meta: dict):
-        """``_study.json`` (spec and versions of the first run), atomically, once."""
+        """``_study.json`` (the study's identity, spec and versions), atomically."""
         target = self.path / "_study.json"
-        if target.exists():
-            return
         tmp = self.path / STAGING / f"{uuid.uuid4().hex}.json"
         with open(tmp, "w") as fh:
             json.dump(meta, fh, indent=2)
