@@ -6,7 +6,7 @@ import threading
 from contextlib import contextmanager
 from decimal import Decimal, InvalidOperation
 from fractions import Fraction
-from math import floor, isqrt
+from math import floor, isqrt, lcm
 
 import flint
 
@@ -29,34 +29,152 @@ def arb_precision(bits: int):
             flint.ctx.prec = old
 
 
+# The input size of the certified pipeline (issue 9, item 7; the measurements are in the README,
+# "Input size", from bench/bench_input_size.py).  msolve's time grows with the digits of the
+# design written as integers over one common denominator (scaling does not change the robot):
+# the paper's robot ~2 s single-threaded, 28-digit values (at the limit) ~24 s, 50 digits
+# 72-81 s, six unrelated 15-digit denominators 55-131 s.  At the limit msolve's input has
+# integers of ~12 x 30 digits, far below Python's 4300-digit str(int) limit, and no float of a
+# value or of a DV point can overflow.
+MAX_DIGITS = 30
+LIMIT = 10 ** MAX_DIGITS
+MAX_TEXT = 1000          # characters; longer text is refused before it is read
+_LOG10_2 = 0.30102999566398120
+
+
+def digits(n: int) -> int:
+    """Number of decimal digits of |n| (1 for 0), without str() (which refuses > 4300 digits)."""
+    n = abs(n)
+    if n < 10:
+        return 1
+    d = max(1, int(n.bit_length() * _LOG10_2))
+    while 10 ** d > n:
+        d -= 1
+    while 10 ** (d + 1) <= n:
+        d += 1
+    return d + 1
+
+
+def _shown(value) -> str:
+    """The value as the message shows it: the text given (cut when long), never a huge int."""
+    if isinstance(value, Decimal):
+        value = str(value)
+    if isinstance(value, Fraction) and max(abs(value.numerator), value.denominator) < 10 ** 40:
+        value = to_str(value)
+    if isinstance(value, str):
+        text = value.strip()
+        return repr(text) if len(text) <= 40 else f"{text[:24]!r}... ({len(text)} characters)"
+    if isinstance(value, int) and abs(value) < 10 ** 40:
+        return str(value)
+    return f"the {type(value).__name__} given"
+
+
+def _too_large(field: str, value, why: str, error):
+    return error(f"{field}: {_shown(value)} exceeds the input size of the certified pipeline: "
+                 f"{why}, the limit is 10^{MAX_DIGITS} for the numerator and the denominator "
+                 f"(any decimal of up to {MAX_DIGITS} digits is accepted; the computing time "
+                 "grows with the digits)")
+
+
+def check_size(q: Fraction, field: str, value=None, error=ValueError) -> Fraction:
+    """``q`` itself if its numerator and denominator are at most ``LIMIT`` in absolute value,
+    else ``error`` naming ``field``."""
+    for part, n in (("numerator", q.numerator), ("denominator", q.denominator)):
+        if abs(n) > LIMIT:
+            raise _too_large(field, q if value is None else value,
+                             f"its {part} has {digits(n)} digits", error)
+    return q
+
+
+def common_heights(values):
+    """For (field, Fraction) pairs in order, yield (field, height) after each: the height is the
+    largest of the values' least common denominator L and of the integers |v| L so far.
+
+    A design is a robot up to scale, and its cost is that of these integers.  Decimals share
+    their denominators (powers of ten), so values that each pass ``check_size`` usually pass
+    together too; unrelated denominators multiply (six 15-digit ones make a design of up to 90
+    digits), and so do extreme ratios (a value 10^30 times another)."""
+    den, big = 1, 0
+    for field, q in values:
+        new = lcm(den, q.denominator)
+        big = max(big * (new // den), abs(q.numerator) * (new // q.denominator))
+        den = new
+        yield field, max(den, big)
+
+
+def check_common_size(values, error=ValueError) -> None:
+    """Refuse (field, Fraction) pairs whose common height (``common_heights``) exceeds ``LIMIT``;
+    the error names the first field at which it does."""
+    values = list(values)
+    for i, (field, height) in enumerate(common_heights(values)):
+        if height > LIMIT:
+            names = ", ".join(f for f, _ in values[:i + 1])
+            raise error(f"{field}: {_shown(to_str(values[i][1]))} takes the design beyond the "
+                        f"input size of the certified pipeline: {names} written as integers over "
+                        f"their common denominator need {digits(height)} digits, the limit is "
+                        f"10^{MAX_DIGITS} (the computing time grows with these digits; a robot "
+                        "does not change when all its lengths are scaled: give values with "
+                        "fewer decimals or a common denominator)")
+
+
+def _decimal(d: Decimal, field: str, value, error) -> Fraction:
+    """A finite Decimal as a Fraction, refused by its digits and exponent before any big
+    integer is built (Decimal('1e5000') is cheap, its Fraction is not)."""
+    _, digs, exp = d.as_tuple()
+    while len(digs) > 1 and digs[-1] == 0:          # trailing zeros belong to the exponent
+        digs, exp = digs[:-1], exp + 1
+    if digs == (0,):
+        return Fraction(0)
+    n = len(digs)
+    if exp >= 0 and n + exp - 1 > MAX_DIGITS:        # the integer is at least 10^(n+exp-1)
+        raise _too_large(field, value, f"its numerator has {n + exp} digits", error)
+    # m / 10^k (m not divisible by 10) in lowest terms is (m/g) / (10^k/g), g = 2^a or 5^b;
+    # the denominator is >= 5^a or 2^b, so both parts <= 10^D need a, b <= D / log10(2), hence
+    # n, k <= D + b log10(5) < 3.4 D: beyond 4 D the value is refused without being built
+    if exp < 0 and max(n, -exp) > 4 * MAX_DIGITS:
+        why = f"it has {n} significant digits" if n >= -exp else f"it has {-exp} decimal places"
+        raise _too_large(field, value, why, error)
+    return check_size(Fraction(d), field, value, error)
+
+
 def parse_rational(value, field: str, error=ValueError) -> Fraction:
     """``value`` (str like '15.91', '-3/7', '1e-2'; int; Fraction; Decimal) as an exact Fraction.
 
-    Floats are refused: their binary value is almost never the decimal the user meant."""
-    if isinstance(value, bool) or isinstance(value, float):
+    Guarantees: never goes through a float (floats are refused: their binary value is almost
+    never the decimal the user meant); the result's numerator and denominator are at most
+    ``LIMIT`` = 10^30 in absolute value (larger inputs are refused by their size before being
+    converted, so that '1e5000' never becomes a 5000-digit integer).  Errors are ``error``
+    with a message starting with ``field``."""
+    if isinstance(value, bool):
+        raise error(f"{field}: expected a number, got {value!r}")
+    if isinstance(value, float):
         raise error(f"{field}: give an exact number (a string such as '15.91' or an int), "
                     f"not a float {value!r}")
     if isinstance(value, (int, Fraction)):
-        return Fraction(value)
+        return check_size(Fraction(value), field, value, error)
     if isinstance(value, Decimal):
         if not value.is_finite():
             raise error(f"{field}: {value} is not a finite number")
-        return Fraction(value)
+        return _decimal(value, field, value, error)
     if isinstance(value, str):
         text = value.strip()
+        if len(text) > MAX_TEXT:
+            raise _too_large(field, value, f"it is written with {len(text)} characters", error)
         try:
             if "/" in text:
                 num, den = text.split("/")
-                result = Fraction(int(num), int(den))
+                # at most MAX_TEXT digits: far below int()'s 4300-digit limit
+                exact = Fraction(int(num), int(den))
             else:
-                d = Decimal(text)
-                if not d.is_finite():
+                exact = Decimal(text)
+                if not exact.is_finite():
                     raise InvalidOperation
-                result = Fraction(d)
         except (ValueError, ZeroDivisionError, InvalidOperation):
-            raise error(f"{field}: {value!r} is not a number (expected e.g. 15.91 or 3/7)") from None
-        return result
-    raise error(f"{field}: unsupported type {type(value).__name__}")
+            raise error(f"{field}: {_shown(value)} is not a number (expected e.g. 15.91 or 3/7)") from None
+        if isinstance(exact, Decimal):
+            return _decimal(exact, field, value, error)
+        return check_size(exact, field, value, error)
+    raise error(f"{field}: expected a number, got {type(value).__name__}")
 
 
 def to_str(q: Fraction) -> str:
@@ -71,8 +189,11 @@ def to_str(q: Fraction) -> str:
     while den % 5 == 0:
         den //= 5
         fives += 1
-    if den == 1 and max(twos, fives) <= 40:
-        return format(Decimal(q.numerator) / Decimal(q.denominator), "f")
+    places = max(twos, fives)
+    if den == 1 and places <= 40:
+        # integers only: Decimal division would round to its 28-digit context
+        text = str(abs(q.numerator) * 10 ** places // q.denominator).rjust(places + 1, "0")
+        return f"{'-' if q < 0 else ''}{text[:-places]}.{text[-places:]}"
     return f"{q.numerator}/{q.denominator}"
 
 

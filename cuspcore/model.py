@@ -17,7 +17,7 @@ from typing import ClassVar
 
 import flint
 
-from .exact import parse_rational, to_str
+from .exact import check_common_size, parse_rational, to_str
 
 __all__ = ["GeometryError", "Geometry", "PAPER_ROBOT", "VARIABLES", "PoseEquations"]
 
@@ -37,7 +37,9 @@ def _q(v: Fraction) -> flint.fmpq:
 class Geometry:
     """A 3-RPR design, exact: A1=(0,0), A2=(A2x,0), A3=(A3x,A3y), platform sides d1=|B1B2|,
     d2=|B2B3|, d3=|B3B1|, orientation sigma (+1: B3 left of B1->B2).  Values are Fractions;
-    construction parses strings exactly and validates (raises ``GeometryError``)."""
+    construction parses strings exactly and validates (raises ``GeometryError``), the input
+    size limit of ``cuspcore.exact`` included (each value, and the six over their common
+    denominator, at most 10^30)."""
     A2x: Fraction
     A3x: Fraction
     A3y: Fraction
@@ -51,6 +53,8 @@ class Geometry:
     def __post_init__(self):
         for name in self.FIELDS:
             object.__setattr__(self, name, parse_rational(getattr(self, name), name, GeometryError))
+        # the input size limit of cuspcore.exact, for the six values together
+        check_common_size(((f, getattr(self, f)) for f in self.FIELDS), GeometryError)
         if self.sigma not in (1, -1) or isinstance(self.sigma, bool):
             raise GeometryError(f"sigma: must be +1 or -1, got {self.sigma!r}")
         for name in ("A2x", "d1", "d2", "d3"):
@@ -100,7 +104,14 @@ class Geometry:
         k = parse_rational(k, "k", GeometryError)
         if k <= 0:
             raise GeometryError(f"k: scale factor must be positive, got {to_str(k)}")
-        return replace(self, **{f: getattr(self, f) * k for f in self.FIELDS})
+        # Not through the constructor: scaling by k > 0 keeps every condition it checks, and
+        # the result may pass the input size limit by k's digits (verify scales every accepted
+        # design by 2 and 3/2)
+        out = object.__new__(Geometry)
+        for f in self.FIELDS:
+            object.__setattr__(out, f, getattr(self, f) * k)
+        object.__setattr__(out, "sigma", self.sigma)
+        return out
 
     # -- views -------------------------------------------------------------------------
     def as_strings(self) -> dict:
