@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
+from pathlib import Path
 
 from .counting import analyze
 from .cusp import cusps
@@ -14,10 +17,72 @@ from .model import PAPER_ROBOT, Geometry
 ROBOTS = {"paper": PAPER_ROBOT}
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit status 2
-        print(f"{self.prog}: error: {message}", file=sys.stderr)
-        raise SystemExit(2)
+class OneLineParser(argparse.ArgumentParser):
+    """The argument parser of both CLIs (``cuspcore`` and ``explore``): a usage error is one
+    line on stderr, ``PROG: error: MESSAGE (see PROG [SUB] --help)``, and exit status 2."""
+
+    def error(self, message):
+        prog = self.prog.split()[0]
+        message = " ".join(str(message).split())
+        self.exit(2, f"{prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+MAX_WORKERS = 256      # msolve threads; measured: -t 4096 hangs, -t 100000 crashes
+
+
+def workers_count(text: str) -> int:
+    """argparse type: a number of msolve processes/threads, 1 to MAX_WORKERS."""
+    value = positive_int(text)
+    if value > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(f"at most {MAX_WORKERS} (msolve threads beyond the "
+                                         f"cores only slow it down), got {value}")
+    return value
+
+
+def positive_seconds(text: str) -> float:
+    """argparse type: a finite number of seconds > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
+
+
+def plot_file(text: str) -> Path:
+    """argparse type: a file matplotlib can write, checked before anything is computed (its
+    directory exists and is writable, its extension is a format matplotlib knows)."""
+    path = Path(text)
+    try:
+        from matplotlib.backend_bases import FigureCanvasBase
+    except ImportError:
+        raise argparse.ArgumentTypeError("plots need matplotlib "
+                                         "(pip install 'cusp-explorer[plot]')") from None
+    formats = FigureCanvasBase.get_supported_filetypes()
+    ext = path.suffix.lower().lstrip(".")
+    if ext not in formats:
+        raise argparse.ArgumentTypeError(f"{text}: the extension must name an image format "
+                                         f"({', '.join('.' + f for f in sorted(formats))})")
+    folder = path.parent
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no such directory {str(folder)!r}")
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a directory")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{text}: not writable")
+    return path
 
 
 def _geometry_args(p: argparse.ArgumentParser) -> None:
@@ -135,24 +200,27 @@ def _cmd_cusps(ns) -> int:
 
 def _cmd_verify(ns) -> int:
     from .verify import verify
-    report = verify(geometry_from_args(ns), workers=ns.workers or 1)
+    report = verify(geometry_from_args(ns), workers=ns.workers or 1, timeout=ns.timeout)
     print(report.table())
     return 0 if report.ok else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="cuspcore", description="Certified cusp points of 3-RPR manipulators")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    parser = OneLineParser(prog="cuspcore", description="Certified cusp points of 3-RPR manipulators")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for name, fn, help_ in (("analyze", _cmd_analyze, "DV points and cusp count per interval"),
                             ("cusps", _cmd_cusps, "cusp configurations of one slice rho1"),
                             ("verify", _cmd_verify, "independent checks of the pipeline")):
         p = sub.add_parser(name, help=help_)
         _geometry_args(p)
-        p.add_argument("--workers", type=int, default=None, help="msolve processes/threads")
-        p.add_argument("--timeout", type=float, default=None, help="seconds per msolve call")
+        p.add_argument("--workers", type=workers_count, default=None,
+                       help=f"msolve processes/threads (1 to {MAX_WORKERS})")
+        p.add_argument("--timeout", type=positive_seconds, default=None,
+                       help="seconds per msolve call")
         if name != "verify":
             p.add_argument("--format", choices=("table", "json"), default="table")
-            p.add_argument("--plot", metavar="FILE.png", help="also save a plot (needs matplotlib)")
+            p.add_argument("--plot", metavar="FILE.png", type=plot_file,
+                           help="also save a plot (needs matplotlib)")
         if name == "analyze":
             p.add_argument("--details", action="store_true",
                            help="also P_sing's total degree and Q(rho1,t1)'s degree/irreducibility")

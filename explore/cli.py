@@ -11,33 +11,20 @@ import json
 import sys
 from pathlib import Path
 
+from cuspcore.cli import OneLineParser
+from cuspcore.cli import positive_int as _positive
+
 __all__ = ["main"]
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):            # one line, exit status 2
-        self.exit(2, f"explore: error: {message} (see explore {self.prog.split()[-1]} --help)\n"
-                  if " " in self.prog else f"explore: error: {message} (see explore --help)\n")
 
 
 class BadInput(Exception):
     """Reported as one line with exit status 2."""
 
 
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
-
-
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="explore", description="Design-space studies of 3-RPR manipulators "
-                "(certified cusp counts by cuspcore).")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    p = OneLineParser(prog="explore", description="Design-space studies of 3-RPR manipulators "
+                      "(certified cusp counts by cuspcore).")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     r = sub.add_parser("run", help="run or resume a study (TOML spec)")
     r.add_argument("spec", help="study file, e.g. studies/quickstart.toml")
     r.add_argument("--workers", type=_positive, help="parallel analyses (default: the spec's, 2)")
