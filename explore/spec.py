@@ -3,6 +3,8 @@
 Validation is strict and happens before any computation: an unknown key, an empty range, a
 parameter that cannot be sampled, impossible constraints or a study with zero geometries raise
 ``StudySpecError`` whose message starts with the offending key (e.g. ``params.d1.range: ...``).
+Numbers follow cuspcore's rules (``cuspcore.exact.parse_rational``: exact, within its input size
+limit), and every design the spec can sample must pass ``cuspcore.Geometry``'s limit too.
 
 Example::
 
@@ -35,14 +37,16 @@ import math
 import re
 import tomllib
 from dataclasses import dataclass, field
-from decimal import Decimal, InvalidOperation
 from fractions import Fraction
 from pathlib import Path
+
+from cuspcore import Geometry
+from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
 
 __all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",
            "FIELDS", "SAMPLERS", "BACKENDS"]
 
-FIELDS = ("A2x", "A3x", "A3y", "d1", "d2", "d3")
+FIELDS = Geometry.FIELDS
 LENGTHS = ("A2x", "d1", "d2", "d3")          # must be positive
 SAMPLERS = ("random", "sobol", "latin", "grid")
 BACKENDS = ("joblib", "dask")
@@ -53,7 +57,7 @@ _TOP_KEYS = {"name", "description", "sampler", "seed", "n", "decimals", "sigma",
              "workers", "backend", "scheduler", "batch_size", "params", "constraints"}
 _PARAM_KEYS = {"value", "range", "values", "steps"}
 _CONSTRAINT_KEYS = {"platform_triangle", "min_base_area", "min_platform_area"}
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
 
 
 class StudySpecError(ValueError):
@@ -114,29 +118,14 @@ class StudySpec:
 
 
 def _exact(value, key: str) -> Fraction:
-    """A TOML number or string as an exact Fraction.  TOML floats are read through their
-    shortest repr, which is the decimal the user typed (15.91 -> '15.91')."""
-    if isinstance(value, bool):
-        raise StudySpecError(f"{key}: expected a number, got {value!r}")
-    if isinstance(value, int):
-        return Fraction(value)
+    """A TOML number or string as an exact Fraction, by cuspcore's rule (and its input size
+    limit).  TOML floats are read through their shortest repr, which is the decimal the user
+    typed (15.91 -> '15.91')."""
     if isinstance(value, float):
         if not math.isfinite(value):
             raise StudySpecError(f"{key}: {value!r} is not a finite number")
-        return Fraction(Decimal(repr(value)))
-    if isinstance(value, str):
-        text = value.strip()
-        try:
-            if "/" in text:
-                num, den = text.split("/")
-                return Fraction(int(num), int(den))
-            d = Decimal(text)
-            if not d.is_finite():
-                raise InvalidOperation
-            return Fraction(d)
-        except (ValueError, ZeroDivisionError, InvalidOperation):
-            raise StudySpecError(f"{key}: {value!r} is not a number (e.g. 15.91 or \"3/7\")") from None
-    raise StudySpecError(f"{key}: expected a number, got {type(value).__name__}")
+        value = repr(value)
+    return parse_rational(value, key, StudySpecError)
 
 
 def _int(value, key: str, lo: int, hi: int | None = None) -> int:
@@ -160,7 +149,7 @@ def _param(name: str, raw) -> ParamSpec:
     if not isinstance(raw, dict):
         if isinstance(raw, list):
             raise StudySpecError(f"{key}: a bare list is ambiguous; write {{ range = [lo, hi] }} "
-                                 "or {{ values = [...] }}")
+                                 "or { values = [...] }")
         p = ParamSpec(name, value=_exact(raw, key))
     else:
         _unknown(raw, _PARAM_KEYS, key)
@@ -198,8 +187,34 @@ def _param(name: str, raw) -> ParamSpec:
                     else min(p.values))
         if smallest <= 0:
             raise StudySpecError(f"{key}: {name} is a length and must be > 0 "
-                                 f"(got {float(smallest):g})")
+                                 f"(got {to_str(smallest)})")
     return p
+
+
+def _check_size(params: dict[str, ParamSpec], decimals: int) -> None:
+    """Every design the study can sample passes cuspcore's input size limit (its six values as
+    integers over their common denominator at most 10^30): checked before sampling, on the
+    largest values and denominators each parameter can take."""
+    scale = 10 ** decimals
+    worst = []                      # (field, key, value)
+    for f in FIELDS:
+        p = params[f]
+        if p.kind == "fixed":
+            worst.append((f, f"params.{f}", p.value))
+        elif p.kind == "values":
+            worst += [(f, f"params.{f}.values", v) for v in p.values]
+        else:
+            top = max(abs(math.ceil(p.range[0] * scale)), abs(math.floor(p.range[1] * scale)))
+            worst += [(f, f"params.{f}.range", Fraction(1, scale)),
+                      (f, f"params.{f}.range", Fraction(top, scale))]
+    for i, (key, height) in enumerate(common_heights([(k, v) for _, k, v in worst])):
+        if height > LIMIT:
+            names = ", ".join(dict.fromkeys(f for f, _, _ in worst[:i + 1]))
+            why = f" sampled with decimals = {decimals}" if key.endswith(".range") else ""
+            raise StudySpecError(f"{key}: designs{why} would exceed the input size of the "
+                                 f"certified pipeline: {names} written as integers over a common "
+                                 f"denominator need up to {digits(height)} digits, the limit is "
+                                 f"10^{MAX_DIGITS} (the computing time grows with these digits)")
 
 
 def _sigmas(raw) -> tuple[int, ...]:
@@ -266,7 +281,8 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
     _unknown(data, _TOP_KEYS, "")
     name = data.get("name")
     if not isinstance(name, str) or not _NAME.match(name):
-        raise StudySpecError(f"name: required, letters, digits, '_', '-' or '.' (got {name!r})")
+        raise StudySpecError(f"name: required, a letter then letters, digits, '_', '-' or '.' "
+                             f"(got {name!r})")
     raw_params = data.get("params")
     if not isinstance(raw_params, dict):
         raise StudySpecError("params: required table with A2x, A3x, A3y, d1, d2, d3")
@@ -295,6 +311,7 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
         raise StudySpecError(f"n: with sigma = \"both\" each design is run in both orientations, "
                              f"so n must be even (got {n})")
     decimals = _int(data.get("decimals", 2), "decimals", 0, MAX_DECIMALS)
+    _check_size(params, decimals)
     timeout = data.get("timeout", 300)
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0 \
             or not math.isfinite(timeout):
@@ -330,9 +347,12 @@ def load_spec(path) -> StudySpec:
     """Read and validate a study TOML file (raises ``StudySpecError``, also for I/O and syntax)."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise StudySpecError(f"{path}: cannot read the study file ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise StudySpecError(f"{path}: not a UTF-8 text file (byte {exc.start} is "
+                             f"{exc.object[exc.start]:#04x}); a study is a TOML file") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
