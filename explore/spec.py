@@ -43,6 +43,7 @@ from pathlib import Path
 from cuspcore import Geometry
 from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
 
+from .backends import BACKENDS
 from .searchspec import SearchSpec, parse_search
 
 __all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",
@@ -51,7 +52,6 @@ __all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec
 FIELDS = Geometry.FIELDS
 LENGTHS = ("A2x", "d1", "d2", "d3")          # must be positive
 SAMPLERS = ("random", "sobol", "latin", "grid")
-from .backends import BACKENDS  # noqa: E402 - one list of backends
 MAX_DECIMALS = 12
 MAX_GEOMETRIES = 1_000_000
 
