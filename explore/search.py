@@ -94,16 +94,29 @@ def default_storage(path: Path) -> str:
 
 def _optuna_study(spec: StudySpec, storage: str, space: SearchSpace) -> optuna.Study:
     s = spec.search
-    rdb = optuna.storages.RDBStorage(storage, engine_kwargs=(
-        {"connect_args": {"timeout": 60}} if storage.startswith("sqlite") else {}))
-    study = optuna.create_study(study_name=spec.name, storage=rdb, direction="maximize",
-                                load_if_exists=True,
-                                sampler=optuna.samplers.RandomSampler(seed=s.seed))
+    kwargs = {"connect_args": {"timeout": 60}} if storage.startswith("sqlite") else {}
+    study = _racing(lambda: optuna.create_study(
+        study_name=spec.name, storage=optuna.storages.RDBStorage(storage, engine_kwargs=kwargs),
+        direction="maximize", load_if_exists=True,
+        sampler=optuna.samplers.RandomSampler(seed=s.seed)))
     # a resumed run must not replay the proposals of the first one: the seed moves on
     seed = (s.seed + len(study.get_trials(deepcopy=False))) % 2 ** 32
     study.sampler = make_sampler(s.strategy, space, seed=seed, startup=s.startup,
                                  step=s.step, patience=s.patience)
     return study
+
+
+def _racing(make, attempts: int = 10):
+    """``make()``, retried while another process is creating the same database schema (two
+    searches started together on a new storage race to create its tables)."""
+    import sqlalchemy
+    for i in range(attempts):
+        try:
+            return make()
+        except sqlalchemy.exc.DBAPIError:
+            if i == attempts - 1:
+                raise
+            time.sleep(0.5 + i)
 
 
 class _Search:
@@ -117,7 +130,7 @@ class _Search:
         self.space = SearchSpace(spec)
         self.strategy = spec.search.strategy
         self.study = _optuna_study(spec, storage, self.space)
-        self.claims = Claims(storage, spec.name)
+        self.claims = _racing(lambda: Claims(storage, spec.name))
         self.rows = {r["geometry_id"]: r for r in scan(store.path).rows}   # verified
         self.index = max((r["sample_index"] for r in self.rows.values()), default=-1) + 1
         self.pending: dict[str, tuple] = {}      # task key -> (trial or None, candidates)
