@@ -1,12 +1,13 @@
-"""`cuspcore` command line: analyze, cusps, verify.  Thin: parsing and printing only."""
+"""`cuspcore` command line: analyze, cusps, verify, plot.  Thin: parsing and printing only."""
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from pathlib import Path
 
 from .counting import analyze
-from .cusp import cusps
+from .cusp import cusps, parse_rho1
 from .errors import CertificationError, GeometryError, MsolveError
 from .exact import to_str
 from .model import PAPER_ROBOT, Geometry
@@ -110,8 +111,8 @@ def _cmd_analyze(ns) -> int:
     else:
         print(analysis_table(a, details))
     if ns.plot:
-        from .plots import plot_counts
-        plot_counts(a).figure.savefig(ns.plot, dpi=150, bbox_inches="tight")
+        from .plots import counts_figure
+        counts_figure(a).savefig(ns.plot, dpi=150)
     return 0
 
 
@@ -128,8 +129,8 @@ def _cmd_cusps(ns) -> int:
     else:
         print(cusps_table(g, ns.rho1, points))
     if ns.plot:
-        from .plots import plot_cusps
-        plot_cusps(points, rho1=ns.rho1).figure.savefig(ns.plot, dpi=150, bbox_inches="tight")
+        from .plots import plot_slice
+        plot_slice(g, ns.rho1, points=points).figure.savefig(ns.plot, dpi=150)
     return 0
 
 
@@ -138,6 +139,64 @@ def _cmd_verify(ns) -> int:
     report = verify(geometry_from_args(ns), workers=ns.workers or 1)
     print(report.table())
     return 0 if report.ok else 1
+
+
+PLOT_FORMATS = (".png", ".svg")
+
+
+def _output_file(text: str) -> Path:
+    """-o FILE: .png or .svg, in a directory that exists (checked before any computation)."""
+    path = Path(text)
+    if path.suffix.lower() not in PLOT_FORMATS:
+        raise argparse.ArgumentTypeError(f"{text!r}: unknown extension {path.suffix or '(none)'!r}"
+                                         " (give FILE.png or FILE.svg)")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r}: directory {str(path.parent)!r} does not exist")
+    return path
+
+
+def _rho1_arg(text: str) -> str:
+    try:
+        parse_rho1(text)
+    except GeometryError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _cmd_plot(ns) -> int:
+    from . import plots
+    g = geometry_from_args(ns)
+    if ns.figure == "slice":
+        fig = plots.plot_slice(g, ns.rho1).figure
+    elif ns.figure == "counts":
+        fig = plots.counts_figure(analyze(g, workers=ns.workers, timeout=ns.timeout))
+    else:
+        fig = plots.plot_curve(g, workers=ns.workers or 1, timeout=ns.timeout).figure
+    fig.savefig(ns.output, dpi=150)
+    print(ns.output)
+    return 0
+
+
+def _add_plot_command(sub) -> None:
+    """``cuspcore plot slice|counts|curve GEOMETRY -o FILE.png|svg``."""
+    p = sub.add_parser("plot", help="figures: a slice's singular curve and cusps, the count "
+                                    "ladder, the cusp curve (PNG or SVG)")
+    figures = p.add_subparsers(dest="figure", required=True, parser_class=_Parser)
+    for name, help_ in (("slice", "singular curve of the slice rho1 in the (rho2, rho3) plane "
+                                  "with its certified cusps"),
+                        ("counts", "the number of cusps against rho1 (Table 3, drawn)"),
+                        ("curve", "the cusp curve in joint space (3-D), traced from certified "
+                                  "slices")):
+        f = figures.add_parser(name, help=help_)
+        _geometry_args(f)
+        f.add_argument("-o", "--output", required=True, type=_output_file, metavar="FILE",
+                       help="output file, .png or .svg")
+        f.add_argument("--workers", type=int, default=None, help="msolve processes/threads")
+        f.add_argument("--timeout", type=float, default=None, help="seconds per msolve call")
+        if name == "slice":
+            f.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
+                           help="leg length rho1 > 0 (exact)")
+        f.set_defaults(func=_cmd_plot)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -159,6 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "cusps":
             p.add_argument("--rho1", metavar="Q", help="leg length rho1 > 0 (exact)")
         p.set_defaults(func=fn)
+    _add_plot_command(sub)
     return parser
 
 

@@ -1,4 +1,4 @@
-"""The ``explore`` command: run | top | summary | verify.
+"""The ``explore`` command: run | top | summary | verify | report.
 
 Exit status: 0 success; 1 a verification failed or an I/O error; 2 bad input (one line on stderr, starting
 with ``explore: error:``); 130 interrupted (rows already computed are stored: run again to
@@ -65,7 +65,28 @@ def _parser() -> argparse.ArgumentParser:
                    help="rows checked in parallel (default 2; 1: in this process)")
     v.add_argument("--no-compare", action="store_true",
                    help="skip comparing each stored row with a fresh cuspcore.analyze")
+    rp = sub.add_parser("report", help="one self-contained HTML report of a study (figures "
+                                       "embedded; opens from disk)")
+    rp.add_argument("results", help="a study's dataset, e.g. results/quickstart")
+    rp.add_argument("-o", "--output", metavar="DIR",
+                    help="directory of NAME-report.html (default: the results directory)")
+    rp.add_argument("--top", type=_positive, default=10, metavar="N",
+                    help="designs in the top table (default 10)")
+    rp.add_argument("--figures", type=_non_negative, default=3, metavar="K",
+                    help="top designs re-analysed (certified) and drawn (default 3)")
+    rp.add_argument("--workers", type=_positive, default=None,
+                    help="msolve processes per re-analysis (default: the cores)")
     return p
+
+
+def _non_negative(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
+    return v
 
 
 def _load(path: str):
@@ -147,6 +168,17 @@ def cmd_verify(a) -> int:
     return 1 if failures else 0
 
 
+def cmd_report(a) -> int:
+    from .report import write_report
+    _load(a.results)                 # bad input is reported before any figure is drawn
+    if a.output is not None and Path(a.output).exists() and not Path(a.output).is_dir():
+        raise BadInput(f"-o: {a.output} exists and is not a directory")
+    path = write_report(a.results, a.output, n_top=a.top, n_figures=a.figures,
+                        workers=a.workers)
+    print(path)
+    return 0
+
+
 def main(argv=None) -> int:
     """Entry point of the ``explore`` console script; returns the exit status."""
     args = _parser().parse_args(argv)
@@ -156,7 +188,7 @@ def main(argv=None) -> int:
     from .store import StoreBusy
     try:
         return {"run": cmd_run, "top": cmd_top, "summary": cmd_summary,
-                "verify": cmd_verify}[args.command](args)
+                "verify": cmd_verify, "report": cmd_report}[args.command](args)
     except (BadInput, StudySpecError, ResultsMismatch, StoreBusy, BackendError) as exc:
         print(f"explore: error: {exc}", file=sys.stderr)
         return 2
