@@ -3,10 +3,10 @@
     python3 bench/bench_report.py                      # runs a 20-geometry quickstart study first
     python3 bench/bench_report.py --source results/quickstart --rows 3000
 
-The dataset is synthesized from real rows: the rows of a small real study (ok and failed) are
-replicated with distinct geometry_ids and sample_index until there are ``--rows`` of them, and
-tagged with the search columns ``trial`` / ``strategy`` (so that the search section is drawn
-when ``explore.load`` returns them).  Figures printed:
+The dataset is synthesized from real rows: the rows of a small real study are replicated with
+distinct geometry_ids and sample_index until there are ``--rows`` of them, tagged with the
+search columns ``trial`` / ``strategy`` (the search section is drawn when the store's schema
+keeps them), and written through ``explore.store.ResultStore``.  Figures printed:
   report     the whole ``explore report`` process (load, summary, figures, the certified
              re-analysis and slice of the top 3 designs, HTML)
   baseline   cuspcore.analyze of the same 3 designs, in this process (the certified part)
@@ -27,13 +27,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-import pyarrow as pa  # noqa: E402
-import pyarrow.parquet as pq  # noqa: E402
-
 import explore  # noqa: E402
 from cuspcore import Geometry, analyze  # noqa: E402
 from explore.spec import FIELDS  # noqa: E402
-from explore.store import read_table  # noqa: E402
+from explore.store import ResultStore, read_table  # noqa: E402
 
 STRATEGIES = ("tpe", "cmaes", "local", "random")
 
@@ -44,26 +41,18 @@ def load_line(tag: str) -> str:
 
 
 def synthesize(source: Path, target: Path, rows: int) -> int:
-    """``rows`` copies of the source rows (cycled) with distinct ids, as one part file."""
-    table = read_table(source)
-    n = table.num_rows
-    reps = -(-rows // n)
-    tables = []
-    for k in range(reps):
-        t = table
-        ids = [f"{g}-{k:04d}" for g in t.column("geometry_id").to_pylist()]
-        t = t.set_column(t.schema.get_field_index("geometry_id"), "geometry_id",
-                         pa.array(ids, pa.string()))
-        idx = [k * n + i for i in range(n)]
-        t = t.set_column(t.schema.get_field_index("sample_index"), "sample_index",
-                         pa.array(idx, pa.int64()))
-        tables.append(t)
-    big = pa.concat_tables(tables).slice(0, rows)
-    big = big.append_column("trial", pa.array(range(rows), pa.int64()))
-    big = big.append_column("strategy", pa.array([STRATEGIES[i % 4] for i in range(rows)]))
-    target.mkdir(parents=True, exist_ok=True)
-    pq.write_table(big, target / "part-000000-0badc0de.parquet", compression="zstd")
-    return big.num_rows
+    """``rows`` copies of the source rows (cycled) with distinct ids and sample indices, tagged
+    with ``trial`` / ``strategy``, written through the store (one part file)."""
+    base = read_table(source).to_pylist()
+    out = []
+    for i in range(rows):
+        r = dict(base[i % len(base)])
+        r.update(geometry_id=f"{r['geometry_id']}-{i // len(base):04d}", sample_index=i,
+                 trial=i, strategy=STRATEGIES[i % 4])
+        out.append(r)
+    with ResultStore(target) as store:
+        store.write(out)
+    return len(out)
 
 
 def main() -> int:

@@ -45,25 +45,6 @@ def _geometry_line(g) -> str:
 
 # -- the slice -----------------------------------------------------------------------------------
 
-def _label_offsets(xy: np.ndarray, span: float) -> list[tuple[float, float]]:
-    """Offsets (points) for the cusp numbers: away from the nearest other cusp when it is
-    close, else away from the centre of all cusps."""
-    out = []
-    for i, p in enumerate(xy):
-        d = xy - p
-        dist = np.hypot(d[:, 0], d[:, 1])
-        dist[i] = np.inf
-        if len(xy) > 1 and dist.min() < 0.15 * span:
-            j = int(np.argmin(dist))
-            v = -(d[j] / max(dist[j], 1e-300))
-        else:
-            v = p - xy.mean(axis=0)
-            n = math.hypot(*v)
-            v = v / n if n > 0 else np.array([0.7, 0.7])
-        out.append((8 * v[0], 8 * v[1]))
-    return out
-
-
 def _clusters(xy: np.ndarray, radius: float) -> list[list[int]]:
     """Groups of at least two cusps linked by distances below ``radius`` (single linkage)."""
     parent = list(range(len(xy)))
@@ -100,13 +81,6 @@ def _free_slot(ax, points: np.ndarray, taken: list) -> tuple[float, float]:
     return min(_INSET_SLOTS, key=cost)
 
 
-def _annotate(ax, text, p, off, size):
-    ha = "left" if off[0] > 3 else "right" if off[0] < -3 else "center"
-    va = "bottom" if off[1] > 3 else "top" if off[1] < -3 else "center"
-    ax.annotate(text, p, xytext=off, textcoords="offset points", ha=ha, va=va, fontsize=size,
-                color=CUSP_COLOR, fontweight="bold", gid="cusp-number", zorder=4)
-
-
 def _draw_slice(ax, curve, xy, gid, marker_size):
     for i, line in enumerate(curve.joint):
         ax.plot(line[:, 0], line[:, 1], color=CURVE_COLOR, lw=1.1, gid="singular-curve",
@@ -136,34 +110,51 @@ def _zoom_plan(xy: np.ndarray, span: float, limit: int = 6) -> list[tuple[list[i
     return plan
 
 
-def _inward(ax, p, off):
-    """The offset ``off`` with its components turned inwards when ``p`` is near an edge of
-    the axes (a label there would be cut)."""
-    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-    fx, fy = (p[0] - x0) / (x1 - x0), (p[1] - y0) / (y1 - y0)
-    dx, dy = off
-    if (fx < 0.15 and dx < 0) or (fx > 0.85 and dx > 0):
-        dx = -dx
-    if (fy < 0.12 and dy < 0) or (fy > 0.88 and dy > 0):
-        dy = -dy
-    return dx, dy
+_DIRECTIONS = [(math.cos(a), math.sin(a)) for a in np.radians([45, 135, -45, -135, 0, 180, 90, -90])]
 
 
-def _number(ax, xy, members, window, groups):
-    """Numbers the cusps ``members`` on ``ax``; each of ``groups`` (label, cusps) gets one
-    label instead, naming its zoom panel."""
+def _number(ax, xy, members, groups, curve_xy):
+    """Numbers the cusps ``members`` on ``ax``; each of ``groups`` (label, cusps) gets one label
+    naming its zoom panel instead.  Each label goes, of 8 positions around its point, where it
+    covers the fewest labels already placed, markers and curve points, inside the axes."""
+    ax.apply_aspect()
+    T = ax.transData
+    px = ax.figure.dpi / 72.0                           # pixels per point
     grouped = {k for _, m in groups for k in m}
-    pts = xy[members]
-    offsets = _label_offsets(pts, window)
-    for i, k in enumerate(members):
-        if k not in grouped:
-            _annotate(ax, str(k + 1), pts[i], _inward(ax, pts[i], offsets[i]), 9)
-    centre = pts.mean(axis=0)
-    for label, m in groups:
-        c = xy[m].mean(axis=0)
-        out = c - centre
-        out = out / (np.hypot(*out) or 1.0)
-        _annotate(ax, f"{_name(m)} ({label})", c, _inward(ax, c, (11 * out[0], 11 * out[1])), 9)
+    items = [(str(k + 1), xy[k]) for k in members if k not in grouped]
+    items += [(f"{_name(m)} ({label})", xy[m].mean(axis=0)) for label, m in groups]
+    markers = T.transform(xy[members])
+    frame = ax.bbox.extents
+    line = T.transform(curve_xy)
+    inside = ((line[:, 0] > frame[0]) & (line[:, 0] < frame[2]) & (line[:, 1] > frame[1])
+              & (line[:, 1] < frame[3]))
+    line = line[inside]
+    placed = []
+    for text, p in items:
+        P = T.transform(p)
+        w, h, d = (5.8 * len(text) + 2) * px, 10 * px, 9 * px
+        best = None
+        for k, (cx, cy) in enumerate(_DIRECTIONS):
+            x, y = P[0] + d * cx, P[1] + d * cy
+            x0 = x if cx > 0.3 else x - w if cx < -0.3 else x - w / 2
+            y0 = y if cy > 0.3 else y - h if cy < -0.3 else y - h / 2
+            x1, y1 = x0 + w, y0 + h
+            r = 5 * px                                   # a marker's radius
+            cost = 0.01 * k
+            cost += 1000 * sum(x0 < b[2] and b[0] < x1 and y0 < b[3] and b[1] < y1 for b in placed)
+            cost += 100 * np.sum((markers[:, 0] > x0 - r) & (markers[:, 0] < x1 + r)
+                                 & (markers[:, 1] > y0 - r) & (markers[:, 1] < y1 + r))
+            cost += np.sum((line[:, 0] > x0) & (line[:, 0] < x1) & (line[:, 1] > y0)
+                           & (line[:, 1] < y1)) / max(1.0, len(line) / 2000)
+            cost += 1000 * (x0 < frame[0] or x1 > frame[2] or y0 < frame[1] or y1 > frame[3])
+            if best is None or cost < best[0]:
+                best = (cost, (cx, cy), (x0, y0, x1, y1))
+        _, (cx, cy), box = best
+        placed.append(box)
+        ax.annotate(text, p, xytext=(9 * cx, 9 * cy), textcoords="offset points",
+                    ha="left" if cx > 0.3 else "right" if cx < -0.3 else "center",
+                    va="bottom" if cy > 0.3 else "top" if cy < -0.3 else "center", fontsize=9,
+                    color=CUSP_COLOR, fontweight="bold", gid="cusp-number", zorder=4)
 
 
 def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool = True,
@@ -181,6 +172,8 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
     v = parse_rho1(rho1)
     if points is None:
         points = certified_cusps(g, v)
+    from matplotlib.ticker import MaxNLocator
+
     from .curves import singular_curve
     curve = singular_curve(g, v, points, grid=grid)
     xy = np.array([[p.rho2, p.rho3] for p in points]).reshape(-1, 2)
@@ -224,6 +217,8 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
         panel.set_aspect("equal", adjustable="box")
         panel.tick_params(labelsize=6.5, length=2, pad=1)
         panel.ticklabel_format(useOffset=False)
+        panel.xaxis.set_major_locator(MaxNLocator(4))
+        panel.yaxis.set_major_locator(MaxNLocator(5))
         panel.set_title(f"{labels[i]}: cusps {_name(members)}", fontsize=8, pad=3)
         panel.grid(True, lw=0.4, color="0.9", zorder=0)
         (ax if parent < 0 else panels[parent]).indicate_inset(
@@ -232,9 +227,10 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
     if numbers:
         def children(j):
             return [(labels[i], m) for i, (m, _, parent) in enumerate(plan) if parent == j]
-        _number(ax, xy, list(range(len(xy))), span, children(-1))
-        for i, (members, w, _) in enumerate(plan):
-            _number(panels[i], xy, members, 2 * w, children(i))
+        curve_xy = np.concatenate(curve.joint) if curve.joint else np.empty((0, 2))
+        _number(ax, xy, list(range(len(xy))), children(-1), curve_xy)
+        for i, (members, _, _) in enumerate(plan):
+            _number(panels[i], xy, members, children(i), curve_xy)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.08), ncol=2, fontsize=8,
               frameon=False)
     if title:
@@ -317,7 +313,8 @@ def plot_counts(analysis, ax=None, *, scale: str = "rho1", rho1_max: float | Non
                     label="narrow interval with more cusps than its neighbours", gid="narrow")
         ax.set_xlim(0, edges[-1])
         ax.set_xlabel("rho1")
-        ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+        # one row above the highest count: the legend never hides a step or a marker
+        ax.legend(loc="upper left", fontsize=8, ncol=2, frameon=False, borderaxespad=0.2)
     else:
         n = len(counts)
         edges = np.arange(n + 1, dtype=float)
@@ -334,14 +331,15 @@ def plot_counts(analysis, ax=None, *, scale: str = "rho1", rho1_max: float | Non
             if b is not None and b - a < 1e-3:
                 ax.text(i + 0.5, 0.35, f"width {b - a:.0e}", rotation=90, ha="center",
                         va="bottom", fontsize=6.5, color="0.3")
-        ticks = ax.set_xticks(edges, ["0", *bound_labels(dv), "\u221e"][:n + 1], rotation=90,
-                              fontsize=7)
-        if bounds[-1] is None:
-            ticks[-1].label1.set(rotation=0, fontsize=10)
+        ax.set_xticks(edges, ["0", *bound_labels(dv), ""][:n + 1], rotation=90, fontsize=7)
+        if bounds[-1] is None:     # an unrotated infinity (rotated it reads as an 8)
+            ax.annotate("\u221e", (n, 0), xycoords=("data", "axes fraction"), xytext=(0, -5),
+                        textcoords="offset points", ha="center", va="top", fontsize=11,
+                        gid="infinity")
         ax.set_xlim(0, n)
         ax.set_xlabel("rho1: every interval at the same width; ticks: the DV points, truncated "
                       "to the decimals that tell neighbours apart")
-    ax.set_ylim(0, top + 1.6)
+    ax.set_ylim(0, top + (2.6 if scale == "rho1" else 1.6))
     ax.set_yticks(range(0, top + 1, 2))
     ax.set_ylabel("number of cusps")
     ax.grid(True, axis="y", lw=0.4, color="0.88", zorder=0)

@@ -150,7 +150,7 @@ def test_count_ladder_is_table3(paper_analysis):
     _, edges, _ = by_gid(equal, "counts")[0].get_data()
     assert list(edges) == list(range(len(TABLE3_COUNTS) + 1))
     labels = [t.get_text() for t in equal.get_xticklabels()]
-    assert labels[0] == "0" and labels[-1] == "\u221e"
+    assert labels[0] == "0" and [t.get_text() for t in by_gid(equal, "infinity")] == ["\u221e"]
     assert [lab[:lab.index(".") + 4] for lab in labels[1:-1]] == TABLE3_DV
     assert len(set(labels)) == len(labels)           # the starred points are told apart
     assert [int(t.get_text()) for t in by_gid(equal, "count-label")] == TABLE3_COUNTS
@@ -271,8 +271,8 @@ def test_cli_plot_slice_png_and_svg(tmp_path, capsys):
 
 def test_cli_plot_counts(tmp_path):
     out = tmp_path / "counts.png"        # a small design (fast); the paper's ladder is above
-    assert main(["plot", "counts", "--A2x", "7.4", "--A3x", "1", "--A3y", "5", "--d1", "3",
-                 "--d2", "3", "--d3", "4", "--mirror", "-o", str(out)]) == 0
+    assert main(["plot", "counts", "--A2x", "7.1", "--A3x", "1", "--A3y", "4", "--d1", "5",
+                 "--d2", "4", "--d3", "3", "--mirror", "-o", str(out)]) == 0
     assert out.read_bytes()[:4] == b"\x89PNG"
 
 

@@ -12,8 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 import pytest
 
 import explore
@@ -23,7 +21,7 @@ from explore.cli import main
 from explore.report import (best_so_far, is_search, max_cusps_figure, parallel_figure,
                             report_html, search_figure, write_report)
 from explore.spec import FIELDS
-from explore.store import read_table
+from explore.store import ResultStore, read_table
 from test_explore_study import write_spec
 
 STRATEGIES = ("tpe", "cmaes", "local", "random")
@@ -41,15 +39,14 @@ def study(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def search_dataset(study, tmp_path_factory):
-    """A copy of the study's rows with the search columns ``trial`` (int64) and ``strategy``
-    (string) added, written with pyarrow as one part file."""
-    table = read_table(study)
-    n = table.num_rows
-    table = table.append_column("trial", pa.array(range(n), pa.int64()))
-    table = table.append_column("strategy", pa.array([STRATEGIES[i % 4] for i in range(n)]))
+    """A copy of the study's rows with the search columns ``trial`` (optuna trial number) and
+    ``strategy`` set, written through the store (which keeps them when its schema has them)."""
+    rows = read_table(study).to_pylist()
+    for i, r in enumerate(rows):
+        r.update(trial=i, strategy=STRATEGIES[i % 4])
     out = tmp_path_factory.mktemp("search") / "search"
-    out.mkdir()
-    pq.write_table(table, out / "part-000000-0123abcd.parquet")
+    with ResultStore(out) as store:
+        store.write(rows)
     return out
 
 
