@@ -293,9 +293,10 @@ def test_cli_plot_existing_options(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["slice", "--robot", "paper", "--rho1", "14.98", "-o", "{tmp}/missing/x.png"],
-     "does not exist"),
-    (["slice", "--robot", "paper", "--rho1", "14.98", "-o", "{tmp}/x.jpg"], "unknown extension"),
-    (["counts", "--robot", "paper", "-o", "{tmp}/x"], "unknown extension"),
+     "no such directory"),
+    (["slice", "--robot", "paper", "--rho1", "14.98", "-o", "{tmp}/x.docx"],
+     "the extension must name an image format"),
+    (["counts", "--robot", "paper", "-o", "{tmp}/x"], "the extension must name an image format"),
     (["slice", "--robot", "paper", "--rho1", "0", "-o", "{tmp}/x.png"], "rho1: must be positive"),
     (["slice", "--robot", "paper", "--rho1", "1.2.3", "-o", "{tmp}/x.png"], "rho1:"),
     (["slice", "--robot", "paper", "--d1", "3", "--rho1", "2", "-o", "{tmp}/x.png"],
