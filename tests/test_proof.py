@@ -1,0 +1,91 @@
+"""cuspcore.proof (Krawczyk certificates, no msolve in the proof) and explore records."""
+from dataclasses import replace
+from fractions import Fraction
+
+import pytest
+
+import explore
+from cuspcore import PAPER_ROBOT, CertificationError, Geometry, cusps
+from cuspcore.proof import prove_cusps
+from explore.records import find_records
+
+# DESIGN.md section 6 and 8
+TABLE_2 = [(0.845, 3.777), (13.851, 6.260), (31.276, 16.178), (17.988, 26.446),
+           (30.449, 26.619), (16.027, 29.566)]
+TWELVE = Geometry("24.5", "17.4", "21.7", "10.4", "4", "8")        # 12 on ]31.0905, 31.1192[
+
+
+def test_paper_slices_are_proven():
+    p = prove_cusps(PAPER_ROBOT, "14.98")
+    assert p.count == 6
+    got = sorted((float(sum(c.rho2) / 2), float(sum(c.rho3) / 2)) for c in p.certificates)
+    for (r2, r3), (e2, e3) in zip(got, sorted(TABLE_2)):
+        assert abs(r2 - e2) < 1e-3 and abs(r3 - e3) < 1e-3
+    assert prove_cusps(PAPER_ROBOT, "28.1").count == 10          # the paper's 10 cusps
+
+
+def test_the_twelve_cusp_design_is_proven_inside_its_interval():
+    assert prove_cusps(TWELVE, "31.1").count == 12
+
+
+def test_a_point_that_is_not_a_cusp_is_not_certified():
+    points = list(cusps(PAPER_ROBOT, "14.98"))
+    p = points[0]
+    shifted = replace(p, B1x_box=(p.B1x_box[0] + Fraction(1, 1000), p.B1x_box[1] + Fraction(1, 1000)))
+    with pytest.raises(CertificationError, match="no Krawczyk certificate"):
+        prove_cusps(PAPER_ROBOT, "14.98", points=[shifted])
+    with pytest.raises(CertificationError, match="overlap"):
+        prove_cusps(PAPER_ROBOT, "14.98", points=[p, p])
+    # the boxes of one robot do not prove anything for its mirror platform
+    with pytest.raises(CertificationError):
+        prove_cusps(PAPER_ROBOT.platform_mirror(), "14.98", points=points[:1])
+
+
+@pytest.fixture(scope="module")
+def fixture_dataset(tmp_path_factory):
+    """A dataset of three certified rows: the paper's robot (10 cusps on ]28.094, 28.107[,
+    Table 3), its mirror platform and the 12-cusp design of DESIGN.md section 8."""
+    from cuspcore import analyze
+    from explore.design import Candidate, geometry_id
+    from explore.rows import identity, ok_result
+    from explore.store import ResultStore
+    path = tmp_path_factory.mktemp("records") / "fixture"
+    rows = []
+    for i, g in enumerate((PAPER_ROBOT, PAPER_ROBOT.platform_mirror(), TWELVE)):
+        values = {f: getattr(g, f) for f in g.FIELDS}
+        c = Candidate(i, geometry_id(values, g.sigma), g.as_strings(), g.sigma)
+        rows.append({**identity(c, "fixture"), **ok_result(analyze(g, workers=1)),
+                     "elapsed_s": 0.0, "version": "test"})
+    with ResultStore(path) as store:
+        store.write(rows)
+    return path
+
+
+def test_records_list_the_best_witness_of_each_count(fixture_dataset):
+    import json
+    import subprocess
+    import sys
+    p = subprocess.run([sys.executable, "-m", "explore", "records", str(fixture_dataset),
+                        "--format", "json", "--no-verify"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    records = json.loads(p.stdout)
+    assert [r["max_cusps"] for r in records] == [12, 10]
+    twelve, ten = records
+    assert twelve["ok"] and twelve["proven_cusps"] == twelve["direct_cusps"] == 12
+    assert 31.0905 <= twelve["interval"]["lo_float"] < twelve["interval"]["hi_float"] <= 31.1193
+    assert ten["ok"] and ten["proven_cusps"] == ten["direct_cusps"] == 10
+    # the paper's Table 3: 10 cusps on ]28.094, 28.107[ (truncated), the mirror has fewer
+    assert {k: ten[k] for k in ("A2x", "A3x", "A3y", "d1", "d2", "d3", "sigma")} == \
+        PAPER_ROBOT.as_strings()
+    assert str(ten["interval"]["lo_float"])[:6] == "28.094"
+    assert str(ten["interval"]["hi_float"])[:6] == "28.107"
+    lo, hi, rho1 = (Fraction(x) for x in (ten["interval"]["lo"], ten["interval"]["hi"],
+                                          ten["rho1"]))
+    assert lo < rho1 < hi
+    assert len(ten["proof"]["certificates"]) == 10
+
+
+@pytest.mark.slow
+def test_records_reverify_with_cuspcore_verify(fixture_dataset):
+    records = find_records([explore.load(fixture_dataset)], per_value=1, min_cusps=12)
+    assert len(records) == 1 and records[0].verified and records[0].ok
