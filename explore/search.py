@@ -71,6 +71,7 @@ class SearchReport:
     best_max_cusps: int | None = None
     best_value: float | None = None
     wall_s: float = 0.0
+    machinery_s: float = 0.0   # this run's own time: ask, candidates, claims, tell
     stopped: str = ""
 
     def line(self) -> str:
@@ -221,6 +222,8 @@ class _Search:
 
     # -- the loop ----------------------------------------------------------------------
     def tasks(self, budget: int, redo: list) -> Iterator[Task]:
+        """The tasks of this run, pulled lazily (each proposal is asked when a worker is
+        free, after the results told so far)."""
         for cands, number in redo:            # lost rows of finished trials first
             self.pending[cands[0].geometry_id] = (None, cands, number)
             self.report.recomputed += 1
@@ -234,45 +237,54 @@ class _Search:
                                        "known or outside the constraints)")
                 return
             proposals += 1
-            trial = self.study.ask(distributions)
-            trial.set_user_attr("owner", self.owner)
-            trial.set_user_attr("strategy", self.strategy)
-            values, cands = self.candidates(trial.params)
-            why = self.space.violation(values)
-            if why:
-                trial.set_user_attr("rejected", why)
-                self.study.tell(trial, FAILED_VALUE)
-                self.report.rejected += 1
-                continue
-            trial.set_user_attr("geometry_ids", [c.geometry_id for c in cands])
-            rows = self.stored(cands)
-            if rows is not None:
-                self.study.tell(trial, self.value(rows))
-                self.report.told_from_rows += 1
-                continue
-            claim = self.claims.claim(cands[0].geometry_id, trial.number, self.owner)
-            if claim.owner != self.owner:
-                trial.set_user_attr("duplicate_of", claim.trial)
-                other = self.study._storage.get_trial(
-                    self.study._storage.get_trial_id_from_study_id_trial_number(
-                        self.study._study_id, claim.trial))
-                if other.state == TrialState.COMPLETE:
-                    self.study.tell(trial, other.value)
-                else:
-                    self.study.tell(trial, state=TrialState.FAIL)
-                self.report.duplicates += 1
-                continue
-            todo = self.numbered([c for c in cands if c.geometry_id not in self.rows
-                                  or c.geometry_id in self.redo])
-            self.report.evaluations += 1
-            if todo[0].invalid is not None:
-                rows = [invalid_row(c, self.spec.name, trial=trial.number,
-                                    strategy=self.strategy) for c in todo]
-                self.direct.extend(rows)
-                self._done(trial, todo, rows)
-                continue
-            self.pending[todo[0].geometry_id] = (trial, todo, trial.number)
-            yield self._task(todo)
+            t0 = time.perf_counter()
+            task = self._propose(distributions)
+            self.report.machinery_s += time.perf_counter() - t0
+            if task is not None:
+                yield task
+
+    def _propose(self, distributions) -> Task | None:
+        """Ask one trial and settle it without computing when possible (constraints, stored
+        rows, another process's claim, an invalid design); else the task that evaluates it."""
+        trial = self.study.ask(distributions)
+        trial.set_user_attr("owner", self.owner)
+        trial.set_user_attr("strategy", self.strategy)
+        values, cands = self.candidates(trial.params)
+        why = self.space.violation(values)
+        if why:
+            trial.set_user_attr("rejected", why)
+            self.study.tell(trial, FAILED_VALUE)
+            self.report.rejected += 1
+            return None
+        trial.set_user_attr("geometry_ids", [c.geometry_id for c in cands])
+        rows = self.stored(cands)
+        if rows is not None:
+            self.study.tell(trial, self.value(rows))
+            self.report.told_from_rows += 1
+            return None
+        claim = self.claims.claim(cands[0].geometry_id, trial.number, self.owner)
+        if claim.owner != self.owner:
+            trial.set_user_attr("duplicate_of", claim.trial)
+            other = self.study._storage.get_trial(
+                self.study._storage.get_trial_id_from_study_id_trial_number(
+                    self.study._study_id, claim.trial))
+            if other.state == TrialState.COMPLETE:
+                self.study.tell(trial, other.value)
+            else:
+                self.study.tell(trial, state=TrialState.FAIL)
+            self.report.duplicates += 1
+            return None
+        todo = self.numbered([c for c in cands if c.geometry_id not in self.rows
+                              or c.geometry_id in self.redo])
+        self.report.evaluations += 1
+        if todo[0].invalid is not None:
+            rows = [invalid_row(c, self.spec.name, trial=trial.number, strategy=self.strategy)
+                    for c in todo]
+            self.direct.extend(rows)
+            self._done(trial, todo, rows)
+            return None
+        self.pending[todo[0].geometry_id] = (trial, todo, trial.number)
+        return self._task(todo)
 
     def _task(self, cands) -> Task:
         return Task(cands[0].geometry_id, cands[0].values, tuple(c.sigma for c in cands),
@@ -284,8 +296,10 @@ class _Search:
                 for c in cands]
 
     def on_rows(self, task: Task, rows: list[dict]):
+        t0 = time.perf_counter()
         trial, cands, _ = self.pending.pop(task.key)
         self._done(trial, cands, rows)
+        self.report.machinery_s += time.perf_counter() - t0
 
     def _done(self, trial, cands, rows):
         for r in rows:
