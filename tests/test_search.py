@@ -329,3 +329,29 @@ def test_space_maps_exact_grid_points(tmp_path):
     assert space.nearest({**values, "A2x": Fraction(611, 100)})["A2x"] == 61
     # the mirror canonical form: A3y < 0 with both orientations is the same pair of robots
     assert space.canonical({**values, "A3y": -values["A3y"]}) == values
+
+
+def test_a_design_claimed_by_another_process_is_told_its_value(tmp_path):
+    from explore.claims import Claims
+    storage = f"sqlite:///{tmp_path / 'shared.db'}"
+    seed = '\nseed_from = [{ A2x = "6.1", A3x = "1", A3y = "4.8", d1 = "3.7", d2 = "3.3", d3 = "3.8" }]\n'
+    spec = spec_file(tmp_path, strategy="random", budget=1, extra=seed)
+    first = run_search(spec, results=tmp_path / "a", storage=storage, progress=False)
+    assert first.evaluations == 1
+    study = optuna.load_study(study_name="hunt", storage=storage)
+    (owner_trial,) = evaluated(study.get_trials())
+    study.enqueue_trial(owner_trial.params)          # another process proposes the same design
+    second = run_search(spec, results=tmp_path / "b", storage=storage, progress=False)
+    assert second.duplicates == 1 and second.evaluations == 1
+    dup = next(t for t in study.get_trials() if "duplicate_of" in t.user_attrs)
+    assert dup.user_attrs["duplicate_of"] == owner_trial.number
+    assert dup.value == owner_trial.value
+    b = explore.load(tmp_path / "b" / "hunt")
+    assert not set(b["geometry_id"]) & set(owner_trial.user_attrs["geometry_ids"])
+    # the claims table: one owner per design; an owner's own earlier claim passes on
+    claims = Claims(storage, "hunt")
+    gid = owner_trial.user_attrs["geometry_ids"][0]
+    assert claims.claim(gid, 999, "someone-else").trial == owner_trial.number
+    mine = owner_trial.user_attrs["owner"]
+    assert claims.claim(gid, 1000, mine).trial == 1000
+    claims.close()
