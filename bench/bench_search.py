@@ -9,8 +9,9 @@ Arms search the box of studies/many_cusps.toml (same ranges, constraints and bot
 orientations) on a 2-decimal grid; `random` is optuna's RandomSampler on that grid, the
 baseline.  Per arm and seed: the best certified count, the evaluation at which >= 12 was first
 reached, the fraction of evaluations with >= 12, the wall time, and the search machinery's
-own time (ask, candidate, claim, tell) against the analyses' time.  `--refine` starts `local`
-from the two 12-cusp designs of DESIGN.md section 8 and reports when it first certifies 14.
+own time (ask, candidate, claim, tell) against the analyses' time.  `--refine` runs the search
+of studies/search_many_cusps.toml (`local` from the two 12-cusp designs of DESIGN.md section 8)
+and reports when it first certifies 14.
 Each arm's dataset is kept under --keep DIR (default: a temporary directory) so that
 `explore records DIR/*` can re-verify what was found.  The load average is printed at the
 start and the end of every arm: the machine is shared.
@@ -32,17 +33,9 @@ import explore  # noqa: E402
 from explore.search import run_search  # noqa: E402
 from explore.searchspec import SearchSpec  # noqa: E402
 
-SEEDS_12 = [{"A2x": "24.5", "A3x": "17.4", "A3y": "21.7", "d1": "10.4", "d2": "4", "d3": "8"},
-            {"A2x": "19.8", "A3x": "8.2", "A3y": "23", "d1": "17.6", "d2": "10.5", "d3": "9"}]
-
-
 def box_spec(name: str, search: SearchSpec, decimals: int = 2):
     """The many_cusps box on a finer grid, searched with ``search``."""
-    from fractions import Fraction
     spec = explore.load_spec(ROOT / "studies" / "many_cusps.toml")
-    if search.seeds:
-        search = replace(search, seeds=tuple({k: Fraction(v) for k, v in s.items()}
-                                             for s in search.seeds))
     return replace(spec, name=name, decimals=decimals, search=search, batch_size=8)
 
 
@@ -86,7 +79,7 @@ HEADER = (f"{'arm':<24} {'evals':>5} {'best':>5} {'first>=12':>8} {'>=12':>9} {'
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--arms", default="random,tpe,cmaes,local,local-dip")
+    p.add_argument("--arms", default="random,tpe,cmaes,local-width,local")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--budget", type=int, default=300)
     p.add_argument("--workers", type=int, default=2)
@@ -105,7 +98,7 @@ def main(argv=None):
             for name in a.arms.split(","):
                 strategy, _, tb = name.partition("-")
                 search = SearchSpec(strategy=strategy, budget=a.budget, seed=seed,
-                                    tiebreak={"": "width", "dip": "dip"}.get(tb, tb))
+                                    tiebreak=tb or SearchSpec.tiebreak)
                 r = arm(f"{name}-s{seed}", search, a.budget, keep, a.workers)
                 rows.append(r)
                 print_row(r)
@@ -121,8 +114,8 @@ def main(argv=None):
                   f">= 12: {100 * frac:.2f}% ({ratio:.1f}x random's {100 * base_frac:.2f}%; "
                   f"uniform sampling of the box gave 0.2% in the 1000-design many_cusps study)")
     if a.refine or a.refine_only:
-        search = SearchSpec(strategy="local", budget=a.budget, seed=1, seeds=tuple(SEEDS_12),
-                            startup=0)
+        spec = explore.load_spec(ROOT / "studies" / "search_many_cusps.toml")
+        search = replace(spec.search, budget=a.budget, seed=1)
         r = arm("refine-from-12", search, a.budget, keep, a.workers)
         print_row(r)
         df = explore.load(keep / "refine-from-12").sort_values("sample_index")

@@ -8,12 +8,12 @@ used by a search.  Example::
     strategy = "local"        # tpe | cmaes | local | random
     budget = 300              # evaluations (designs) per run; `explore search --budget N`
     seed = 1
-    tiebreak = "width"        # width | dip | width+dip (see explore.objective)
+    tiebreak = "width+gap"    # width | gap | width+gap (see explore.objective)
     startup = 20              # random evaluations before the strategy's model takes over
     seed_from = ["results/many_cusps",                       # best rows of datasets ...
                  { A2x = "24.5", A3x = "17.4", A3y = "21.7", d1 = "10.4", d2 = "4", d3 = "8" }]
     seed_top = 5              # ... how many of each dataset's best designs
-    step = 0.05               # local: first step, as a fraction of each range
+    step = 0.02               # local: first step, as a fraction of each range
     patience = 8              # local: evaluations without progress before the step halves
     storage = "sqlite:///results/NAME/_search.db"   # any SQLAlchemy URL (default shown)
 """
@@ -39,12 +39,12 @@ class SearchSpec:
     strategy: str = "local"
     budget: int = 300
     seed: int = 0
-    tiebreak: str = "width"
+    tiebreak: str = "width+gap"
     startup: int = 20
     seed_paths: tuple[str, ...] = ()
     seeds: tuple[dict, ...] = ()
     seed_top: int = 5
-    step: float = 0.05
+    step: float = 0.02
     patience: int = 8
     storage: str | None = None
 
@@ -66,10 +66,10 @@ def parse_search(raw, error, exact, fields) -> SearchSpec:
     strategy = raw.get("strategy", "local")
     if strategy not in STRATEGIES:
         raise error(f"search.strategy: one of {', '.join(STRATEGIES)}, got {strategy!r}")
-    tiebreak = raw.get("tiebreak", "width")
+    tiebreak = raw.get("tiebreak", "width+gap")
     if tiebreak not in TIEBREAKS:
         raise error(f"search.tiebreak: one of {', '.join(TIEBREAKS)}, got {tiebreak!r}")
-    step = raw.get("step", 0.05)
+    step = raw.get("step", 0.02)
     if isinstance(step, bool) or not isinstance(step, (int, float)) or not 0 < step <= 1 \
             or not math.isfinite(step):
         raise error(f"search.step: a fraction of each range in ]0, 1], got {step!r}")

@@ -25,16 +25,18 @@ class LocalSampler(BaseSampler):
     """Shrinking Gaussian steps around the best designs found so far, on the exact grid.
 
     A new trial perturbs a parent: the best design so far, or (one time in four, and when the
-    best one has stalled at the finest step) another of the ``top`` best.  The step starts at
-    ``step`` times each range and halves after every ``patience`` evaluations of children of
-    the parent that did not beat it, down to one grid unit.  Each coordinate is rounded to a
+    best one has stalled at the finest step) another of the ``top`` best.  The step is a
+    fraction of each range: ``step`` for children of a seed or of a random trial, else the step
+    that found the parent, doubled when the parent beat its own parent; it halves after every
+    ``patience`` children of the parent that did not beat it, down to one grid unit.  Each coordinate is rounded to a
     multiple of the step's own decade of grid units, so large steps propose short decimals
     (cheap to analyse) and the finest grid is used only where coarse steps stall.  When all six
     parameters vary, the step is taken orthogonal to the design itself: scaling every length
     changes no count, so no evaluation is spent along that direction.
 
-    State: the parent and step of each trial are its system attributes ``local:parent`` and
-    ``local:step``; the current step of a parent is recomputed from the stored trials, so the
+    State: the parent and step of each trial are its system attributes ``local:parent``,
+    ``local:scale`` (and ``local:step`` in grid units); the current step of a parent is
+    recomputed from the stored trials, so the
     sampler resumes and cooperates across processes without state of its own.  Before
     ``startup`` trials (or while nothing is completed) it samples uniformly, unless the study
     was seeded (enqueued trials marked with the user attribute ``seed``)."""
@@ -65,13 +67,13 @@ class LocalSampler(BaseSampler):
         if not done or (len(done) < self._startup and not seeded):
             return {}
         parent, stalled = self._parent(done)
-        units = self._units(search_space, parent, done)
         if stalled:
             # stuck at the finest step: climb from another of the best designs for a while
             others = self._ranked(done)[1:self._top]
             if others:
                 parent = others[int(self._rng.integers(len(others)))]
-                units = self._units(search_space, parent, done)
+        scale = self._scale(parent, done)
+        units = self._units(search_space, scale)
         tried = {self._key(t.params) for t in study.get_trials(deepcopy=False)
                  if set(search_space) <= set(t.params)}
         params = None
@@ -80,6 +82,7 @@ class LocalSampler(BaseSampler):
             if self._key(params) not in tried:
                 break
         study._storage.set_trial_system_attr(trial._trial_id, "local:parent", parent.number)
+        study._storage.set_trial_system_attr(trial._trial_id, "local:scale", scale)
         study._storage.set_trial_system_attr(
             trial._trial_id, "local:step", float(np.mean(list(units.values()) or [0])))
         return params
@@ -97,32 +100,48 @@ class LocalSampler(BaseSampler):
         return list(best.values())
 
     def _fails(self, parent, done) -> int:
+        """Children of ``parent`` that did not beat it (rejected proposals included)."""
         return sum(1 for t in done if t.system_attrs.get("local:parent") == parent.number
                    and t.value <= parent.value)
+
+    def _base(self, parent, done) -> float:
+        """The step (a fraction of each range) the children of ``parent`` start from: the step
+        that found it, doubled when it beat its own parent (a success widens the search, as in
+        the 1/5th rule of evolution strategies); ``step`` for seeds and random trials."""
+        scale = parent.system_attrs.get("local:scale", self._step)
+        grand = parent.system_attrs.get("local:parent")
+        if grand is not None:
+            by_number = {t.number: t for t in done}
+            if grand in by_number and parent.value > by_number[grand].value:
+                scale = min(2 * scale, 0.25)
+        return scale
+
+    def _scale(self, parent, done) -> float:
+        """The current step of children of ``parent``: its base, halved every ``patience``
+        children that did not beat it."""
+        return self._base(parent, done) * 0.5 ** (self._fails(parent, done) // self._patience)
 
     def _parent(self, done):
         ranked = self._ranked(done)
         best = ranked[0]
-        stalled = self._fails(best, done) >= self._patience * (self._halvings(best) + 3)
+        halvings = math.ceil(math.log2(max(self._base(best, done) * self._widest(), 1)))
+        stalled = self._fails(best, done) >= self._patience * (halvings + 3)
         if not stalled and len(ranked) > 1 and self._rng.random() < 0.25:
             return ranked[int(self._rng.integers(1, min(self._top, len(ranked))))], False
         return best, stalled
 
-    def _halvings(self, parent) -> int:
-        """Halvings from the first step to one grid unit (on the widest range)."""
-        widest = max((k1 - k0 for k0, k1 in (self._space.bounds(p.name)
-                                             for p in self._space.spec.varying
-                                             if p.kind == "range")), default=1)
-        return max(0, math.ceil(math.log2(max(self._step * widest, 1))))
+    def _widest(self) -> int:
+        return max((k1 - k0 for k0, k1 in (self._space.bounds(p.name)
+                                           for p in self._space.spec.varying
+                                           if p.kind == "range")), default=1)
 
-    def _units(self, space, parent, done) -> dict[str, float]:
-        """The step of each range parameter, in grid units, for children of ``parent``."""
-        shrink = 0.5 ** (self._fails(parent, done) // self._patience)
+    def _units(self, space, scale: float) -> dict[str, float]:
+        """The step of each range parameter in grid units (at least one unit)."""
         out = {}
         for name in space:
             if self._space.spec.params[name].kind == "range":
                 k0, k1 = self._space.bounds(name)
-                out[name] = max(1.0, self._step * (k1 - k0) * shrink)
+                out[name] = max(1.0, scale * (k1 - k0))
         return out
 
     # -- proposals ---------------------------------------------------------------------

@@ -276,11 +276,13 @@ def test_objective_is_lexicographic_with_the_tiebreaks():
     # width: log10 of the relative width over 12 decades
     assert tiebreak(wide, "width") == pytest.approx(0.999 * (1 + math.log10(0.5) / 12))
     assert tiebreak(narrow, "width") == pytest.approx(0.999 * (1 - 8 / 12), rel=1e-6)
-    # dip: a 10 between two 12s, relative width 1e-6: a near miss of 14
+    # gap: a 10 between two 12s ("dip"), relative width 1e-6: a near miss of 14
     dip = [iv(0, 1, 8), iv(1, 2, 12), iv(2, 2 + 2e-6, 10), iv(2 + 2e-6, 3, 12), iv(3, None, 4)]
-    assert tiebreak(dip, "dip") == pytest.approx(0.999 * (6 - math.log10(1 + 1e-6)) / 12,
-                                                 rel=1e-4)
-    assert tiebreak(wide, "dip") == 0.0
+    assert tiebreak(dip, "gap") == pytest.approx(0.999 * 0.5, rel=1e-5)
+    # ... and the last death below the maximum, 2.5 below it at rho1 = 10 (relative 0.25)
+    far = [iv(0, 5, 2), iv(5, 7.5, 4), iv(7.5, 10, 2), iv(10, 10.1, 4), iv(10.1, None, 0)]
+    assert tiebreak(far, "gap") == pytest.approx(0.999 * -math.log10(0.25) / 12)
+    assert tiebreak(wide, "gap") == 0.0     # no death below, no birth above its maximum
     # the best orientation counts; failed rows are worth FAILED_VALUE
     failed = {"status": "error", "max_cusps": None, "intervals": None}
     assert objective([failed, ok(ten)]) == objective([ok(ten)])
