@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 from cuspcore.cli import OneLineParser
+from cuspcore.cli import int_at_least
 from cuspcore.cli import positive_int as _positive
 
 __all__ = ["main"]
@@ -91,21 +92,11 @@ def _parser() -> argparse.ArgumentParser:
                     help="directory of NAME-report.html (default: the results directory)")
     rp.add_argument("--top", type=_positive, default=10, metavar="N",
                     help="designs in the top table (default 10)")
-    rp.add_argument("--figures", type=_non_negative, default=3, metavar="K",
+    rp.add_argument("--figures", type=int_at_least(0), default=3, metavar="K",
                     help="top designs re-analysed (certified) and drawn (default 3)")
     rp.add_argument("--workers", type=_positive, default=None,
                     help="msolve processes per re-analysis (default: the cores)")
     return p
-
-
-def _non_negative(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
-    return v
 
 
 def _load(path: str):
@@ -153,35 +144,33 @@ def _dask_options(a) -> dict:
     return out
 
 
-def cmd_run(a) -> int:
+def _print_run(report, a) -> int:
+    """The run's summary line, then its best designs."""
     from .analysis import top
-    from .runner import run_study
-    _sigterm_as_interrupt()
-    report = run_study(a.spec, results=a.results, workers=a.workers, backend=a.backend,
-                       scheduler=a.scheduler, progress=not a.no_progress, retry=a.retry,
-                       dask_options=_dask_options(a))
     print(report.line())
     if a.top > 0:
         best = top(_load(str(report.path)), a.top)
         if len(best):
             print(_format_top(best))
     return 0
+
+
+def cmd_run(a) -> int:
+    from .runner import run_study
+    _sigterm_as_interrupt()
+    return _print_run(run_study(a.spec, results=a.results, workers=a.workers,
+                                backend=a.backend, scheduler=a.scheduler,
+                                progress=not a.no_progress, retry=a.retry,
+                                dask_options=_dask_options(a)), a)
 
 
 def cmd_search(a) -> int:
-    from .analysis import top
     from .search import run_search
     _sigterm_as_interrupt()
-    report = run_search(a.spec, results=a.results, storage=a.storage, budget=a.budget,
-                        workers=a.workers, backend=a.backend, scheduler=a.scheduler,
-                        progress=not a.no_progress, retry=a.retry,
-                        dask_options=_dask_options(a))
-    print(report.line())
-    if a.top > 0:
-        best = top(_load(str(report.path)), a.top)
-        if len(best):
-            print(_format_top(best))
-    return 0
+    return _print_run(run_search(a.spec, results=a.results, storage=a.storage,
+                                 budget=a.budget, workers=a.workers, backend=a.backend,
+                                 scheduler=a.scheduler, progress=not a.no_progress,
+                                 retry=a.retry, dask_options=_dask_options(a)), a)
 
 
 def cmd_records(a) -> int:
