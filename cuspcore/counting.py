@@ -10,19 +10,21 @@ from __future__ import annotations
 
 import os
 import warnings
+from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from math import floor
 
-from .cusp import parse_rho1, slice_boxes
+from .cusp import own_boxes, parse_rho1, slice_boxes, slice_solutions
 from .crossing import CrossingAnalyzer
-from .discriminant import DVPoint, dv_solutions
-from .errors import DegenerateGeometry
+from .discriminant import DVPoint, SharedDV
+from .errors import DegenerateGeometry, MsolveError
 from .exact import simplest_between, to_str
 from .model import Geometry
 
-__all__ = ["Interval", "Analysis", "analyze", "count_cusps", "default_workers"]
+__all__ = ["Interval", "Analysis", "analyze", "analyze_both", "analyze_orientations",
+           "count_cusps", "default_workers"]
 
 
 def default_workers() -> int:
@@ -110,6 +112,9 @@ def _plan(changes: list[int | None]) -> list[int]:
     return sorted({i for pair in zip(starts, ends) for i in pair})
 
 
+_FAILURES = (ArithmeticError, MsolveError)  # what one orientation may yield instead of a result
+
+
 def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = None,
             method: str = "auto") -> Analysis:
     """DV points and certified counts for the robot ``g``.
@@ -121,49 +126,161 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
     (default: the available cores; use 1 inside a study).  Raises ``DegenerateGeometry`` when an
     assumption of the method fails, in particular an odd count (for generic designs every count
     off the DV is even)."""
+    workers = default_workers() if workers is None else workers
+    ((_, result),) = analyze_orientations(g, (g.sigma,), workers=workers, timeout=timeout,
+                                          method=method)
+    if isinstance(result, BaseException):
+        raise result
+    return result
+
+
+def analyze_orientations(g: Geometry, sigmas=(1, -1), *, workers: int | None = 1,
+                         timeout: float | None = None, method: str = "auto"
+                         ) -> Iterator[tuple[Geometry, Analysis | Exception]]:
+    """``(replace(g, sigma=s), analysis)`` for each s of ``sigmas``, in that order, each yielded
+    as soon as it is certified.  ``analysis`` is what ``analyze`` returns for that robot, or the
+    exception it raises (DegenerateGeometry, CertificationError, MsolveError, MsolveTimeout, ...):
+    a failure belongs to its orientation only, except that a failed msolve call shared by several
+    orientations is yielded for each of them.
+
+    What is shared when b3y is irrational (one system, b^2 = beta, holds both orientations):
+    the DV msolve call (at 128 bits; at 512 bits only if some orientation needs it, and only
+    that orientation uses it: the precision is decided per orientation as in ``analyze``, so
+    each orientation gets exactly ``analyze``'s DV points), the crossing majorants, and the
+    slice solves: the first and last intervals are sampled at one rational below every
+    orientation's first DV point and one above every last one, and any solved slice is reused
+    for every interval that certainly contains its sample.  Counts are certified exactly as in
+    ``analyze``; an interval's ``sample`` may then differ from ``analyze``'s (it is still a short
+    rational strictly inside it).  With a rational b3y each orientation is its own system and
+    is analysed alone.  ``workers``, ``timeout`` and ``method`` are as for ``analyze``."""
     if method not in ("auto", "sample"):
         raise ValueError(f"method: expected 'auto' or 'sample', got {method!r}")
+    sigmas = tuple(sigmas)
+    if not sigmas or len(set(sigmas)) != len(sigmas) or \
+            any(isinstance(s, bool) or s not in (1, -1) for s in sigmas):
+        raise ValueError(f"sigmas: expected distinct values among 1 and -1, got {sigmas!r}")
     workers = default_workers() if workers is None else max(1, int(workers))
-    dv = dv_solutions(g, threads=workers, timeout=timeout)
-    vs = samples(dv.points)
-    if method == "auto":
-        analyzer = CrossingAnalyzer(g, dv.vanishing)
-        changes = [_cluster_change([analyzer.change(box) for box in boxes]) for boxes in dv.boxes]
-    else:
-        changes = [None] * len(dv.points)
-    todo = _plan(changes)
-    solved = dict(zip(todo, _solve_counts(g, [vs[i] for i in todo], workers, timeout)))
-    counts, ok = [], True
-    for i in range(len(vs)):
-        if i in solved and (i == 0 or changes[i - 1] is None):
-            counts.append(solved[i])
+    families = [sigmas] if g.b3y_rational is None else [(s,) for s in sigmas]
+    return (item for family in families
+            for item in _Family(g if family[0] == g.sigma else replace(g, sigma=family[0]),
+                                family, workers, timeout, method).results())
+
+
+def analyze_both(g: Geometry, *, workers: int | None = 1, timeout: float | None = None,
+                 method: str = "auto") -> tuple[Analysis, Analysis]:
+    """``(analyze(g), analyze(g.platform_mirror()))`` computed together (see
+    ``analyze_orientations`` for what is shared); raises the first failure."""
+    out = [result for _, result in analyze_orientations(g, (g.sigma, -g.sigma), workers=workers,
+                                                        timeout=timeout, method=method)]
+    for result in out:
+        if isinstance(result, BaseException):
+            raise result
+    return out[0], out[1]
+
+
+def _inside(bounds, i: int, v: Fraction) -> bool:
+    """v certainly inside the i-th interval between ``bounds`` (None: 0 or +infinity)."""
+    lo, hi = bounds[i], bounds[i + 1]
+    return (v > 0 if lo is None else v > lo.hi) and (hi is None or v < hi.lo)
+
+
+class _Family:
+    """The orientations of one design that one system holds (both when b3y is irrational),
+    with what they share: the DV calls, the crossing majorants and the solved slices."""
+
+    def __init__(self, g: Geometry, sigmas: tuple, workers: int, timeout: float | None, method: str):
+        self.g, self.sigmas, self.workers, self.timeout, self.method = g, sigmas, workers, timeout, method
+        self.dv = SharedDV(g, threads=workers, timeout=timeout)
+        self.slices: dict = {}     # sample -> all real solutions of its slice, or the exception
+        self.analyzers: dict = {}  # vanishing minors -> CrossingAnalyzer
+        self.ends = None           # the shared first and last samples
+
+    def results(self):
+        for s in self.sigmas:
+            g = self.g if s == self.g.sigma else replace(self.g, sigma=s)
+            try:
+                result = self.analyze(g)
+            except _FAILURES as exc:
+                result = exc
+            yield g, result
+
+    def analyze(self, g: Geometry) -> Analysis:
+        dv = self.dv.solutions(g.sigma)
+        bounds = (None, *dv.points, None)
+        vs = samples(dv.points)
+        first, last = self._ends()
+        if first is not None and _inside(bounds, 0, first):
+            vs[0] = first
+        if last is not None and _inside(bounds, len(vs) - 1, last):
+            vs[-1] = last
+        if self.method == "auto":
+            analyzer = self.analyzers.setdefault(dv.vanishing, CrossingAnalyzer(self.g, dv.vanishing))
+            changes = [_cluster_change([analyzer.change(box) for box in boxes]) for boxes in dv.boxes]
         else:
-            counts.append(counts[-1] + changes[i - 1])
-            ok = ok and counts[-1] >= 0 and (i not in solved or solved[i] == counts[-1])
-    if not ok:  # a local decision disagrees with a solved count: trust only solved counts
-        warnings.warn(f"{g}: the certified crossings disagree with a solved count; every "
-                      "interval is solved instead (please report this geometry)", RuntimeWarning)
-        rest = [i for i in range(len(vs)) if i not in solved]
-        solved.update(zip(rest, _solve_counts(g, [vs[i] for i in rest], workers, timeout)))
-        counts = [solved[i] for i in range(len(vs))]
-    bounds = (None, *dv.points, None)
-    intervals = tuple(Interval(bounds[i], bounds[i + 1], v, n, i in solved)
-                      for i, (v, n) in enumerate(zip(vs, counts)))
-    odd = [iv for iv in intervals if iv.cusps % 2]
-    if odd:
-        raise DegenerateGeometry(f"{odd[0].cusps} cusps at rho1={to_str(odd[0].sample)}: an odd "
-                                 "count means the cusps are not simple; this design is degenerate "
-                                 "(e.g. platform similar to base) and no table is given")
-    return Analysis(g, dv.points, intervals)
+            changes = [None] * len(dv.points)
+        todo = _plan(changes)
+        solved = dict(zip(todo, self._counts(g, vs, todo, bounds)))
+        counts, ok = [], True
+        for i in range(len(vs)):
+            if i in solved and (i == 0 or changes[i - 1] is None):
+                counts.append(solved[i])
+            else:
+                counts.append(counts[-1] + changes[i - 1])
+                ok = ok and counts[-1] >= 0 and (i not in solved or solved[i] == counts[-1])
+        if not ok:  # a local decision disagrees with a solved count: trust only solved counts
+            warnings.warn(f"{g}: the certified crossings disagree with a solved count; every "
+                          "interval is solved instead (please report this geometry)", RuntimeWarning)
+            rest = [i for i in range(len(vs)) if i not in solved]
+            solved.update(zip(rest, self._counts(g, vs, rest, bounds)))
+            counts = [solved[i] for i in range(len(vs))]
+        intervals = tuple(Interval(bounds[i], bounds[i + 1], v, n, i in solved)
+                          for i, (v, n) in enumerate(zip(vs, counts)))
+        odd = [iv for iv in intervals if iv.cusps % 2]
+        if odd:
+            raise DegenerateGeometry(f"{odd[0].cusps} cusps at rho1={to_str(odd[0].sample)}: an odd "
+                                     "count means the cusps are not simple; this design is degenerate "
+                                     "(e.g. platform similar to base) and no table is given")
+        return Analysis(g, dv.points, intervals)
+
+    def _ends(self):
+        """One rational below every orientation's first DV point and one above every last one,
+        from the DV calls made so far (they hold the true values, whatever the precision)."""
+        if self.ends is None:
+            spans = [sp for sp in (self.dv.span(s) for s in self.sigmas) if sp is not None]
+            self.ends = (None, None) if not spans else \
+                (simplest_between(Fraction(0), min(lo for lo, _ in spans)),
+                 Fraction(floor(max(hi for _, hi in spans)) + 1))
+        return self.ends
+
+    def _counts(self, g: Geometry, vs: list, todo: list, bounds) -> list[int]:
+        """Counts at the samples of the intervals ``todo``; a slice already solved for this
+        system replaces an interval's sample when it is certainly inside (``vs`` is updated)."""
+        known = [v for v, r in self.slices.items() if not isinstance(r, BaseException)]
+        for i in todo:
+            if vs[i] not in self.slices:
+                vs[i] = next((v for v in known if _inside(bounds, i, v)), vs[i])
+        missing = list(dict.fromkeys(vs[i] for i in todo if vs[i] not in self.slices))
+        self.slices.update(zip(missing, self._solve(missing)))
+        out = []
+        for i in todo:
+            result = self.slices[vs[i]]
+            if isinstance(result, BaseException):
+                raise result
+            out.append(len(own_boxes(g, result)))
+        return out
+
+    def _solve(self, vs: list) -> list:
+        def one(v):
+            try:
+                return slice_solutions(self.g, v, timeout=self.timeout)
+            except _FAILURES as exc:
+                return exc
+        if self.workers == 1 or len(vs) <= 1:
+            return [one(v) for v in vs]
+        with ThreadPoolExecutor(max_workers=self.workers) as pool:
+            return list(pool.map(one, vs))
 
 
 def _cluster_change(changes: list[int | None]) -> int | None:
     """Crossing a boundary changes the count by the sum of its solutions' changes."""
     return None if None in changes else sum(changes)
-
-
-def _solve_counts(g: Geometry, vs: list[Fraction], workers: int, timeout: float | None) -> list[int]:
-    if workers == 1 or len(vs) == 1:
-        return [count_cusps(g, v, timeout=timeout) for v in vs]
-    with ThreadPoolExecutor(max_workers=workers) as pool:
-        return list(pool.map(lambda v: count_cusps(g, v, timeout=timeout), vs))

@@ -39,7 +39,14 @@ _PREC = 256
 
 
 def _hessian(p) -> list:
-    return [[p.derivative(a).derivative(b) for b in POSE] for a in POSE]
+    """The symmetric matrix of second derivatives (one object per unordered pair of variables,
+    so that an enclosure computed for (a, b) serves (b, a))."""
+    first = [p.derivative(a) for a in POSE]
+    H = [[None] * 4 for _ in range(4)]
+    for i in range(4):
+        for j in range(i, 4):
+            H[i][j] = H[j][i] = _Majorant(first[i].derivative(POSE[j]))
+    return H
 
 
 def _det3(m):
@@ -59,30 +66,38 @@ def _minors(rows):
 
 class _Majorant:
     """Evaluates one polynomial over a box: exact value at the centre plus a rigorous radius."""
+    __slots__ = ("p", "terms")
 
     def __init__(self, p):
         self.p = p
         by_degree = {}
-        for exps, cf in p.to_dict().items():
-            d = int(sum(int(e) for e in exps))
-            by_degree[d] = by_degree.get(d, 0) + abs(Fraction(int(cf.p), int(cf.q)))
-        self.terms = [(d, w) for d, w in by_degree.items() if d > 0]
+        for exps, cf in zip(p.monoms(), p.coeffs()):
+            d = sum(exps)
+            if d:
+                by_degree[d] = by_degree.get(d, 0) + abs(cf)
+        self.terms = [(d - 1, d * w) for d, w in by_degree.items()]   # (power of K, d * w_d)
 
-    def enclose(self, centre, rho: Fraction, K: Fraction) -> flint.arb:
-        value = flint.arb(self.p(*centre))
-        bound = rho * sum(d * w * K ** (d - 1) for d, w in self.terms)
-        return value + flint.arb(0, flint.arb(flint.fmpq(bound.numerator, bound.denominator)).upper())
+    def enclose(self, pt: "_Point") -> flint.arb:
+        value = flint.arb(self.p(*pt.centre))
+        bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms), flint.fmpq(0))
+        return value + flint.arb(0, flint.arb(bound).upper())
 
 
-@dataclass(frozen=True)
+@dataclass
 class _Point:
+    """A box as centre, radius rho and K = max |centre_i| + rho (exact, flint rationals), with
+    the powers of K the majorants need and the enclosures computed so far."""
     centre: list
-    rho: Fraction
-    K: Fraction
+    rho: flint.fmpq
+    K_powers: list
+    memo: dict
 
 
 class CrossingAnalyzer:
-    """Decides, per DV solution box, the change of the count across it (+2, -2, 0 or None)."""
+    """Decides, per DV solution box, the change of the count across it (+2, -2, 0 or None).
+
+    It reads only ``g.equations``, which do not depend on sigma when b3y is irrational: one
+    analyzer (and its majorants) then serves the boxes of both platform orientations."""
 
     def __init__(self, g: Geometry, vanishing: tuple[int, ...]):
         self.g, self.vanishing = g, vanishing
@@ -92,18 +107,26 @@ class CrossingAnalyzer:
         eq = self.g.equations
         out = {"E": [[_Majorant(q) for q in gradient(e)] for e in eq.E],
                "J": [_Majorant(q) for q in gradient(eq.J)],
-               "HJ": [[_Majorant(q) for q in row] for row in _hessian(eq.J)]}
+               "HJ": _hessian(eq.J)}
         for k in self.vanishing:
-            out[k] = ([_Majorant(q) for q in gradient(eq.M[k])],
-                      [[_Majorant(q) for q in row] for row in _hessian(eq.M[k])])
+            out[k] = ([_Majorant(q) for q in gradient(eq.M[k])], _hessian(eq.M[k]))
         return out
 
-    @staticmethod
-    def _point(box) -> _Point:
-        centre = [(lo + hi) / 2 for lo, hi in zip(box.lo, box.hi)]
-        rho = max((hi - lo) / 2 for lo, hi in zip(box.lo, box.hi))
+    @cached_property
+    def _top(self) -> int:
+        """A power of K no majorant exceeds (derivatives have lower degree than J, M_k)."""
+        eq = self.g.equations
+        return max(p.total_degree() for p in (eq.J, *eq.M))
+
+    def _point(self, box) -> _Point:
+        q = lambda v: flint.fmpq(v.numerator, v.denominator)
+        centre = [q((lo + hi) / 2) for lo, hi in zip(box.lo, box.hi)]
+        rho = q(max((hi - lo) / 2 for lo, hi in zip(box.lo, box.hi)))
         K = max(abs(c) for c in centre) + rho
-        return _Point([flint.fmpq(c.numerator, c.denominator) for c in centre], rho, K)
+        powers = [flint.fmpq(1)]
+        for _ in range(self._top):
+            powers.append(powers[-1] * K)
+        return _Point(centre, rho, powers, {})
 
     def change(self, box) -> int | None:
         """+2 / -2 when the count certainly rises / falls by 2 across this DV point, else None."""
@@ -117,7 +140,12 @@ class CrossingAnalyzer:
 
     def _change_with(self, k: int, pt: _Point) -> int | None:
         P = self._polys
-        enc = lambda m: m.enclose(pt.centre, pt.rho, pt.K)
+
+        def enc(m):
+            out = pt.memo.get(id(m))
+            if out is None:
+                out = pt.memo[id(m)] = m.enclose(pt)
+            return out
         e_rows = [[enc(m) for m in P["E"][i]] for i in range(4) if i != k]
         if not any(_excludes_zero(d) for d in _minors(e_rows)):
             return None  # cannot show C = Gamma_k near p*

@@ -14,7 +14,7 @@ from .errors import CertificationError, DegenerateGeometry, GeometryError
 from .exact import Interval, i_add, i_mul, i_scale, i_sq, parse_rational, sqrt_interval, to_str
 from .model import VARIABLES, Geometry
 
-__all__ = ["CuspPoint", "slice_boxes", "cusps", "parse_rho1"]
+__all__ = ["CuspPoint", "slice_boxes", "slice_solutions", "own_boxes", "cusps", "parse_rho1"]
 
 
 def parse_rho1(rho1) -> Fraction:
@@ -36,17 +36,24 @@ def own_boxes(g: Geometry, boxes) -> list:
     return mine
 
 
-def slice_boxes(g: Geometry, v: Fraction, *, threads: int = 1, timeout: float | None = None,
-                precision: int = 128) -> list:
-    """Certified isolating boxes (x, y, c, s, b) of this robot's real cusps at rho1 = v."""
+def slice_solutions(g: Geometry, v: Fraction, *, threads: int = 1, timeout: float | None = None,
+                    precision: int = 128) -> list:
+    """Certified isolating boxes (x, y, c, s, b) of all real solutions of the slice system at
+    rho1 = v: both platform orientations when b3y is irrational (``own_boxes`` picks one)."""
     eq = g.equations
     try:
-        boxes = msolve.real_solutions(VARIABLES, [eq.rho_squared(v * v), *eq.cusp_curve],
-                                      precision=precision, threads=threads, timeout=timeout)
+        return msolve.real_solutions(VARIABLES, [eq.rho_squared(v * v), *eq.solving_curve],
+                                     precision=precision, threads=threads, timeout=timeout)
     except msolve.PositiveDimensional:
         raise DegenerateGeometry(f"the cusp set of the slice rho1={to_str(v)} is not finite: "
                                  "this design is degenerate (e.g. platform similar to base)") from None
-    return own_boxes(g, boxes)
+
+
+def slice_boxes(g: Geometry, v: Fraction, *, threads: int = 1, timeout: float | None = None,
+                precision: int = 128) -> list:
+    """Certified isolating boxes (x, y, c, s, b) of this robot's real cusps at rho1 = v."""
+    return own_boxes(g, slice_solutions(g, v, threads=threads, timeout=timeout,
+                                        precision=precision))
 
 
 def _leg_squared(g: Geometry, box, leg: int) -> Interval:

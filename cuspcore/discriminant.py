@@ -16,7 +16,7 @@ the boundaries' intervals, and the counts hold on the gaps between them.
 from __future__ import annotations
 
 import random
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 from . import msolve
@@ -25,7 +25,8 @@ from .errors import DegenerateGeometry
 from .exact import Interval, i_add, i_sq, sqrt_interval, to_str
 from .model import VARIABLES, Geometry, _det, gradient
 
-__all__ = ["DVPoint", "dv_polynomials", "discriminant_variety"]
+__all__ = ["DVPoint", "DVSolutions", "SharedDV", "dv_polynomials", "dv_system", "dv_solutions",
+           "discriminant_variety"]
 
 
 @dataclass(frozen=True, order=True)
@@ -50,10 +51,18 @@ def dv_polynomials(g: Geometry, minors=(0, 1), combination: random.Random | None
     eq = g.equations
     fixed = [gradient(eq.E[3]), gradient(eq.J)]
     radial = gradient(eq.E[0])
-    D = [_det(fixed + [gradient(eq.M[k]), radial]) for k in range(4)]
     if combination is None:
-        return [D[k] for k in minors]
+        return [_det(fixed + [gradient(eq.M[k]), radial]) for k in minors]
+    D = [_det(fixed + [gradient(eq.M[k]), radial]) for k in range(4)]
     return [sum((combination.randint(1, 97) * d for d in D), 0 * D[0]) for _ in range(2)]
+
+
+def dv_system(g: Geometry, **choice) -> list:
+    """The DV system sent to msolve: the cusp curve's generators and the D_k (``choice`` as for
+    ``dv_polynomials``), reduced modulo the curve's generators (same ideal, smaller input)."""
+    eq = g.equations
+    reduced = (eq.reduce(d) for d in dv_polynomials(g, **choice))
+    return [*eq.solving_curve, *(d for d in reduced if not d.is_zero())]  # 0 generates nothing
 
 
 def _rho1_interval(box, bits: int) -> Interval:
@@ -63,12 +72,11 @@ def _rho1_interval(box, bits: int) -> Interval:
 
 def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
     """Boxes of the DV system's real solutions and the minors k whose D_k vanish on all of them."""
-    eq = g.equations
     attempts = [dict(minors=(0, 1)), dict(minors=(2, 3)), dict(combination=random.Random(1)),
                 dict(combination=random.Random(2))]
     for attempt in attempts:
         try:
-            boxes = msolve.real_solutions(VARIABLES, [*eq.cusp_curve, *dv_polynomials(g, **attempt)],
+            boxes = msolve.real_solutions(VARIABLES, dv_system(g, **attempt),
                                           precision=precision, threads=threads, timeout=timeout)
             return boxes, attempt.get("minors", ())
         except msolve.PositiveDimensional:
@@ -99,6 +107,85 @@ def _clusters(found):
     return groups
 
 
+def _groups(g: Geometry, boxes, precision: int):
+    """This robot's DV solutions (sign(b) = sigma, rho1 > 0) grouped by overlapping rho1."""
+    found = []
+    for box in own_boxes(g, boxes):
+        (xl, xh), (yl, yh) = box.interval(0), box.interval(1)
+        if xl <= 0 <= xh and yl <= 0 <= yh:
+            continue  # B1 = A1: rho1 = 0, which is always a boundary
+        found.append((_rho1_interval(box, precision + 32), box))
+    found.sort(key=lambda ib: ib[0])
+    return _clusters(found)
+
+
+class SharedDV:
+    """The DV system of a design, solved at most once per precision for all the orientations it
+    holds.  With b^2 = beta (b3y irrational) one system holds both platform orientations
+    (b > 0: sigma = +1, b < 0: sigma = -1), so each msolve call serves both; with a rational
+    b3y the system holds only ``g``'s orientation.  The precision (128 bits, then 512 when this
+    orientation's rho1 intervals overlap) is decided per orientation, exactly as for one robot
+    alone: an orientation's result is the same whether the other one is asked for or not.  A
+    failed call raises its exception to every orientation that needs that call."""
+
+    PRECISIONS = (128, 512)
+
+    def __init__(self, g: Geometry, *, threads: int = 1, timeout: float | None = None):
+        self.g, self.threads, self.timeout = g, threads, timeout
+        self._calls: dict = {}    # precision -> (boxes, vanishing) or the exception raised
+        self._grouped: dict = {}  # (sigma, precision) -> groups
+
+    def holds(self, sigma: int) -> bool:
+        return sigma == self.g.sigma or self.g.b3y_rational is None
+
+    def _call(self, precision: int):
+        if precision not in self._calls:
+            try:
+                self._calls[precision] = _dv_boxes(self.g, self.threads, self.timeout, precision)
+            except (ArithmeticError, msolve.MsolveError) as exc:
+                self._calls[precision] = exc
+        result = self._calls[precision]
+        if isinstance(result, BaseException):
+            raise result
+        return result
+
+    def _groups(self, sigma: int, precision: int):
+        key = (sigma, precision)
+        if key not in self._grouped:
+            boxes, _ = self._call(precision)
+            self._grouped[key] = _groups(replace(self.g, sigma=sigma), boxes, precision)
+        return self._grouped[key]
+
+    def solutions(self, sigma: int) -> DVSolutions:
+        """The DV points rho1 > 0 of the robot with orientation ``sigma`` (as ``dv_solutions``)."""
+        if not self.holds(sigma):
+            raise ValueError(f"sigma: {sigma} is not held by this DV system (b3y is rational)")
+        for precision in self.PRECISIONS:
+            groups = self._groups(sigma, precision)
+            if all(len(members) == 1 for *_, members in groups):
+                break
+        points = tuple(DVPoint(lo, hi, len(members)) for lo, hi, members in groups)
+        return DVSolutions(points, tuple(tuple(members) for *_, members in groups),
+                           self._call(precision)[1])
+
+    def span(self, sigma: int) -> tuple[Fraction, Fraction] | None:
+        """(smallest lo, largest hi) of the DV points of ``sigma`` over the calls made so far,
+        without a new msolve call; None when there are none (or those calls failed).  Every DV
+        value rho1 > 0 of ``sigma`` lies in [lo, hi], whatever the precision finally used."""
+        spans = []
+        for precision in self.PRECISIONS:
+            if precision in self._calls:
+                try:
+                    groups = self._groups(sigma, precision)
+                except (ArithmeticError, msolve.MsolveError):
+                    return None
+                if groups:
+                    spans.append((groups[0][0], max(hi for _, hi, _ in groups)))
+        if not spans:
+            return None
+        return min(lo for lo, _ in spans), max(hi for _, hi in spans)
+
+
 def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None) -> DVSolutions:
     """The DV points rho1 > 0 of this robot, sorted, as pairwise disjoint exact intervals.
 
@@ -107,20 +194,7 @@ def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None)
     with ``solutions == 1`` is one DV value (certified); with more, that many DV solutions
     whose rho1 could not be told apart at 2^-512.  Raises ``DegenerateGeometry`` for degenerate
     designs (positive-dimensional critical set)."""
-    for precision in (128, 512):
-        boxes, vanishing = _dv_boxes(g, threads, timeout, precision)
-        found = []
-        for box in own_boxes(g, boxes):
-            (xl, xh), (yl, yh) = box.interval(0), box.interval(1)
-            if xl <= 0 <= xh and yl <= 0 <= yh:
-                continue  # B1 = A1: rho1 = 0, which is always a boundary
-            found.append((_rho1_interval(box, precision + 32), box))
-        found.sort(key=lambda ib: ib[0])
-        groups = _clusters(found)
-        if all(len(members) == 1 for *_, members in groups):
-            break
-    points = tuple(DVPoint(lo, hi, len(members)) for lo, hi, members in groups)
-    return DVSolutions(points, tuple(tuple(members) for *_, members in groups), vanishing)
+    return SharedDV(g, threads=threads, timeout=timeout).solutions(g.sigma)
 
 
 def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None = None

@@ -145,6 +145,20 @@ def lift(poly, ctx):
     return ctx.from_dict({tuple(m) + (0,) * extra: c for m, c in poly.to_dict().items()})
 
 
+def remainder(p, divisors):
+    """The remainder of p by repeated multivariate division by ``divisors`` (flint's ``%``, on
+    the leading terms of the context's order) until no division changes it: p minus a
+    polynomial combination of the divisors.  Terminates: each division is a chain of
+    reduction steps, and reduction modulo a finite set is well-founded."""
+    while True:
+        q = p
+        for d in divisors:
+            q = q % d
+        if q == p:
+            return p
+        p = q
+
+
 def gradient(p) -> list:
     return [p.derivative(v) for v in POSE]
 
@@ -182,6 +196,29 @@ class PoseEquations:
     def cusp_curve(self) -> list:
         """Generators of the cusp curve C in pose space (both orientations): E4, J, M_1..M_4, b^2-beta."""
         return [self.E[3], self.J, *self.M, self.beta_eq]
+
+    @cached_property
+    def curve_divisors(self) -> tuple:
+        """(b^2-beta, c^2+s^2-1, J reduced by both): what ``reduce`` divides by (a J that
+        reduces to 0, which no real design has, is left out)."""
+        side = [self.beta_eq, self.E[3]]
+        J = remainder(self.J, side)
+        return (*side, J) if not J.is_zero() else tuple(side)
+
+    def reduce(self, p):
+        """p reduced modulo b^2-beta (or b-b3y), c^2+s^2-1 and J: p minus a combination of
+        generators of the curve's ideal, so it generates the same ideal together with them."""
+        return remainder(p, self.curve_divisors)
+
+    @cached_property
+    def solving_curve(self) -> list:
+        """The ideal of ``cusp_curve`` on smaller generators (J and the M_k reduced by
+        ``reduce``): what msolve is given.  Same ideal, so the same complex and real solutions;
+        msolve's isolating boxes depend on the ideal, not its generators (identical on every
+        design benchmarked), and it runs ~10% faster on these (bench/bench_dv_variants.py)."""
+        J = remainder(self.J, self.curve_divisors[:2])
+        M = (m for m in (self.reduce(p) for p in self.M) if not m.is_zero())
+        return [self.E[3], *([J] if not J.is_zero() else []), *M, self.beta_eq]
 
     def rho_squared(self, value: Fraction):
         """The polynomial x^2 + y^2 - value (the slice R1 = value)."""

@@ -66,9 +66,14 @@ def _integer_lines(variables, polys, characteristic: int) -> list[str]:
     reads modular coefficients as machine words)."""
     lines = []
     for p in polys:
-        terms = p.to_dict()
-        if not terms:
+        if p.is_zero():
             raise MsolveError("refusing to send a zero polynomial to msolve")
+        if characteristic == 0 and tuple(p.context().names()) == tuple(variables):
+            # flint prints the integer polynomial in msolve's syntax ('3*x^2*y - y + 7'), in C
+            den = lcm(*[int(cf.q) for cf in p.coeffs()])
+            lines.append(str(p * den).replace(" ", ""))
+            continue
+        terms = p.to_dict()
         den = lcm(*[int(cf.q) for cf in terms.values()])
         parts = []
         for exps, cf in terms.items():
