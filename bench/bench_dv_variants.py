@@ -8,7 +8,7 @@ variant's DV points (per orientation, as ``dv_solutions`` forms them at 128 bits
 with the reference variant's: same number, and one to one overlapping exact intervals.
 
 Prints, per variant: median and p99 of CPU and wall time, the ratio of the medians / p99s to the
-reference, the number of designs whose DV points differ, of those whose boxes are identical
+reference, the share of designs on which the variant's call took less CPU than the reference's, the number of designs whose DV points differ, of those whose boxes are identical
 (same exact bounds: the stored DV intervals would not change in any digit), and failures.  Variants are run
 interleaved design by design, so a change of machine load hits them alike.
 
@@ -177,7 +177,7 @@ def main() -> None:
         [v for v in VARIANTS if v.name == "ref" or v.name in ns.only.split(",")]
     gs = designs(ns.n)
     load0 = os.getloadavg()
-    stats = {v.name: {"cpu": [], "wall": [], "diff": 0, "fail": 0, "same": 0} for v in chosen}
+    stats = {v.name: {"cpu": [], "wall": [], "diff": 0, "fail": 0, "same": 0, "paired": []} for v in chosen}
     for i, g in enumerate(gs):
         ref = None
         for v in chosen:
@@ -190,6 +190,10 @@ def main() -> None:
                 continue
             st["cpu"].append(cpu)
             st["wall"].append(wall)
+            if v.name == "ref":
+                ref_cpu = cpu
+            elif ref is not None:
+                st["paired"].append(cpu / ref_cpu)
             pts = [dv_points(boxes, s) for s in (1, -1)]
             if v.name == "ref":
                 ref, ref_boxes = pts, sorted(boxes, key=lambda b: b.lo)
@@ -207,15 +211,17 @@ def main() -> None:
     print(f"{len(gs)} designs of many_cusps (sigma=+1, one call = both orientations), msolve -t 1; "
           f"load {load0[0]:.2f} at start, {load1[0]:.2f} at end")
     print(f"{'variant':16s} {'cpu med':>8s} {'cpu p99':>8s} {'wall med':>8s} {'wall p99':>8s} "
-          f"{'ratio med':>9s} {'ratio p99':>9s} {'differ':>6s} {'same':>5s} {'fail':>4s}  note")
+          f"{'ratio med':>9s} {'ratio p99':>9s} {'faster':>6s} {'differ':>6s} {'same':>5s} {'fail':>4s}  note")
     for v in chosen:
         st = stats[v.name]
         if not st["cpu"]:
             print(f"{v.name:16s} all calls failed")
             continue
         med, p99 = statistics.median(st["cpu"]), pct(st["cpu"], 0.99)
+        faster = (f"{sum(r < 1 for r in st['paired']) / len(st['paired']):6.0%}"
+                  if st["paired"] else f"{'':6s}")
         print(f"{v.name:16s} {med:8.3f} {p99:8.3f} {statistics.median(st['wall']):8.3f} "
-              f"{pct(st['wall'], 0.99):8.3f} {med / rc_med:9.3f} {p99 / rc_p99:9.3f} "
+              f"{pct(st['wall'], 0.99):8.3f} {med / rc_med:9.3f} {p99 / rc_p99:9.3f} {faster} "
               f"{st['diff']:6d} {st['same']:5d} {st['fail']:4d}  {v.note}")
 
 

@@ -24,9 +24,8 @@ K = max |m_i| + rho; everything after that is arb interval arithmetic.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from fractions import Fraction
 from functools import cached_property
-from itertools import combinations
+from math import lcm
 
 import flint
 
@@ -64,29 +63,42 @@ def _minors(rows):
     return [(-1) ** j * _det3([[r[i] for i in range(4) if i != j] for r in rows]) for j in range(4)]
 
 
+_HOMOGENEOUS = flint.fmpz_mpoly_ctx.get(("x", "y", "c", "s", "b", "h"), "degrevlex")
+
+
 class _Majorant:
-    """Evaluates one polynomial over a box: exact value at the centre plus a rigorous radius."""
-    __slots__ = ("p", "terms")
+    """Evaluates one polynomial over a box: exact value at the centre plus a rigorous radius.
+
+    The exact value is computed in integers: with the centre m = N / D (N integers, D a common
+    denominator), p(m) = P(N, D) / (den * D^deg) for the homogenised integer polynomial
+    P(z, h) = den * h^deg * p(z / h), which flint evaluates ~4x faster than p over Q."""
+    __slots__ = ("P", "den", "deg", "terms")
 
     def __init__(self, p):
-        self.p = p
-        by_degree = {}
-        for exps, cf in zip(p.monoms(), p.coeffs()):
-            d = sum(exps)
+        monoms = p.monoms()
+        self.deg = max((sum(e) for e in monoms), default=0)
+        self.den = lcm(1, *(int(cf.q) for cf in p.coeffs()))
+        by_degree, hom = {}, {}   # integer arithmetic: den * p has integer coefficients
+        for exps, cf in zip(monoms, (p * self.den).coeffs()):
+            n, d = int(cf), sum(exps)
+            hom[(*exps, self.deg - d)] = n
             if d:
-                by_degree[d] = by_degree.get(d, 0) + abs(cf)
-        self.terms = [(d - 1, d * w) for d, w in by_degree.items()]   # (power of K, d * w_d)
+                by_degree[d] = by_degree.get(d, 0) + abs(n)
+        self.P = _HOMOGENEOUS.from_dict(hom)
+        self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
 
     def enclose(self, pt: "_Point") -> flint.arb:
-        value = flint.arb(self.p(*pt.centre))
+        value = flint.arb(flint.fmpq(self.P(*pt.integers), self.den * pt.D_powers[self.deg]))
         bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms), flint.fmpq(0))
         return value + flint.arb(0, flint.arb(bound).upper())
 
 
 @dataclass
 class _Point:
-    """A box as centre, radius rho and K = max |centre_i| + rho (exact, flint rationals), with
-    the powers of K the majorants need and the enclosures computed so far."""
+    """A box as centre N / D (``integers`` = N and D), radius rho and the powers of D and of
+    K = max |centre_i| + rho the majorants need (exact), with the enclosures computed so far."""
+    integers: list
+    D_powers: list
     centre: list
     rho: flint.fmpq
     K_powers: list
@@ -120,13 +132,17 @@ class CrossingAnalyzer:
 
     def _point(self, box) -> _Point:
         q = lambda v: flint.fmpq(v.numerator, v.denominator)
-        centre = [q((lo + hi) / 2) for lo, hi in zip(box.lo, box.hi)]
+        centre = [(lo + hi) / 2 for lo, hi in zip(box.lo, box.hi)]
+        D = lcm(*(c.denominator for c in centre))
+        integers = [flint.fmpz(c.numerator * (D // c.denominator)) for c in centre] + [flint.fmpz(D)]
+        centre = [q(c) for c in centre]
         rho = q(max((hi - lo) / 2 for lo, hi in zip(box.lo, box.hi)))
         K = max(abs(c) for c in centre) + rho
-        powers = [flint.fmpq(1)]
+        powers, D_powers = [flint.fmpq(1)], [flint.fmpz(1)]
         for _ in range(self._top):
             powers.append(powers[-1] * K)
-        return _Point(centre, rho, powers, {})
+            D_powers.append(D_powers[-1] * D)
+        return _Point(integers, D_powers, centre, rho, powers, {})
 
     def change(self, box) -> int | None:
         """+2 / -2 when the count certainly rises / falls by 2 across this DV point, else None."""
