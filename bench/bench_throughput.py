@@ -94,9 +94,11 @@ def extract(commit: str, into: Path) -> Path:
 
 
 def run_in(tree: Path, args: list[str], **kw) -> subprocess.CompletedProcess:
+    """Python in ``tree``: PYTHONPATH and the working directory (``python -m`` puts the working
+    directory first on sys.path) are the tree, so no other copy of cuspcore/explore is used."""
     env = dict(os.environ, PYTHONPATH=str(tree))
     return subprocess.run([sys.executable, *args], env=env, check=True, capture_output=True,
-                          text=True, **kw)
+                          text=True, cwd=tree, **kw)
 
 
 def designs(n: int) -> list[dict]:
@@ -135,7 +137,8 @@ def part_timings(mode: str, old: Path, new: Path, ds: list[dict], chunk: int) ->
             path = Path(tmp) / "designs.json"
             path.write_text(json.dumps(part))
             for name, tree in (("old", old), ("new", new)):
-                proc = run_in(tree, [__file__, "--worker", mode, "--designs", str(path)])
+                proc = run_in(tree, [os.path.abspath(__file__), "--worker", mode,
+                                     "--designs", str(path)])
                 res = json.loads(proc.stdout)
                 info[name] = res
                 rows[name].extend(res["rows"])
@@ -168,7 +171,7 @@ def _parquet_rows(path: Path):
     return pd.concat([pd.read_parquet(f) for f in files], ignore_index=True)
 
 
-def part_study(old: Path, new: Path, n_designs: int, workers: int) -> None:
+def part_study(old: Path, new: Path, n_designs: int, workers: int, keep: str | None) -> None:
     print(f"\n== study: {n_designs} designs x 2 orientations, {workers} workers ({load()})")
     text = SPEC.read_text()
     lines = []
@@ -183,12 +186,16 @@ def part_study(old: Path, new: Path, n_designs: int, workers: int) -> None:
         spec = Path(tmp) / "many_cusps_bench.toml"
         spec.write_text("\n".join(lines) + "\n")
         for name, tree in (("old", old), ("new", new)):
-            results = Path(tmp) / f"results-{name}"
+            where = run_in(tree, ["-c", "import cuspcore, explore; "
+                                        "print(cuspcore.__file__, explore.__file__)"]).stdout.split()
+            assert all(w.startswith(str(tree.resolve())) for w in where), (name, where)
+            results = Path(keep or tmp) / f"results-{name}"
             t = time.perf_counter()
             proc = run_in(tree, ["-m", "explore", "run", str(spec), "--results", str(results),
                                  "--no-progress", "--workers", str(workers)])
             walls[name] = time.perf_counter() - t
-            print(f"{name}: {walls[name]:.1f} s; {proc.stdout.strip().splitlines()[-1]} "
+            report = [ln for ln in proc.stdout.splitlines() if " geometries (" in ln]
+            print(f"{name}: {walls[name]:.1f} s; {report[-1] if report else proc.stdout[-200:]} "
                   f"({load()})")
             dirs = [d for d in results.iterdir() if d.is_dir()]
             frames[name] = _parquet_rows(dirs[0])
@@ -246,6 +253,7 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=10, help="designs per alternation")
     ap.add_argument("--study-designs", type=int, default=200)
     ap.add_argument("--study-workers", type=int, default=2)
+    ap.add_argument("--keep", metavar="DIR", help="write the study results there (kept)")
     ap.add_argument("--worker", choices=["single", "both"], help=argparse.SUPPRESS)
     ap.add_argument("--designs", help=argparse.SUPPRESS)
     ns = ap.parse_args()
@@ -262,7 +270,7 @@ def main() -> None:
             if mode in parts:
                 part_timings(mode, old, new, ds, ns.chunk)
         if "study" in parts:
-            part_study(old, new, ns.study_designs, ns.study_workers)
+            part_study(old, new, ns.study_designs, ns.study_workers, ns.keep)
     print(f"\nend: {load()}")
 
 

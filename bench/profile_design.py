@@ -111,7 +111,6 @@ def install() -> list[str]:
               ("cuspcore.cusp", None, "slice_boxes", "slice.other", "slice"),
               ("cuspcore.cusp", None, "slice_solutions", "slice.other", "slice"),
               ("cuspcore.crossing", "CrossingAnalyzer", "_polys", "crossing: majorants"),
-              ("cuspcore.crossing", None, "_majorants", "crossing: majorants"),
               ("cuspcore.crossing", "CrossingAnalyzer", "change", "crossing: enclosures")]
     missing = []
     for modname, owner, attr, cat, *phase in points:

@@ -214,11 +214,11 @@ class PoseEquations:
     def solving_curve(self) -> list:
         """The ideal of ``cusp_curve`` on smaller generators (J and the M_k reduced by
         ``reduce``): what msolve is given.  Same ideal, so the same complex and real solutions;
-        msolve's isolating boxes depend on the ideal, not its generators (identical on every
-        design benchmarked), and it runs ~10% faster on these (bench/bench_dv_variants.py)."""
-        J = remainder(self.J, self.curve_divisors[:2])
+        msolve's output (a rational parametrization of the ideal's solutions, then isolating
+        boxes) depends on the ideal, not its generators: the boxes were identical on every
+        design benchmarked, and msolve is ~10% faster on these (bench/bench_dv_variants.py)."""
         M = (m for m in (self.reduce(p) for p in self.M) if not m.is_zero())
-        return [self.E[3], *([J] if not J.is_zero() else []), *M, self.beta_eq]
+        return [self.E[3], *self.curve_divisors[2:], *M, self.beta_eq]
 
     def rho_squared(self, value: Fraction):
         """The polynomial x^2 + y^2 - value (the slice R1 = value)."""
