@@ -139,9 +139,10 @@ def analyze_orientations(g: Geometry, sigmas=(1, -1), *, workers: int | None = 1
                          ) -> Iterator[tuple[Geometry, Analysis | Exception]]:
     """``(replace(g, sigma=s), analysis)`` for each s of ``sigmas``, in that order, each yielded
     as soon as it is certified.  ``analysis`` is what ``analyze`` returns for that robot, or the
-    exception it raises (DegenerateGeometry, CertificationError, MsolveError, MsolveTimeout, ...):
-    a failure belongs to its orientation only, except that a failed msolve call shared by several
-    orientations is yielded for each of them.
+    exception it raises (an ArithmeticError: DegenerateGeometry, CertificationError; or an
+    MsolveError: MsolveTimeout, ...; other exceptions are bugs and propagate): a failure belongs
+    to its orientation only, except that a failed msolve call shared by several orientations
+    (the DV call, a shared slice) is yielded for each of them.
 
     What is shared when b3y is irrational (one system, b^2 = beta, holds both orientations):
     the DV msolve call (at 128 bits; at 512 bits only if some orientation needs it, and only
