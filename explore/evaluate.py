@@ -8,12 +8,11 @@ parallelism is across designs, so the machine is not oversubscribed.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Iterator
 
 import cuspcore
-from cuspcore import (CertificationError, Geometry, GeometryError, MsolveError, MsolveTimeout,
-                      analyze)
+from cuspcore import Geometry, GeometryError, MsolveTimeout, analyze_orientations
 
 from .rows import failure, ok_result
 from .sandbox import stream_in_child
@@ -48,18 +47,15 @@ def failure_of(exc: BaseException) -> dict:
 def orientation_results(values: dict, sigmas: tuple[int, ...], timeout: float | None
                         ) -> Iterator[dict]:
     """Result columns for each orientation of the design, in order, each yielded as soon as
-    it is certified (computed in the current process)."""
+    it is certified (computed in the current process, one DV call for both orientations)."""
     try:
         g = Geometry(*(values[f] for f in FIELDS), sigma=sigmas[0])
     except GeometryError as exc:
         for _ in sigmas:
             yield failure("invalid", str(exc))
         return
-    for sigma in sigmas:
-        try:
-            yield ok_result(analyze(replace(g, sigma=sigma), workers=1, timeout=timeout))
-        except (CertificationError, MsolveError, ArithmeticError, RuntimeError, ValueError) as exc:
-            yield failure_of(exc)
+    for _, result in analyze_orientations(g, sigmas, workers=1, timeout=timeout):
+        yield failure_of(result) if isinstance(result, BaseException) else ok_result(result)
 
 
 def evaluate(task: Task, work=orientation_results) -> list[dict]:

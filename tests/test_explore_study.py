@@ -177,7 +177,7 @@ def test_kill_and_resume_equals_uninterrupted(reference, tmp_path):
 
 
 def test_sigterm_stores_the_rows_computed_and_exits_130(tmp_path):
-    spec = write_spec(tmp_path, batch_size=1000, n=80)  # nothing written before the signal
+    spec = write_spec(tmp_path, batch_size=1000, n=400)  # nothing written before the signal
     results = tmp_path / "results"
     proc = subprocess.Popen([sys.executable, "-m", "explore", "run", str(spec), "--results",
                              str(results), "--no-progress"], cwd=ROOT, start_new_session=True,
@@ -187,7 +187,7 @@ def test_sigterm_stores_the_rows_computed_and_exits_130(tmp_path):
     err = proc.communicate(timeout=60)[1]
     assert proc.returncode == 130 and "interrupted" in err, err
     df = explore.load(results / "small")
-    assert 0 < len(df) < 80 and df["geometry_id"].is_unique
+    assert 0 < len(df) < 400 and df["geometry_id"].is_unique
     deadline = time.monotonic() + 30
     while _session_processes(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.2)
