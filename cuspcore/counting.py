@@ -45,7 +45,16 @@ class Interval:
     hi: DVPoint | None
     sample: Fraction
     cusps: int
-    solved: bool = True  # True: counted at ``sample``; False: from a certified DV crossing
+    counted: str = "solved"   # how ``cusps`` is known: one of COUNTED
+
+    COUNTED = {"solved": "a certified slice solve at ``sample``",
+               "crossing": "the neighbouring count and the certified change across the DV point",
+               "empty": "no real point of the cusp curve over rho1 = 0 (first interval only)"}
+
+    @property
+    def solved(self) -> bool:
+        """True when the count comes from a slice solve at ``sample``."""
+        return self.counted == "solved"
 
     @property
     def lo_float(self) -> float:
@@ -61,7 +70,7 @@ class Interval:
 
     def to_dict(self) -> dict:
         return {"lo": self.lo_float, "hi": self.hi_float, "sample": to_str(self.sample),
-                "cusps": self.cusps, "counted": "solved" if self.solved else "crossing"}
+                "cusps": self.cusps, "counted": self.counted}
 
 
 @dataclass(frozen=True)
@@ -219,8 +228,14 @@ class _Family:
             changes = [_cluster_change([analyzer.change(box) for box in boxes]) for boxes in dv.boxes]
         else:
             changes = [None] * len(dv.points)
-        todo = _plan(changes)
+        # The first interval holds no cusp when the cusp curve has no real point over rho1 = 0:
+        # then its minimum of rho1 > 0 is a DV point, and the first one is at most that.  Solved
+        # anyway when it is the only interval (no later count would cross-check the crossings).
+        empty = self.method == "auto" and dv.origin == 0 and len(vs) > 1
+        todo = [i for i in _plan(changes) if not (empty and i == 0)]
         solved = dict(zip(todo, self._counts(g, vs, todo, bounds)))
+        if empty:
+            solved[0] = 0
         counts, ok = [], True
         for i in range(len(vs)):
             if i in solved and (i == 0 or changes[i - 1] is None):
@@ -234,8 +249,10 @@ class _Family:
             rest = [i for i in range(len(vs)) if i not in solved]
             solved.update(zip(rest, self._counts(g, vs, rest, bounds)))
             counts = [solved[i] for i in range(len(vs))]
-        intervals = tuple(Interval(bounds[i], bounds[i + 1], v, n, i in solved)
-                          for i, (v, n) in enumerate(zip(vs, counts)))
+        how = ["empty" if empty and i == 0 else "solved" if i in solved else "crossing"
+               for i in range(len(vs))]
+        intervals = tuple(Interval(bounds[i], bounds[i + 1], v, n, h)
+                          for i, (v, n, h) in enumerate(zip(vs, counts, how)))
         odd = [iv for iv in intervals if iv.cusps % 2]
         if odd:
             raise DegenerateGeometry(f"{odd[0].cusps} cusps at rho1={to_str(odd[0].sample)}: an odd "

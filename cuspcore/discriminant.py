@@ -89,10 +89,14 @@ def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
 @dataclass(frozen=True)
 class DVSolutions:
     """The DV points with, for each, the isolating boxes (x, y, c, s, b) of its solutions, and
-    the minors k for which D_k vanishes exactly at every solution."""
+    the minors k for which D_k vanishes exactly at every solution.  ``origin``: the solutions
+    whose box holds B1 = A1 (x = y = 0; rho1 = 0, not a DV point rho1 > 0).  The real points of
+    the cusp curve with B1 = A1 are solutions of the DV system (grad(x^2+y^2) = 0 there), so
+    ``origin == 0`` proves that the cusp curve has no real point over rho1 = 0."""
     points: tuple[DVPoint, ...]
     boxes: tuple[tuple, ...]
     vanishing: tuple[int, ...]
+    origin: int = 0
 
 
 def _clusters(found):
@@ -108,15 +112,17 @@ def _clusters(found):
 
 
 def _groups(g: Geometry, boxes, precision: int):
-    """This robot's DV solutions (sign(b) = sigma, rho1 > 0) grouped by overlapping rho1."""
-    found = []
+    """This robot's DV solutions (sign(b) = sigma, rho1 > 0) grouped by overlapping rho1, and
+    the number of its solutions whose box holds B1 = A1."""
+    found, origin = [], 0
     for box in own_boxes(g, boxes):
         (xl, xh), (yl, yh) = box.interval(0), box.interval(1)
         if xl <= 0 <= xh and yl <= 0 <= yh:
+            origin += 1
             continue  # B1 = A1: rho1 = 0, which is always a boundary
         found.append((_rho1_interval(box, precision + 32), box))
     found.sort(key=lambda ib: ib[0])
-    return _clusters(found)
+    return _clusters(found), origin
 
 
 class SharedDV:
@@ -161,12 +167,12 @@ class SharedDV:
         if not self.holds(sigma):
             raise ValueError(f"sigma: {sigma} is not held by this DV system (b3y is rational)")
         for precision in self.PRECISIONS:
-            groups = self._groups(sigma, precision)
+            groups, origin = self._groups(sigma, precision)
             if all(len(members) == 1 for *_, members in groups):
                 break
         points = tuple(DVPoint(lo, hi, len(members)) for lo, hi, members in groups)
         return DVSolutions(points, tuple(tuple(members) for *_, members in groups),
-                           self._call(precision)[1])
+                           self._call(precision)[1], origin)
 
     def span(self, sigma: int) -> tuple[Fraction, Fraction] | None:
         """(smallest lo, largest hi) of the DV points of ``sigma`` over the calls made so far,
@@ -176,7 +182,7 @@ class SharedDV:
         for precision in self.PRECISIONS:
             if precision in self._calls:
                 try:
-                    groups = self._groups(sigma, precision)
+                    groups, _ = self._groups(sigma, precision)
                 except (ArithmeticError, msolve.MsolveError):
                     return None
                 if groups:

@@ -65,8 +65,8 @@ def test_one_dv_call_serves_both_orientations(monkeypatch):
     analyze(g, workers=1)
     analyze(g.platform_mirror(), workers=1)
     assert calls["dv"] == [128, 128, 128]
-    # the first and last slices are shared too
-    assert shared <= calls["all"] - 1 - 2
+    # the last slice is shared too (the first interval needs none: no cusp over rho1 = 0)
+    assert shared <= calls["all"] - 1 - 1
 
 
 def test_rational_b3y_failure_belongs_to_its_orientation(monkeypatch):
@@ -111,10 +111,10 @@ def test_precision_is_decided_per_orientation(monkeypatch):
     real = discriminant._groups
 
     def groups(h, boxes, precision):
-        out = real(h, boxes, precision)
+        out, origin = real(h, boxes, precision)
         if h.sigma == -1 and precision == 128:
-            return [[out[0][0], out[-1][1], [b for *_, m in out for b in m]]]
-        return out
+            return [[out[0][0], out[-1][1], [b for *_, m in out for b in m]]], origin
+        return out, origin
     monkeypatch.setattr(discriminant, "_groups", groups)
     calls = _dv_calls(monkeypatch, g)
     shared = SharedDV(g)

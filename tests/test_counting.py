@@ -16,7 +16,7 @@ def test_local_crossings_agree_with_solving_every_interval(g):
     assert auto.boundaries == sample.boundaries
     assert [iv.cusps for iv in auto.intervals] == [iv.cusps for iv in sample.intervals]
     assert all(iv.cusps % 2 == 0 for iv in auto.intervals)
-    assert auto.intervals[0].solved and auto.intervals[-1].solved
+    assert auto.intervals[0].counted in ("solved", "empty") and auto.intervals[-1].solved
 
 
 def test_plan_solves_both_sides_of_undecided_points():
@@ -57,4 +57,26 @@ def test_a_wrong_crossing_is_caught_by_the_solved_counts(monkeypatch):
     monkeypatch.setattr(crossing.CrossingAnalyzer, "change", lambda self, box: 2)
     with pytest.warns(RuntimeWarning, match="disagree"):
         a = analyze(g)
-    assert [iv.cusps for iv in a.intervals] == expected and all(iv.solved for iv in a.intervals)
+    assert [iv.cusps for iv in a.intervals] == expected
+    assert all(iv.solved for iv in a.intervals[1:]) and a.intervals[0].counted in ("solved", "empty")
+
+
+def test_first_interval_is_empty_when_the_cusp_curve_misses_rho1_zero():
+    """No real point of the cusp curve has B1 = A1 (the DV system, which holds every such
+    point, has none), so the first interval holds no cusp without a slice solve: a direct
+    solve at its sample and just above 0 agree, and so does Table 3 (first count 0)."""
+    from cuspcore import PAPER_ROBOT, count_cusps
+    a = analyze(PAPER_ROBOT)
+    first = a.intervals[0]
+    assert first.counted == "empty" and first.cusps == 0
+    assert count_cusps(PAPER_ROBOT, first.sample) == 0 == count_cusps(PAPER_ROBOT, "1/1000")
+
+
+def test_first_interval_is_solved_when_the_curve_may_reach_rho1_zero(monkeypatch):
+    from dataclasses import replace
+    from cuspcore import PAPER_ROBOT, discriminant
+    real = discriminant.SharedDV.solutions
+    monkeypatch.setattr(discriminant.SharedDV, "solutions",
+                        lambda self, sigma: replace(real(self, sigma), origin=1))
+    a = analyze(PAPER_ROBOT)
+    assert a.intervals[0].counted == "solved" and a.intervals[0].cusps == 0
