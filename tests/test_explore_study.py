@@ -157,6 +157,9 @@ def test_kill_and_resume_equals_uninterrupted(reference, tmp_path):
     stored = explore.load(out)
     assert 0 < len(stored) < 20, "the kill should come midway"
     assert stored["geometry_id"].is_unique
+    # a design's two orientations are one task, written together: never one without the other
+    per_design = stored.groupby(["A2x", "A3x", "A3y", "d1", "d2", "d3"])["sigma"].apply(set)
+    assert all(s == {1, -1} for s in per_design)
     # every visible file is a complete part; no worker or analysis outlives the killed run
     visible = sorted(p.name for p in out.iterdir() if not p.name.startswith((".", "_")))
     assert visible and all(n.startswith("part-") and n.endswith(".parquet") for n in visible)
