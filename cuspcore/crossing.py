@@ -17,18 +17,16 @@ exclude 0:
 Any other DV point (a singular point of C, a degenerate critical point, an enclosure that does
 not exclude 0) is left undecided and the counting samples both of its sides instead.
 
-Enclosures: each polynomial is evaluated exactly at the box centre m (a dyadic rational) and
-widened by the bound |p(z) - p(m)| <= rho * sum_a |c_a| |a| K^(|a|-1) for |z_i - m_i| <= rho and
-K = max |m_i| + rho; everything after that is arb interval arithmetic.
+Enclosures of the polynomials over the box come from module ``enclosure`` (exact value at the
+centre plus a rigorous majorant); everything after that is arb interval arithmetic.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
-from math import lcm
 
 import flint
 
+from .enclosure import Majorant, box_point, det3, excludes_zero, minors
 from .exact import arb_precision
 from .model import POSE, Geometry, gradient
 
@@ -44,65 +42,8 @@ def _hessian(p) -> list:
     H = [[None] * 4 for _ in range(4)]
     for i in range(4):
         for j in range(i, 4):
-            H[i][j] = H[j][i] = _Majorant(first[i].derivative(POSE[j]))
+            H[i][j] = H[j][i] = Majorant(first[i].derivative(POSE[j]))
     return H
-
-
-def _det3(m):
-    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
-            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
-            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
-
-
-def _excludes_zero(a: flint.arb) -> bool:
-    return not a.contains(0)
-
-
-def _minors(rows):
-    """The four signed 3x3 minors of a 3x4 matrix (a vector orthogonal to its rows)."""
-    return [(-1) ** j * _det3([[r[i] for i in range(4) if i != j] for r in rows]) for j in range(4)]
-
-
-_HOMOGENEOUS = flint.fmpz_mpoly_ctx.get(("x", "y", "c", "s", "b", "h"), "degrevlex")
-
-
-class _Majorant:
-    """Evaluates one polynomial over a box: exact value at the centre plus a rigorous radius.
-
-    The exact value is computed in integers: with the centre m = N / D (N integers, D a common
-    denominator), p(m) = P(N, D) / (den * D^deg) for the homogenised integer polynomial
-    P(z, h) = den * h^deg * p(z / h), which flint evaluates ~4x faster than p over Q."""
-    __slots__ = ("P", "den", "deg", "terms")
-
-    def __init__(self, p):
-        monoms = p.monoms()
-        self.deg = max((sum(e) for e in monoms), default=0)
-        self.den = lcm(1, *(int(cf.q) for cf in p.coeffs()))
-        by_degree, hom = {}, {}   # integer arithmetic: den * p has integer coefficients
-        for exps, cf in zip(monoms, (p * self.den).coeffs()):
-            n, d = int(cf), sum(exps)
-            hom[(*exps, self.deg - d)] = n
-            if d:
-                by_degree[d] = by_degree.get(d, 0) + abs(n)
-        self.P = _HOMOGENEOUS.from_dict(hom)
-        self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
-
-    def enclose(self, pt: "_Point") -> flint.arb:
-        value = flint.arb(flint.fmpq(self.P(*pt.integers), self.den * pt.D_powers[self.deg]))
-        bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms), flint.fmpq(0))
-        return value + flint.arb(0, flint.arb(bound).upper())
-
-
-@dataclass
-class _Point:
-    """A box as centre N / D (``integers`` = N and D), radius rho and the powers of D and of
-    K = max |centre_i| + rho the majorants need (exact), with the enclosures computed so far."""
-    integers: list
-    D_powers: list
-    centre: list
-    rho: flint.fmpq
-    K_powers: list
-    memo: dict
 
 
 class CrossingAnalyzer:
@@ -117,11 +58,11 @@ class CrossingAnalyzer:
     @cached_property
     def _polys(self):
         eq = self.g.equations
-        out = {"E": [[_Majorant(q) for q in gradient(e)] for e in eq.E],
-               "J": [_Majorant(q) for q in gradient(eq.J)],
+        out = {"E": [[Majorant(q) for q in gradient(e)] for e in eq.E],
+               "J": [Majorant(q) for q in gradient(eq.J)],
                "HJ": _hessian(eq.J)}
         for k in self.vanishing:
-            out[k] = ([_Majorant(q) for q in gradient(eq.M[k])], _hessian(eq.M[k]))
+            out[k] = ([Majorant(q) for q in gradient(eq.M[k])], _hessian(eq.M[k]))
         return out
 
     @cached_property
@@ -130,19 +71,9 @@ class CrossingAnalyzer:
         eq = self.g.equations
         return max(p.total_degree() for p in (eq.J, *eq.M))
 
-    def _point(self, box) -> _Point:
-        q = lambda v: flint.fmpq(v.numerator, v.denominator)
+    def _point(self, box):
         centre = [(lo + hi) / 2 for lo, hi in zip(box.lo, box.hi)]
-        D = lcm(*(c.denominator for c in centre))
-        integers = [flint.fmpz(c.numerator * (D // c.denominator)) for c in centre] + [flint.fmpz(D)]
-        centre = [q(c) for c in centre]
-        rho = q(max((hi - lo) / 2 for lo, hi in zip(box.lo, box.hi)))
-        K = max(abs(c) for c in centre) + rho
-        powers, D_powers = [flint.fmpq(1)], [flint.fmpz(1)]
-        for _ in range(self._top):
-            powers.append(powers[-1] * K)
-            D_powers.append(D_powers[-1] * D)
-        return _Point(integers, D_powers, centre, rho, powers, {})
+        return box_point(centre, max((hi - lo) / 2 for lo, hi in zip(box.lo, box.hi)), self._top)
 
     def change(self, box) -> int | None:
         """+2 / -2 when the count certainly rises / falls by 2 across this DV point, else None."""
@@ -154,21 +85,16 @@ class CrossingAnalyzer:
                     return result
             return None
 
-    def _change_with(self, k: int, pt: _Point) -> int | None:
+    def _change_with(self, k: int, pt) -> int | None:
         P = self._polys
-
-        def enc(m):
-            out = pt.memo.get(id(m))
-            if out is None:
-                out = pt.memo[id(m)] = m.enclose(pt)
-            return out
+        enc = lambda m: m.enclose(pt)  # noqa: E731
         e_rows = [[enc(m) for m in P["E"][i]] for i in range(4) if i != k]
-        if not any(_excludes_zero(d) for d in _minors(e_rows)):
+        if not any(excludes_zero(d) for d in minors(e_rows)):
             return None  # cannot show C = Gamma_k near p*
         grad_m, hess_m = P[k]
         rows = [[enc(m) for m in P["E"][3]], [enc(m) for m in P["J"]], [enc(m) for m in grad_m]]
-        T = _minors(rows)
-        cols = next((j for j in range(4) if _excludes_zero(T[j])), None)
+        T = minors(rows)
+        cols = next((j for j in range(4) if excludes_zero(T[j])), None)
         if cols is None:
             return None  # Gamma_k not certified smooth: possibly a singular point of C
         # Lagrange multipliers: grad r = sum_i lambda_i rows[i], solved on the 3 columns != cols
@@ -176,11 +102,11 @@ class CrossingAnalyzer:
         x, y = (flint.arb(c) for c in pt.centre[:2])
         grad_r = [2 * x, 2 * y, flint.arb(0), flint.arb(0)]
         A = [[rows[i][j] for i in range(3)] for j in keep]  # A lambda = grad_r[keep]
-        det = _det3(A)
+        det = det3(A)
         lam = []
         for i in range(3):
             Ai = [[grad_r[j] if c == i else A[r][c] for c in range(3)] for r, j in enumerate(keep)]
-            lam.append(_det3(Ai) / det)
+            lam.append(det3(Ai) / det)
         H_e4 = [[flint.arb(2) if a == b and a >= 2 else flint.arb(0) for b in range(4)] for a in range(4)]
         H_r = [[flint.arb(2) if a == b and a < 2 else flint.arb(0) for b in range(4)] for a in range(4)]
         H_j = [[enc(m) for m in row] for row in P["HJ"]]

@@ -13,7 +13,7 @@ true b (Krawczyk 1969, Moore 1977).  That solution is a cusp of the slice when, 
 force every minor M_j to vanish: the point lies on the cusp curve C) and E2, E3 > 0 (rho2, rho3
 are defined).  Pairwise disjoint boxes then prove at least as many distinct real cusps as boxes:
 ``>= N cusps`` holds on its own, whatever msolve said.  Enclosures of the polynomials over a box
-are the exact value at its centre plus a rigorous majorant (module ``crossing``); everything
+are the exact value at its centre plus a rigorous majorant (module ``enclosure``); everything
 else is arb ball arithmetic.
 """
 from __future__ import annotations
@@ -23,9 +23,9 @@ from fractions import Fraction
 
 import flint
 
-from .crossing import _Majorant, _minors
 from .cusp import cusps as slice_cusps
 from .cusp import parse_rho1
+from .enclosure import Majorant, box_point, minors
 from .errors import CertificationError
 from .exact import Interval, arb_precision, sqrt_interval, to_str
 from .model import POSE, Geometry, gradient
@@ -86,13 +86,14 @@ class _Slice:
     def __init__(self, g: Geometry, v: Fraction):
         eq = g.equations
         self.g = g
-        self.E = [_Majorant(p) for p in (eq.E[0] - _fmpq(v * v), eq.E[1], eq.E[2])]
-        self.dE = [[_Majorant(q) for q in gradient(e)] for e in eq.E]
+        self.E = [Majorant(p) for p in (eq.E[0] - _fmpq(v * v), eq.E[1], eq.E[2])]
+        self.dE = [[Majorant(q) for q in gradient(e)] for e in eq.E]
         self.F = {}
         for k in range(4):
             system = [eq.E[0] - _fmpq(v * v), eq.E[3], eq.J, eq.M[k]]
-            self.F[k] = ([_Majorant(p) for p in system],
-                         [[_Majorant(q) for q in gradient(p)] for p in system])
+            self.F[k] = ([Majorant(p) for p in system],
+                         [[Majorant(q) for q in gradient(p)] for p in system])
+        self.degree = max(p.total_degree() for p in (*eq.E, eq.J, *eq.M))
         b3y = g.b3y_rational
         self.b = (b3y, b3y) if b3y is not None else _signed(sqrt_interval((g.beta, g.beta), 320),
                                                             g.sigma)
@@ -107,18 +108,17 @@ def _prove_one(sl: _Slice, centre: list[Fraction]) -> CuspCertificate | None:
     bmid = (blo + bhi) / 2
     for r in _RADII:
         box = [(c - r, c + r) for c in centre]
-        point = [_fmpq(c) for c in centre] + [_fmpq(bmid)]
-        K = max(abs(c) for c in centre + [bmid]) + r
         rb = (bhi - blo) / 2
-        at_centre = lambda m: m.enclose(point, rb, K)      # noqa: E731 - b varies only
-        over_box = lambda m: m.enclose(point, max(r, rb), K)  # noqa: E731
+        at_centre = box_point(centre + [bmid], rb, sl.degree)  # only b varies
+        whole = box_point(centre + [bmid], max(r, rb), sl.degree)
+        over_box = lambda m: m.enclose(whole)  # noqa: E731
         # cusp-ness and leg lengths over the box, independent of k's square system
         for k in range(4):
             rows = [[over_box(m) for m in sl.dE[i]] for i in range(4) if i != k]
-            if not any(not d.contains(0) for d in _minors(rows)):
+            if not any(not d.contains(0) for d in minors(rows)):
                 continue
             F, dF = sl.F[k]
-            f0 = [at_centre(m) for m in F]
+            f0 = [m.enclose(at_centre) for m in F]
             jac = [[over_box(m) for m in row] for row in dF]
             mid = flint.arb_mat(4, 4, [flint.arb(x.mid()) for row in jac for x in row])
             try:
@@ -129,7 +129,7 @@ def _prove_one(sl: _Slice, centre: list[Fraction]) -> CuspCertificate | None:
             dx = [_ball(-r, r) for _ in range(4)]
             inside = True
             for i in range(4):
-                k_i = flint.arb(point[i])
+                k_i = flint.arb(_fmpq(centre[i]))
                 for j in range(4):
                     k_i -= Y[i][j] * f0[j]
                     a_ij = (1 if i == j else 0) - sum((Y[i][l] * jac[l][j] for l in range(4)),

@@ -1,0 +1,96 @@
+"""Rigorous enclosures of a polynomial over a box, shared by the crossing decisions and the
+Krawczyk proofs.
+
+A box is given by its centre m (rationals) and a radius rho (the same in every variable).  Each
+polynomial p is evaluated exactly at m and widened by the bound
+
+    |p(z) - p(m)| <= rho * sum_a |c_a| |a| K^(|a|-1),   |z_i - m_i| <= rho, K = max |m_i| + rho,
+
+everything after that is arb ball arithmetic.  The exact value is computed in integers: with
+m = N / D (N integers, D a common denominator), p(m) = P(N, D) / (den * D^deg) for the
+homogenised integer polynomial P(z, h) = den * h^deg * p(z / h), which flint evaluates ~4x
+faster than p over Q.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from fractions import Fraction
+from math import lcm
+
+import flint
+
+from .model import VARIABLES
+
+__all__ = ["Majorant", "BoxPoint", "box_point", "det3", "minors", "excludes_zero"]
+
+_HOMOGENEOUS = flint.fmpz_mpoly_ctx.get((*VARIABLES, "h"), "degrevlex")
+
+
+class Majorant:
+    """One polynomial in the model's variables, ready to be enclosed over boxes."""
+    __slots__ = ("P", "den", "deg", "terms")
+
+    def __init__(self, p):
+        monoms = p.monoms()
+        self.deg = max((sum(e) for e in monoms), default=0)
+        self.den = lcm(1, *(int(cf.q) for cf in p.coeffs()))
+        by_degree, hom = {}, {}   # integer arithmetic: den * p has integer coefficients
+        for exps, cf in zip(monoms, (p * self.den).coeffs()):
+            n, d = int(cf), sum(exps)
+            hom[(*exps, self.deg - d)] = n
+            if d:
+                by_degree[d] = by_degree.get(d, 0) + abs(n)
+        self.P = _HOMOGENEOUS.from_dict(hom)
+        self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
+
+    def enclose(self, pt: BoxPoint) -> flint.arb:
+        """A ball holding p(z) for every z of the box ``pt`` (memoised per box)."""
+        out = pt.memo.get(id(self))
+        if out is None:
+            value = flint.arb(flint.fmpq(self.P(*pt.integers), self.den * pt.D_powers[self.deg]))
+            bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms), flint.fmpq(0))
+            out = pt.memo[id(self)] = value + flint.arb(0, flint.arb(bound).upper())
+        return out
+
+
+@dataclass
+class BoxPoint:
+    """A box as centre N / D (``integers`` = N and D), radius rho and the exact powers of D and
+    of K = max |centre_i| + rho the majorants need, with the enclosures computed so far."""
+    integers: list
+    D_powers: list
+    centre: list
+    rho: flint.fmpq
+    K_powers: list
+    memo: dict = field(default_factory=dict)
+
+
+def box_point(centre: list[Fraction], rho: Fraction, degree: int) -> BoxPoint:
+    """The box of radius ``rho`` around ``centre`` (one value per model variable), for
+    polynomials of total degree at most ``degree``."""
+    q = lambda v: flint.fmpq(v.numerator, v.denominator)  # noqa: E731
+    D = lcm(*(c.denominator for c in centre))
+    integers = [flint.fmpz(c.numerator * (D // c.denominator)) for c in centre] + [flint.fmpz(D)]
+    centre_q = [q(c) for c in centre]
+    rho_q = q(rho)
+    K = max(abs(c) for c in centre_q) + rho_q
+    powers, D_powers = [flint.fmpq(1)], [flint.fmpz(1)]
+    for _ in range(degree):
+        powers.append(powers[-1] * K)
+        D_powers.append(D_powers[-1] * D)
+    return BoxPoint(integers, D_powers, centre_q, rho_q, powers)
+
+
+def det3(m):
+    return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+
+
+def minors(rows):
+    """The four signed 3x3 minors of a 3x4 matrix (a vector orthogonal to its rows)."""
+    return [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows]) for j in range(4)]
+
+
+def excludes_zero(a: flint.arb) -> bool:
+    return not a.contains(0)
