@@ -132,7 +132,8 @@ def test_search_sigkill_then_resume_loses_and_repeats_nothing(tmp_path):
     proc.wait()
     before = trials(out)
     running = [t for t in before if t.state == optuna.trial.TrialState.RUNNING]
-    done_before = len(evaluated(before))
+    # trials whose rows were written count as done, even when the kill came before their tell
+    done_before = explore.load(out)["trial"].nunique()
     p = _run_cli("search", spec, "--results", results, "--no-progress",
                  "--budget", 12 - done_before)
     assert p.returncode == 0, p.stderr
