@@ -203,7 +203,8 @@ def check_identity(store: ResultStore, current: dict, meta: dict, echo,
     return meta
 
 
-def _study_meta(spec: StudySpec) -> dict:
+def study_meta(spec: StudySpec) -> dict:
+    """What _study.json records about a spec besides its identity (name, source, text)."""
     return {"name": spec.name, "source": spec.source, "spec": _spec_text(spec)}
 
 
@@ -240,13 +241,14 @@ def open_results(path: Path, spec: StudySpec, echo, dask_options: dict | None):
         raise
 
 
-def _echo(line: str):
+def echo_stderr(line: str):
+    """Prints one line of the run's commentary on stderr, prefixed with the program name."""
     print(f"explore: {line}", file=sys.stderr, flush=True)
 
 
 def run_study(spec, *, results: str | Path = "results", workers: int | None = None,
               backend: str | None = None, scheduler: str | None = None,
-              progress: bool = True, retry: str | None = None, echo=_echo,
+              progress: bool = True, retry: str | None = None, echo=echo_stderr,
               dask_options: dict | None = None, _evaluate=evaluate) -> RunReport:
     """Run (or resume) the study ``spec`` (a ``StudySpec`` or a TOML path); rows go to
     ``results/<name>/``.  ``retry`` ('all', 'error' or 'timeout') recomputes stored failed
@@ -265,7 +267,7 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
     total = study_size(spec)
     path = Path(results) / spec.name
     with open_results(path, spec, echo, dask_options) as (store, runner):
-        check_identity(store, spec_identity(spec), _study_meta(spec), echo,
+        check_identity(store, spec_identity(spec), study_meta(spec), echo,
                        wanted=lambda: {c.geometry_id for c in iter_candidates(spec)})
         stored = store.ids
         redo = store.failed_ids(RETRY_KINDS[retry]) if retry else set()

@@ -40,8 +40,8 @@ from .evaluate import Task, evaluate
 from .meta import search_identity
 from .objective import FAILED_VALUE, objective
 from .rows import FAILED, identity
-from .runner import (RETRY_KINDS, Progress, _echo, _study_meta, check_identity, evaluate_tasks,
-                     invalid_row, open_results, with_overrides)
+from .runner import (RETRY_KINDS, Progress, check_identity, echo_stderr, evaluate_tasks,
+                     invalid_row, open_results, study_meta, with_overrides)
 from .space import SearchSpace
 from .spec import FIELDS, StudySpec, StudySpecError, load_spec
 from .store import scan
@@ -357,7 +357,7 @@ def _seed_attr(t) -> dict:
 def run_search(spec, *, results: str | Path = "results", storage: str | None = None,
                budget: int | None = None, workers: int | None = None,
                backend: str | None = None, scheduler: str | None = None,
-               progress: bool = True, retry: str | None = None, echo=_echo,
+               progress: bool = True, retry: str | None = None, echo=echo_stderr,
                dask_options: dict | None = None, _evaluate=evaluate) -> SearchReport:
     """Run (or resume) the search of the study file ``spec`` (its ``[search]`` table) for
     ``budget`` more evaluated designs (default: the spec's); rows go to ``results/<name>/``,
@@ -379,7 +379,7 @@ def run_search(spec, *, results: str | Path = "results", storage: str | None = N
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     with open_results(path, spec, echo, dask_options) as (store, runner):
         meta = check_identity(store, search_identity(spec),
-                              {**_study_meta(spec), "search_owner": uuid.uuid4().hex}, echo)
+                              {**study_meta(spec), "search_owner": uuid.uuid4().hex}, echo)
         own = default_storage(path)
         storage = storage or spec.search.storage or own
         _check_storage(storage)

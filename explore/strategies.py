@@ -177,11 +177,9 @@ def make_sampler(strategy: str, space: SearchSpace, *, seed: int, startup: int,
     """The optuna sampler of a strategy (see the module docstring)."""
     if strategy == "tpe":
         return optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup,
-                                          multivariate=True, constant_liar=True,
-                                          warn_independent_sampling=False)
+                                          multivariate=True, constant_liar=True)
     if strategy == "cmaes":
-        return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=startup,
-                                            warn_independent_sampling=False)
+        return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=startup)
     if strategy == "random":
         return RandomSampler(seed=seed)
     if strategy == "local":
