@@ -35,7 +35,7 @@ import flint  # noqa: E402
 import explore  # noqa: E402
 from cuspcore import msolve  # noqa: E402
 from cuspcore.discriminant import _clusters, _rho1_interval, dv_polynomials, dv_system  # noqa: E402
-from cuspcore.model import VARIABLES, lift  # noqa: E402
+from cuspcore.model import VARIABLES, lift, remainder  # noqa: E402
 
 SPEC = Path(__file__).resolve().parents[1] / "studies" / "many_cusps.toml"
 
@@ -81,16 +81,6 @@ def designs(n: int):
     return [c.geometry() for c in cands if c.sigma == 1 and c.invalid is None][:n]
 
 
-def _reduce(p, divisors):
-    while True:
-        q = p
-        for d in divisors:
-            q = q % d
-        if q == p:
-            return p
-        p = q
-
-
 def system(g, v: Variant):
     eq = g.equations
     D = dv_polynomials(g, minors=v.minors)
@@ -99,11 +89,11 @@ def system(g, v: Variant):
         polys = dv_system(g, minors=v.minors)          # what cuspcore sends
     elif v.reduce:
         side = [eq.beta_eq, eq.E[3]]
-        J = _reduce(eq.J, side)
+        J = remainder(eq.J, side)
         div = side + [J] if v.reduce >= 2 else side
-        M = [_reduce(m, div) for m in M]
+        M = [remainder(m, div) for m in M]
         div_d = div + M if v.reduce >= 3 else div
-        polys = [eq.E[3], J, *M, eq.beta_eq, *(_reduce(d, div_d) for d in D)]
+        polys = [eq.E[3], J, *M, eq.beta_eq, *(remainder(d, div_d) for d in D)]
     else:
         polys = [eq.E[3], eq.J, *M, eq.beta_eq, *D]
     names = VARIABLES
