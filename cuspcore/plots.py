@@ -157,6 +157,25 @@ def _number(ax, xy, members, groups, curve_xy):
                     color=CUSP_COLOR, fontweight="bold", gid="cusp-number", zorder=4)
 
 
+def _zoom_ticks(panel, centre, w: float):
+    """Readable ticks on a zoom window of half-width w: plain values while they need few digits,
+    else round offsets from a short value near the window's centre, named by the axis label."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator
+    for axis, c, name in ((panel.xaxis, centre[0], "rho2"), (panel.yaxis, centre[1], "rho3")):
+        if w >= 1e-3 * max(1.0, abs(c)):
+            axis.set_major_locator(MaxNLocator(3))
+            axis.set_major_formatter(FuncFormatter(lambda t, _: f"{t:.4g}"))
+            continue
+        places = int(np.ceil(-np.log10(w))) + 1
+        c0 = round(float(c), places)
+        offsets = [o for o in MaxNLocator(3).tick_values(c - w - c0, c + w - c0)
+                   if abs(c0 + o - c) <= w]
+        axis.set_major_locator(FixedLocator([c0 + o for o in offsets]))
+        axis.set_major_formatter(FuncFormatter(
+            lambda t, _, c0=c0, w=w: "0" if abs(t - c0) < 1e-6 * w else f"{t - c0:+.2g}"))
+        axis.set_label_text(f"{name} - {c0:.{places}f}", fontsize=6.5)
+
+
 def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool = True,
                title: bool = True, zoom: bool = True, zoom_axes=None):
     """The singular curve of the slice rho1 in the (rho2, rho3) plane with its cusps.
@@ -172,7 +191,6 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
     v = parse_rho1(rho1)
     if points is None:
         points = certified_cusps(g, v)
-    from matplotlib.ticker import MaxNLocator
 
     from .curves import singular_curve
     curve = singular_curve(g, v, points, grid=grid)
@@ -216,9 +234,7 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
         panel.set_ylim(c[1] - w, c[1] + w)
         panel.set_aspect("equal", adjustable="box")
         panel.tick_params(labelsize=6.5, length=2, pad=1)
-        panel.ticklabel_format(useOffset=False)
-        panel.xaxis.set_major_locator(MaxNLocator(4))
-        panel.yaxis.set_major_locator(MaxNLocator(5))
+        _zoom_ticks(panel, c, w)
         panel.set_title(f"{labels[i]}: cusps {_name(members)}", fontsize=8, pad=3)
         panel.grid(True, lw=0.4, color="0.9", zorder=0)
         (ax if parent < 0 else panels[parent]).indicate_inset(
