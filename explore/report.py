@@ -29,7 +29,7 @@ from .analysis import load, summary, top
 from .spec import FIELDS
 
 __all__ = ["report_html", "write_report", "is_search", "widest_max_interval", "search_figure",
-           "best_so_far", "max_cusps_figure", "parallel_figure"]
+           "search_evaluations", "best_so_far", "max_cusps_figure", "parallel_figure"]
 
 MAX_FAILURES = 200          # rows of the failures table (the rest is counted)
 PALETTE = ["#4c72b0", "#dd8452", "#55a868", "#c44e52", "#8172b3", "#937860", "#da8bc3",
@@ -282,35 +282,51 @@ def _failures_section(df: pd.DataFrame) -> str:
     return "\n".join(out)
 
 
-def _search_rows(df: pd.DataFrame) -> dict:
-    """strategy -> its rows in evaluation order (sample_index)."""
-    rows = df[df["strategy"].notna()].sort_values("sample_index", kind="stable")
-    return {str(name): sub for name, sub in rows.groupby("strategy", sort=True)}
+def search_evaluations(df: pd.DataFrame) -> dict:
+    """strategy -> one row per evaluation (a trial: a design, with both its orientations when
+    both are searched) in evaluation order: ``max_cusps`` (the better ok orientation, NaN when
+    none is ok), ``rows`` and ``ok`` (its rows, and how many are ok)."""
+    rows = df[df["strategy"].notna()].copy()
+    rows["_ok"] = (pd.to_numeric(rows["max_cusps"], errors="coerce").astype("float64")
+                   .where(rows["status"] == "ok"))
+    # rows written without a trial number (none should be) are evaluations of their own
+    rows["_eval"] = rows["trial"].astype("Int64").astype(str).where(rows["trial"].notna(),
+                                                                      "row" + rows["geometry_id"])
+    out = {}
+    for name, sub in rows.groupby("strategy", sort=True):
+        per = sub.groupby("_eval", sort=False).agg(first=("sample_index", "min"),
+                                                  max_cusps=("_ok", "max"),
+                                                  rows=("status", "size"),
+                                                  ok=("status", lambda s: int((s == "ok").sum())))
+        out[str(name)] = per.sort_values("first", kind="stable").reset_index(drop=True)
+    return out
 
 
-def best_so_far(rows: pd.DataFrame) -> np.ndarray:
-    """The best max_cusps after each evaluation (NaN before the first ok row)."""
-    counts = pd.to_numeric(rows["max_cusps"], errors="coerce").to_numpy(dtype=float)
-    counts = np.where(rows["status"].to_numpy() == "ok", counts, np.nan)
+def best_so_far(evaluations: pd.DataFrame) -> np.ndarray:
+    """The best max_cusps after each evaluation (NaN before the first ok one); ``max_cusps``
+    is NaN (or the row not ``ok``, when a ``status`` column is given) for a failed one."""
+    counts = pd.to_numeric(evaluations["max_cusps"], errors="coerce").to_numpy(dtype=float)
+    if "status" in evaluations:
+        counts = np.where(evaluations["status"].to_numpy() == "ok", counts, np.nan)
     best = np.fmax.accumulate(np.nan_to_num(counts, nan=-1.0))
     return np.where(best >= 0, best, np.nan)
 
 
 def search_figure(df: pd.DataFrame):
-    """Best certified count against evaluations, one step line per strategy (gid
+    """Best certified count against evaluations (designs), one step line per strategy (gid
     ``search-best``, label starting with the strategy's name); improvements are marked."""
     fig = _new_figure(9.5, 3.8)
     ax = fig.add_subplot()
     styles = ["-", "--", "-.", ":"]
-    for k, (name, sub) in enumerate(_search_rows(df).items()):
-        best = best_so_far(sub)
+    for k, (name, evals) in enumerate(search_evaluations(df).items()):
+        best = best_so_far(evals)
         n = np.arange(1, len(best) + 1)
         color = PALETTE[k % len(PALETTE)]
         ax.step(n, best, where="post", lw=1.8, ls=styles[k % len(styles)], color=color,
-                label=f"{name} ({len(sub)} evaluations)", gid="search-best")
+                label=f"{name} ({len(evals)} evaluations)", gid="search-best")
         up = np.nonzero(np.diff(np.nan_to_num(best, nan=-1.0), prepend=-1.0) > 0)[0]
         ax.plot(n[up], best[up], linestyle="none", marker="o", ms=5, color=color)
-    ax.set_xlabel("evaluations of the strategy (in sample_index order)")
+    ax.set_xlabel("evaluations of the strategy (designs, in the order they were evaluated)")
     ax.set_ylabel("best max_cusps so far")
     ax.yaxis.get_major_locator().set_params(integer=True)
     ax.margins(y=0.12)
@@ -323,14 +339,18 @@ def search_figure(df: pd.DataFrame):
 
 def _search_section(df: pd.DataFrame) -> str:
     table = []
-    for name, sub in _search_rows(df).items():
-        best = best_so_far(sub)
+    for name, evals in search_evaluations(df).items():
+        best = best_so_far(evals)
         reached = "-" if np.all(np.isnan(best)) else int(np.nanmax(best))
         first = "-" if reached == "-" else int(np.argmax(best == reached)) + 1
-        table.append([name, len(sub), int((sub["status"] == "ok").sum()), reached, first])
+        table.append([name, len(evals), int(evals["rows"].sum()), int(evals["ok"].sum()),
+                      reached, first])
     return "\n".join(["<h2>Search progress</h2>", _figure(search_figure(df)),
-                      _table(table, ["strategy", "evaluations", "ok", "best max_cusps",
-                                     "evaluations to reach it"], text_cols=(0,))])
+                      "<p>One evaluation is one design (a trial), with both its platform "
+                      "orientations when both are searched; it is worth its better one.</p>",
+                      _table(table, ["strategy", "evaluations", "rows", "rows ok",
+                                     "best max_cusps", "evaluations to reach it"],
+                             text_cols=(0,))])
 
 
 # -- the report ------------------------------------------------------------------------------------
@@ -346,7 +366,8 @@ def report_html(df: pd.DataFrame, *, name: str | None = None, n_top: int = 10,
     name = name or ", ".join(sorted(df["study"].dropna().unique())) or "study"
     ok = df[df["status"] == "ok"]
     stamp = time.strftime("%Y-%m-%d %H:%M:%S %Z")
-    parts = [f"<h1>Study {_esc(name)}</h1>",
+    kind = "Search" if is_search(df) else "Study"
+    parts = [f"<h1>{kind} {_esc(name)}</h1>",
              f'<p class="meta">{len(df)} geometries, {len(ok)} ok; report written {stamp} by '
              f"cuspcore {_esc(cuspcore.__version__)}. Every count is certified (exact "
              "arithmetic and certified root isolation); figures are drawn in floats, for "

@@ -19,7 +19,7 @@ from cuspcore import Geometry, count_cusps
 from cuspcore.plots import plot_counts, plot_slice
 from explore.cli import main
 from explore.report import (best_so_far, is_search, max_cusps_figure, parallel_figure,
-                            report_html, search_figure, write_report)
+                            report_html, search_evaluations, search_figure, write_report)
 from explore.spec import FIELDS
 from explore.store import ResultStore, read_table
 from test_explore_study import write_spec
@@ -171,6 +171,17 @@ def test_search_section(study):
         assert np.all(np.diff(y[~np.isnan(y)]) >= 0)          # best so far never drops
     assert list(best_so_far(pd.DataFrame({"max_cusps": [None, 6, 4, 8], "status":
                                           ["error", "ok", "ok", "ok"]}))[1:]) == [6, 6, 8]
+    # one evaluation = one trial (a design's two orientations share it): worth its better row
+    paired = df.sort_values("sample_index").reset_index(drop=True)
+    paired["trial"] = paired.index // 2
+    paired["strategy"] = "local"
+    (evals,) = search_evaluations(paired).values()
+    assert len(evals) == (len(paired) + 1) // 2 and evals["rows"].sum() == len(paired)
+    for t, ev in evals.iterrows():
+        mine = paired[paired["trial"] == t]
+        ok = mine[mine["status"] == "ok"]["max_cusps"]
+        assert ev["ok"] == len(ok)
+        assert (np.isnan(ev["max_cusps"]) and ok.empty) or ev["max_cusps"] == ok.max()
     text = report_html(df, n_top=3, n_figures=0)
     check_html(text)
     assert "Search progress" in text and text.count("<img") == 3
