@@ -120,7 +120,9 @@ def _load(path: str):
 def _format_top(df) -> str:
     import pandas as pd
     with pd.option_context("display.width", 200, "display.max_columns", 30):
-        return df.to_string(index=False, float_format=lambda x: f"{x:.3f}")
+        # widths go down to 1e-11: significant digits, not a fixed number of decimals
+        width = {"max_width": lambda x: f"{x:.3g}"} if "max_width" in df else {}
+        return df.to_string(index=False, float_format=lambda x: f"{x:.3f}", formatters=width)
 
 
 def _sigterm_as_interrupt():

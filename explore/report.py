@@ -95,6 +95,11 @@ def _fmt(v, digits: int = 3) -> str:
     return str(v)
 
 
+def _width(v) -> str:
+    """A max-count interval's width: significant digits (widths go down to 1e-11)."""
+    return _fmt(v) if not isinstance(v, float) or math.isnan(v) or math.isinf(v) else f"{v:.3g}"
+
+
 def _new_figure(w: float, h: float):
     from matplotlib.figure import Figure
     return Figure(figsize=(w, h), layout="constrained")
@@ -227,7 +232,7 @@ def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout)
         out.append("<p>No ok rows.</p>")
         return "\n".join(out)
     rows = [[i + 1, r.geometry_id, *(r[f] for f in FIELDS), f"{int(r.sigma):+d}",
-             r.max_cusps, _fmt(r.max_width, 6), r.n_boundaries, _fmt(r.elapsed_s, 2)]
+             r.max_cusps, _width(r.max_width), r.n_boundaries, _fmt(r.elapsed_s, 2)]
             for i, r in best.iterrows()]
     out.append(_table(rows, ["#", "geometry_id", *FIELDS, "sigma", "max_cusps", "max_width",
                              "DV points", "elapsed_s"], text_cols=(1,)))
