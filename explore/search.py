@@ -24,9 +24,9 @@ from __future__ import annotations
 
 import time
 import uuid
-from fractions import Fraction
 import warnings
 from dataclasses import dataclass, field, replace
+from fractions import Fraction
 from pathlib import Path
 from typing import Iterator
 
