@@ -28,6 +28,16 @@ def test_the_twelve_cusp_design_is_proven_inside_its_interval():
     assert prove_cusps(TWELVE, "31.1").count == 12
 
 
+def test_the_fourteen_cusp_record_holds_by_two_independent_routes():
+    """The record found by `explore search` (2026-12-13): 14 cusps on ]3.5333, 3.7080[.  At
+    rho1 = 11/3 both routes that do not use the pipeline's DV find them: Krawczyk boxes
+    (interval arithmetic only) and a direct certified solve of the full 9-equation system."""
+    from cuspcore.verify import direct_count
+    g = Geometry("9.414", "14.77", "15.182", "10.478", "10.133", "18.829", sigma=-1)
+    assert prove_cusps(g, "11/3").count == 14
+    assert direct_count(g, Fraction(11, 3)) == 14
+
+
 def test_a_point_that_is_not_a_cusp_is_not_certified():
     points = list(cusps(PAPER_ROBOT, "14.98"))
     p = points[0]
