@@ -158,17 +158,23 @@ def test_search_sigkill_then_resume_loses_and_repeats_nothing(tmp_path):
             assert now.state == optuna.trial.TrialState.COMPLETE
 
 
-def test_two_searches_share_one_sqlite_storage(tmp_path):
-    spec = spec_file(tmp_path, strategy="random", budget=6)
-    storage = f"sqlite:///{tmp_path / 'shared.db'}"
+def two_searches(spec, tmp_path, storage: str) -> list:
+    """Runs two `explore search` processes at once on one storage (each with its own results
+    directory, r0 and r1) and returns their datasets."""
     procs = [subprocess.Popen([PY, "-m", "explore", "search", str(spec), "--results",
                                str(tmp_path / f"r{i}"), "--storage", storage, "--no-progress",
                                "--workers", "1"], cwd=ROOT, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for i in range(2)]
     for p in procs:
-        out, err = p.communicate(timeout=600)
+        _, err = p.communicate(timeout=600)
         assert p.returncode == 0, err
-    frames = [explore.load(tmp_path / f"r{i}" / "hunt") for i in range(2)]
+    return [explore.load(tmp_path / f"r{i}" / "hunt") for i in range(2)]
+
+
+def test_two_searches_share_one_sqlite_storage(tmp_path):
+    spec = spec_file(tmp_path, strategy="random", budget=6)
+    storage = f"sqlite:///{tmp_path / 'shared.db'}"
+    frames = two_searches(spec, tmp_path, storage)
     ids = [g for df in frames for g in df["geometry_id"]]
     assert len(ids) == len(set(ids)), "a design was evaluated by both processes"
     ts = optuna.load_study(study_name="hunt", storage=storage).get_trials()
@@ -215,14 +221,7 @@ def test_two_searches_share_one_postgresql_storage(tmp_path):
     try:
         url = f"postgresql://explore@127.0.0.1:{port}/postgres"
         spec = spec_file(tmp_path, strategy="random", budget=4)
-        procs = [subprocess.Popen([PY, "-m", "explore", "search", str(spec), "--results",
-                                   str(tmp_path / f"r{i}"), "--storage", url, "--no-progress",
-                                   "--workers", "1"], cwd=ROOT, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True) for i in range(2)]
-        for p in procs:
-            _, err = p.communicate(timeout=600)
-            assert p.returncode == 0, err
-        ids = [g for i in range(2) for g in explore.load(tmp_path / f"r{i}" / "hunt")["geometry_id"]]
+        ids = [g for df in two_searches(spec, tmp_path, url) for g in df["geometry_id"]]
         assert len(ids) == len(set(ids)) == 16
     finally:
         subprocess.run(run_as + ["pg_ctl", "-D", str(data), "-m", "immediate", "stop"],
