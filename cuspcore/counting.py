@@ -135,7 +135,6 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
     (default: the available cores; use 1 inside a study).  Raises ``DegenerateGeometry`` when an
     assumption of the method fails, in particular an odd count (for generic designs every count
     off the DV is even)."""
-    workers = default_workers() if workers is None else workers
     ((_, result),) = analyze_orientations(g, (g.sigma,), workers=workers, timeout=timeout,
                                           method=method)
     if isinstance(result, BaseException):
