@@ -33,7 +33,7 @@ import cuspcore.exact  # noqa: E402
 from cuspcore import Geometry, PAPER_ROBOT, analyze, cusps  # noqa: E402
 from cuspcore.errors import CertificationError, MsolveError  # noqa: E402
 from cuspcore.exact import common_heights, digits  # noqa: E402
-from cuspcore.model import GeometryError  # noqa: E402
+from cuspcore.errors import GeometryError  # noqa: E402
 
 PAPER = dict(A2x="15.91", A3x="0.1", A3y="10", d1="17.04", d2="16.54", d3="20.84")
 

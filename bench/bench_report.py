@@ -6,7 +6,7 @@
 The dataset is synthesized from real rows: the rows of a small real study are replicated with
 distinct geometry_ids and sample_index until there are ``--rows`` of them, tagged with the
 search columns ``trial`` / ``strategy`` (the search section is drawn when the store's schema
-keeps them), and written through ``explore.store.ResultStore``.  Figures printed:
+keeps them), and written through ``explore.dataset.store.ResultStore``.  Figures printed:
   report     the whole ``explore report`` process (load, summary, figures, the certified
              re-analysis and slice of the top 3 designs, HTML)
   baseline   cuspcore.analyze of the same 3 designs, in this process (the certified part)
@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT))
 
 import explore  # noqa: E402
 from cuspcore import Geometry, analyze  # noqa: E402
-from explore.spec import FIELDS  # noqa: E402
-from explore.store import ResultStore, read_table  # noqa: E402
+from explore.study.spec import FIELDS  # noqa: E402
+from explore.dataset.store import ResultStore, read_table  # noqa: E402
 
 STRATEGIES = ("tpe", "cmaes", "local", "random")
 

@@ -10,7 +10,7 @@ orientations) on a 2-decimal grid; `random` is optuna's RandomSampler on that gr
 baseline.  Per arm and seed: the best certified count, the evaluation at which >= 12 was first
 reached, the fraction of evaluations with >= 12, the wall time, and the search machinery's
 own time (ask, candidate, claim, tell) against the analyses' time.  `--refine` runs the search
-of studies/search_many_cusps.toml (`local` from the two 12-cusp designs of DESIGN.md section 8)
+of studies/search_many_cusps.toml (`local` from the two 12-cusp designs of docs/design.md section 8)
 and reports when it first certifies 14.
 Each arm's dataset is kept under --keep DIR (default: a temporary directory) so that
 `explore records DIR/*` can re-verify what was found.  The load average is printed at the
@@ -30,13 +30,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import explore  # noqa: E402
-from explore.search import run_search  # noqa: E402
-from explore.searchspec import SearchSpec  # noqa: E402
+from explore.search.run import run_search  # noqa: E402
+from explore.search.spec import SearchSpec, load_search  # noqa: E402
 
-def box_spec(name: str, search: SearchSpec, decimals: int = 2):
-    """The many_cusps box on a finer grid, searched with ``search``."""
-    spec = explore.load_spec(ROOT / "studies" / "many_cusps.toml")
-    return replace(spec, name=name, decimals=decimals, search=search, batch_size=8)
+BOX = explore.load_spec(ROOT / "studies" / "many_cusps.toml")
+
+
+def box_spec(name: str, search: SearchSpec, decimals: int = 2) -> SearchSpec:
+    """``search`` over the many_cusps box on a finer grid."""
+    return replace(search, study=replace(BOX, name=name, decimals=decimals, batch_size=8))
 
 
 def load() -> str:
@@ -97,7 +99,7 @@ def main(argv=None):
         for seed in range(1, a.seeds + 1):
             for name in a.arms.split(","):
                 strategy, _, tb = name.partition("-")
-                search = SearchSpec(strategy=strategy, budget=a.budget, seed=seed,
+                search = SearchSpec(BOX, strategy=strategy, budget=a.budget, seed=seed,
                                     tiebreak=tb or SearchSpec.tiebreak)
                 r = arm(f"{name}-s{seed}", search, a.budget, keep, a.workers)
                 rows.append(r)
@@ -114,8 +116,8 @@ def main(argv=None):
                   f">= 12: {100 * frac:.2f}% ({ratio:.1f}x random's {100 * base_frac:.2f}%; "
                   f"uniform sampling of the box gave 0.2% in the 1000-design many_cusps study)")
     if a.refine or a.refine_only:
-        spec = explore.load_spec(ROOT / "studies" / "search_many_cusps.toml")
-        search = replace(spec.search, budget=a.budget, seed=1)
+        search = replace(load_search(ROOT / "studies" / "search_many_cusps.toml"),
+                         budget=a.budget, seed=1)
         r = arm("refine-from-12", search, a.budget, keep, a.workers)
         print_row(r)
         df = explore.load(keep / "refine-from-12").sort_values("sample_index")

@@ -5,7 +5,7 @@ with timers wrapped around the pipeline's steps, and prints per-design means of 
 wall time of each step: the DV msolve call (wall, and msolve's CPU time from RUSAGE_CHILDREN),
 writing its input, parsing its output, building the polynomials (E, J, M, D_k), the crossings
 (majorant construction, enclosures), slice solves (same split), the rest of the Python, and the
-cost of forking the study's sandbox child (explore.sandbox.call_in_child on a trivial function).
+cost of forking the study's sandbox child (explore.engine.sandbox.call_in_child on a trivial function).
 
 Works on any tree with the same module names (wrappers are skipped when a name is missing), so
 that an old commit can be profiled with ``PYTHONPATH=OLD_TREE python bench/profile_design.py``.
@@ -28,7 +28,7 @@ if "PYTHONPATH" not in os.environ:
 
 import cuspcore  # noqa: E402
 import explore  # noqa: E402
-from explore.sandbox import call_in_child  # noqa: E402
+from explore.engine.sandbox import call_in_child  # noqa: E402
 
 SPEC = Path(__file__).resolve().parents[1] / "studies" / "many_cusps.toml"
 

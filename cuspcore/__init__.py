@@ -15,10 +15,12 @@ from .discriminant import DVPoint, discriminant_variety, dv_solutions
 from .errors import (CertificationError, DegenerateGeometry, GeometryError, MsolveError,
                      MsolveTimeout)
 from .model import PAPER_ROBOT, Geometry
+from . import ladder
 
 __version__ = "0.1.0"
 
 __all__ = ["Geometry", "PAPER_ROBOT", "analyze", "analyze_both", "analyze_orientations",
            "Analysis", "Interval", "DVPoint", "cusps", "CuspPoint", "count_cusps",
-           "discriminant_variety", "GeometryError", "CertificationError", "DegenerateGeometry",
-           "MsolveError", "MsolveTimeout", "__version__"]
+           "discriminant_variety", "dv_solutions", "ladder", "GeometryError",
+           "CertificationError", "DegenerateGeometry", "MsolveError", "MsolveTimeout",
+           "__version__"]

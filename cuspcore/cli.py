@@ -1,14 +1,33 @@
-"""`cuspcore` command line: analyze, cusps, verify, plot.  Thin: parsing and printing only."""
+"""`cuspcore` command line: analyze, cusps, verify, plot.  Thin: parsing and printing only.
+
+Exit status (the same table as ``explore``'s; ``run_main`` maps what a command raises to it):
+
+====  =======================================================================================
+0     success
+1     a check failed: ``cuspcore verify`` found a failing check
+2     bad input, one line ``cuspcore: error: ...`` on stderr: a bad flag or geometry, or a
+      file that cannot be written (an ``OSError``: missing permission, disk full, ...)
+3     could not be certified, one line ``cuspcore: cannot certify: ...``: a
+      ``CertificationError`` (incl. ``DegenerateGeometry``) or an ``MsolveError`` (incl.
+      ``MsolveTimeout``); for ``verify``: the analysis of the geometry itself failed so
+      (the report is printed; its other checks could not be compared with anything)
+130   interrupted (Ctrl-C), one line on stderr
+====  =======================================================================================
+
+A reader that closes the output early (``cuspcore ... | head``) ends the command quietly, with
+exit status 0.  The argument types and ``run_main`` are shared with the ``explore`` command.
+"""
 from __future__ import annotations
 
 import argparse
 import json
 import math
 import os
+import select
 import sys
 from pathlib import Path
 
-from .counting import analyze
+from .counting import analyze, default_workers
 from .cusp import cusps, parse_rho1
 from .errors import CertificationError, GeometryError, MsolveError
 from .exact import to_str
@@ -27,16 +46,19 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def int_at_least(lo: int):
-    """argparse type: an integer >= ``lo``."""
-    what = "a positive integer" if lo == 1 else f"an integer >= {lo}"
+def int_at_least(lo: int, at_most: int | None = None):
+    """argparse type: an integer >= ``lo`` (and <= ``at_most`` when given)."""
+    if at_most is not None:
+        what = f"an integer from {lo} to {at_most}"
+    else:
+        what = "a positive integer" if lo == 1 else f"an integer >= {lo}"
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if value < lo:
+        if value < lo or (at_most is not None and value > at_most):
             raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
         return value
     return parse
@@ -49,12 +71,18 @@ MAX_WORKERS = 256      # msolve threads; measured: -t 4096 hangs, -t 100000 cras
 
 
 def workers_count(text: str) -> int:
-    """argparse type: a number of msolve processes/threads, 1 to MAX_WORKERS."""
+    """argparse type of every ``--workers`` of both CLIs: how many CPUs work at once (msolve
+    threads, or analyses run at once, each single-threaded), 1 to MAX_WORKERS."""
     value = positive_int(text)
     if value > MAX_WORKERS:
-        raise argparse.ArgumentTypeError(f"at most {MAX_WORKERS} (msolve threads beyond the "
-                                         f"cores only slow it down), got {value}")
+        raise argparse.ArgumentTypeError(f"at most {MAX_WORKERS} (more workers than cores "
+                                         f"only slow the work down), got {value}")
     return value
+
+
+def workers_help(what: str, default: str = "the idle cores") -> str:
+    """The help text of a ``--workers`` flag: ``what`` works at once, its bounds, its default."""
+    return f"CPUs working at once: {what} (1 to {MAX_WORKERS}; default: {default})"
 
 
 def positive_seconds(text: str) -> float:
@@ -75,8 +103,9 @@ def plot_file(text: str) -> Path:
     try:
         from matplotlib.backend_bases import FigureCanvasBase
     except ImportError:
-        raise argparse.ArgumentTypeError("plots need matplotlib "
-                                         "(pip install 'cusp-explorer[plot]')") from None
+        raise argparse.ArgumentTypeError("plots need matplotlib, a dependency of "
+                                         "cusp-explorer missing here "
+                                         "(pip install matplotlib)") from None
     formats = FigureCanvasBase.get_supported_filetypes()
     ext = path.suffix.lower().lstrip(".")
     if ext not in formats:
@@ -168,8 +197,8 @@ def _cmd_analyze(ns) -> int:
     details = None
     if ns.details:
         from .facts import cusp_eliminant, singular_surface
-        details = (singular_surface(g, threads=ns.workers or 2),
-                   cusp_eliminant(g, threads=ns.workers or 2))
+        threads = ns.workers or default_workers()
+        details = (singular_surface(g, threads=threads), cusp_eliminant(g, threads=threads))
     if ns.format == "json":
         out = a.to_dict()
         if details:
@@ -182,7 +211,7 @@ def _cmd_analyze(ns) -> int:
     else:
         print(analysis_table(a, details))
     if ns.plot:
-        from .plots import counts_figure
+        from .display.plots import counts_figure
         counts_figure(a).savefig(ns.plot, dpi=150)
     return 0
 
@@ -200,16 +229,53 @@ def _cmd_cusps(ns) -> int:
     else:
         print(cusps_table(g, ns.rho1, points))
     if ns.plot:
-        from .plots import plot_slice
+        from .display.plots import plot_slice
         plot_slice(g, ns.rho1, points=points).figure.savefig(ns.plot, dpi=150)
     return 0
+
+
+_ANALYZE_FAILED = "analyze failed: "
+
+
+def _uncertified_kinds() -> set[str]:
+    """Names of the exceptions that mean "could not be certified" (exit status 3)."""
+    kinds, todo = set(), [CertificationError, MsolveError]
+    while todo:
+        cls = todo.pop()
+        kinds.add(cls.__name__)
+        todo.extend(cls.__subclasses__())
+    return kinds
+
+
+def uncertified(report) -> str | None:
+    """Why the analysis of the verified geometry itself could not be certified, or None.
+
+    ``cuspcore.verify`` turns every failure into a failed check: the analysis of the geometry
+    is the first parity check, ``parity sigma=S`` (the platform mirror's says so in its name),
+    whose detail is then ``analyze failed: TYPE: message``.  A TYPE among CertificationError,
+    MsolveError and their subclasses means that nothing could be checked: exit status 3."""
+    kinds = _uncertified_kinds()
+    for c in report.checks:
+        if c.passed or not c.name.startswith("parity sigma=") or "mirror" in c.name:
+            continue
+        if c.detail.startswith(_ANALYZE_FAILED):
+            failure = c.detail[len(_ANALYZE_FAILED):]
+            if failure.split(":", 1)[0].strip() in kinds:
+                return failure
+    return None
 
 
 def _cmd_verify(ns) -> int:
     from .verify import verify
     report = verify(geometry_from_args(ns), workers=ns.workers or 1, timeout=ns.timeout)
     print(report.table())
-    return 0 if report.ok else 1
+    if report.ok:
+        return 0
+    failure = uncertified(report)
+    if failure is not None:
+        _say("cuspcore", "cannot certify", f"the analysis of the geometry failed: {failure}")
+        return 3
+    return 1
 
 
 def _rho1_arg(text: str) -> str:
@@ -221,10 +287,11 @@ def _rho1_arg(text: str) -> str:
 
 
 def _cmd_plot(ns) -> int:
-    from . import plots
+    from .display import plots
     g = geometry_from_args(ns)
     if ns.figure == "slice":
-        fig = plots.plot_slice(g, ns.rho1).figure
+        points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+        fig = plots.plot_slice(g, ns.rho1, points=points).figure
     elif ns.figure == "counts":
         fig = plots.counts_figure(analyze(g, workers=ns.workers, timeout=ns.timeout))
     else:
@@ -232,6 +299,17 @@ def _cmd_plot(ns) -> int:
     fig.savefig(ns.output, dpi=150)
     print(ns.output)
     return 0
+
+
+WORKERS_HELP = {
+    "analyze": workers_help("msolve threads, also the slices solved at once"),
+    "cusps": workers_help("msolve threads of the slice solve", "1"),
+    "verify": workers_help("analyses of the geometry and its transforms run at once, "
+                           "each with one msolve thread", "1"),
+    "slice": workers_help("msolve threads of the slice solve", "1"),
+    "counts": workers_help("msolve threads, also the slices solved at once"),
+    "curve": workers_help("msolve threads of the DV solve", "1"),
+}
 
 
 def _add_plot_command(sub) -> None:
@@ -248,10 +326,10 @@ def _add_plot_command(sub) -> None:
         _geometry_args(f)
         f.add_argument("-o", "--output", required=True, type=plot_file, metavar="FILE",
                        help="output file, e.g. .png or .svg")
-        f.add_argument("--workers", type=workers_count, default=None,
-                       help=f"msolve processes/threads (1 to {MAX_WORKERS})")
+        f.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                       help=WORKERS_HELP[name])
         f.add_argument("--timeout", type=positive_seconds, default=None,
-                       help="seconds per msolve call")
+                       metavar="SECONDS", help="seconds per msolve call")
         if name == "slice":
             f.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
                            help="leg length rho1 > 0 (exact)")
@@ -259,21 +337,23 @@ def _add_plot_command(sub) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="cuspcore", description="Certified cusp points of 3-RPR manipulators")
+    parser = OneLineParser(prog="cuspcore", description="Certified cusp points of 3-RPR manipulators",
+                           epilog="exit status: 0 ok, 1 a check failed, 2 bad input, "
+                                  "3 could not be certified, 130 interrupted")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     for name, fn, help_ in (("analyze", _cmd_analyze, "DV points and cusp count per interval"),
                             ("cusps", _cmd_cusps, "cusp configurations of one slice rho1"),
                             ("verify", _cmd_verify, "independent checks of the pipeline")):
         p = sub.add_parser(name, help=help_)
         _geometry_args(p)
-        p.add_argument("--workers", type=workers_count, default=None,
-                       help=f"msolve processes/threads (1 to {MAX_WORKERS})")
+        p.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                       help=WORKERS_HELP[name])
         p.add_argument("--timeout", type=positive_seconds, default=None,
-                       help="seconds per msolve call")
+                       metavar="SECONDS", help="seconds per msolve call")
         if name != "verify":
             p.add_argument("--format", choices=("table", "json"), default="table")
             p.add_argument("--plot", metavar="FILE.png", type=plot_file,
-                           help="also save a plot (needs matplotlib)")
+                           help="also save a plot")
         if name == "analyze":
             p.add_argument("--details", action="store_true",
                            help="also P_sing's total degree and Q(rho1,t1)'s degree/irreducibility")
@@ -284,16 +364,81 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv=None) -> int:
-    ns = build_parser().parse_args(argv)
+# --------------------------------------------------------------------------------------------
+# exit statuses, shared with ``explore``
+
+def _say(prog: str, what: str, message) -> None:
+    """One line on stderr: ``PROG: WHAT: MESSAGE`` (whitespace of the message collapsed)."""
+    print(f"{prog}: {what}: {' '.join(str(message).split())}", file=sys.stderr)
+
+
+def _stdout_gone() -> bool:
+    """Whether stdout's reader has gone (poll reports an error on the pipe); True when this
+    cannot be told (no file descriptor, no poll)."""
     try:
+        fd = sys.stdout.fileno()
+        poller = select.poll()
+        poller.register(fd, select.POLLOUT)
+        return any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+    except (AttributeError, ValueError, OSError):
+        return True
+
+
+def _silence_stdout() -> None:
+    """The Python docs' recipe for SIGPIPE: point stdout at devnull so that the interpreter's
+    last flush does not fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, ValueError, OSError):
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+
+
+def run_main(prog: str, command, *, bad_input: tuple = (), interrupted="interrupted") -> int:
+    """``command()`` (parses the arguments and runs; returns 0 or 1) with what it raises mapped
+    to the exit status of both CLIs: ``bad_input`` exceptions and OSError -> 2 (one line
+    ``PROG: error: ...``), CertificationError and MsolveError -> 3 (one line
+    ``PROG: cannot certify: ...``), KeyboardInterrupt -> 130 (one line ``PROG: INTERRUPTED``;
+    ``interrupted`` is a text or a function returning it).  A closed stdout (``| head``) ends
+    quietly with 0, as the Python docs advise for SIGPIPE: the reader chose to stop."""
+    try:
+        try:
+            return command()
+        except BrokenPipeError as exc:
+            if not _stdout_gone():          # another pipe (a subprocess, a socket) broke
+                _say(prog, "error", exc)
+                return 2
+            raise
+        except bad_input as exc:
+            _say(prog, "error", exc)
+            return 2
+        except (CertificationError, MsolveError) as exc:
+            _say(prog, "cannot certify", exc)
+            return 3
+        except OSError as exc:              # cannot write a file, disk full, permissions, ...
+            _say(prog, "error", exc)
+            return 2
+        except KeyboardInterrupt:
+            note = interrupted() if callable(interrupted) else interrupted
+            print(f"{prog}: {note}", file=sys.stderr)
+            return 130
+        finally:
+            if sys.stdout is not None:
+                sys.stdout.flush()          # a closed pipe shows here when the output is short
+    except BrokenPipeError:
+        _silence_stdout()
+        return 0
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``cuspcore`` console script; returns the exit status (module
+    docstring)."""
+    def command() -> int:
+        ns = build_parser().parse_args(argv)
         return ns.func(ns)
-    except GeometryError as exc:
-        print(f"cuspcore: error: {exc}", file=sys.stderr)
-        return 2
-    except (CertificationError, MsolveError) as exc:
-        print(f"cuspcore: cannot certify: {exc}", file=sys.stderr)
-        return 3
+    return run_main("cuspcore", command, bad_input=(GeometryError,))
 
 
 if __name__ == "__main__":

@@ -19,8 +19,8 @@ from math import floor
 from .cusp import own_boxes, parse_rho1, slice_boxes, slice_solutions
 from .crossing import CrossingAnalyzer
 from .discriminant import DVPoint, SharedDV
-from .errors import DegenerateGeometry, MsolveError
-from .exact import simplest_between, to_str
+from .errors import CertificationError, DegenerateGeometry, MsolveError
+from .exact import check_timeout, simplest_between, to_str
 from .model import Geometry
 
 __all__ = ["Interval", "Analysis", "analyze", "analyze_both", "analyze_orientations",
@@ -28,13 +28,23 @@ __all__ = ["Interval", "Analysis", "analyze", "analyze_both", "analyze_orientati
 
 
 def default_workers() -> int:
-    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                      else (os.cpu_count() or 1), 8))
+    """The msolve threads (and slices solved at once) used when none is given: the idle cores,
+    i.e. the cores available to this process (``os.sched_getaffinity``) minus the current
+    1-minute load average (``os.getloadavg()``), rounded, at least 1 and at most 8.  Threads
+    beyond the idle cores only slow msolve down: on 2 cores at load 3.6, ``cuspcore analyze
+    --robot paper`` took 5.9 s with 2 threads and 3.3 s with 1 (about 1.1 s when idle)."""
+    cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+             else (os.cpu_count() or 1))
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):      # no load average on this platform
+        load = 0.0
+    return max(1, min(round(cores - load), 8))
 
 
 def count_cusps(g: Geometry, rho1, *, threads: int = 1, timeout: float | None = None) -> int:
     """The number of real cusps of the robot at rho1 (certified)."""
-    return len(slice_boxes(g, parse_rho1(rho1), threads=threads, timeout=timeout))
+    return len(slice_boxes(g, parse_rho1(rho1), threads=threads, timeout=check_timeout(timeout)))
 
 
 @dataclass(frozen=True)
@@ -94,12 +104,22 @@ class Analysis:
         return count_cusps(self.geometry, v, **solve)
 
     def to_dict(self) -> dict:
-        """The JSON object of DESIGN.md section 5."""
+        """The JSON object of docs/design.md section 5."""
         return {"geometry": self.geometry.as_strings(),
                 "boundaries": [p.value for p in self.boundaries],
                 "boundaries_exact": [p.exact() for p in self.boundaries],
                 "intervals": [iv.to_dict() for iv in self.intervals],
                 "max_cusps": self.max_cusps}
+
+
+def _between(lo: Fraction, hi: Fraction) -> Fraction:
+    """``simplest_between``, or ``CertificationError`` when the interval is empty (a DV point
+    that could not be separated from its neighbour or from rho1 = 0)."""
+    if not lo < hi:
+        raise CertificationError(f"no rational strictly between {to_str(lo)} and {to_str(hi)}: a "
+                                 "DV point could not be separated from its neighbour or from "
+                                 "rho1 = 0")
+    return simplest_between(lo, hi)
 
 
 def samples(points: tuple[DVPoint, ...]) -> list[Fraction]:
@@ -108,7 +128,7 @@ def samples(points: tuple[DVPoint, ...]) -> list[Fraction]:
     for p in points:
         cuts.append(p.lo)
         cuts.append(p.hi)
-    out = [simplest_between(a, b) for a, b in zip(cuts[::2], cuts[1::2])]
+    out = [_between(a, b) for a, b in zip(cuts[::2], cuts[1::2])]
     out.append(Fraction(floor(cuts[-1]) + 1))
     return out
 
@@ -132,7 +152,7 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
     and solves the slice system only where needed (at least the first and last intervals, as a
     cross-check; any disagreement falls back to solving every interval); ``method="sample"``
     solves the slice system inside every interval.  ``workers`` msolve processes run at once
-    (default: the available cores; use 1 inside a study).  Raises ``DegenerateGeometry`` when an
+    (default: ``default_workers()``, the idle cores; use 1 inside a study).  Raises ``DegenerateGeometry`` when an
     assumption of the method fails, in particular an odd count (for generic designs every count
     off the DV is even)."""
     ((_, result),) = analyze_orientations(g, (g.sigma,), workers=workers, timeout=timeout,
@@ -164,6 +184,7 @@ def analyze_orientations(g: Geometry, sigmas=(1, -1), *, workers: int | None = 1
     is analysed alone.  ``workers``, ``timeout`` and ``method`` are as for ``analyze``."""
     if method not in ("auto", "sample"):
         raise ValueError(f"method: expected 'auto' or 'sample', got {method!r}")
+    timeout = check_timeout(timeout)
     sigmas = tuple(sigmas)
     if not sigmas or len(set(sigmas)) != len(sigmas) or \
             any(isinstance(s, bool) or s not in (1, -1) for s in sigmas):
@@ -265,7 +286,7 @@ class _Family:
         if self.ends is None:
             spans = [sp for sp in (self.dv.span(s) for s in self.sigmas) if sp is not None]
             self.ends = (None, None) if not spans else \
-                (simplest_between(Fraction(0), min(lo for lo, _ in spans)),
+                (_between(Fraction(0), min(lo for lo, _ in spans)),
                  Fraction(floor(max(hi for _, hi in spans)) + 1))
         return self.ends
 

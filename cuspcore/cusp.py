@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from . import msolve
-from .errors import CertificationError, DegenerateGeometry, GeometryError
+from .errors import CertificationError, DegenerateGeometry, GeometryError, PositiveDimensional
 from .exact import Interval, i_add, i_mul, i_scale, i_sq, parse_rational, sqrt_interval, to_str
 from .model import VARIABLES, Geometry
 
@@ -44,7 +44,7 @@ def slice_solutions(g: Geometry, v: Fraction, *, threads: int = 1, timeout: floa
     try:
         return msolve.real_solutions(VARIABLES, [eq.rho_squared(v * v), *eq.solving_curve],
                                      precision=precision, threads=threads, timeout=timeout)
-    except msolve.PositiveDimensional:
+    except PositiveDimensional:
         raise DegenerateGeometry(f"the cusp set of the slice rho1={to_str(v)} is not finite: "
                                  "this design is degenerate (e.g. platform similar to base)") from None
 

@@ -21,8 +21,8 @@ from fractions import Fraction
 
 from . import msolve
 from .cusp import own_boxes
-from .errors import DegenerateGeometry
-from .exact import Interval, i_add, i_sq, sqrt_interval, to_str
+from .errors import DegenerateGeometry, MsolveError, PositiveDimensional
+from .exact import Interval, i_add, i_sq, sqrt_interval, to_ratio
 from .model import VARIABLES, Geometry, _det, gradient
 
 __all__ = ["DVPoint", "DVSolutions", "SharedDV", "dv_polynomials", "dv_system", "dv_solutions",
@@ -42,7 +42,7 @@ class DVPoint:
         return float((self.lo + self.hi) / 2)
 
     def exact(self) -> list[str]:
-        return [to_str(self.lo), to_str(self.hi)]
+        return [to_ratio(self.lo), to_ratio(self.hi)]
 
 
 def dv_polynomials(g: Geometry, minors=(0, 1), combination: random.Random | None = None) -> list:
@@ -79,7 +79,7 @@ def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
             boxes = msolve.real_solutions(VARIABLES, dv_system(g, **attempt),
                                           precision=precision, threads=threads, timeout=timeout)
             return boxes, attempt.get("minors", ())
-        except msolve.PositiveDimensional:
+        except PositiveDimensional:
             continue
     raise DegenerateGeometry("the critical set of rho1 on the cusp curve is not finite "
                              "(the DV system stays positive-dimensional with every choice of "
@@ -148,7 +148,7 @@ class SharedDV:
         if precision not in self._calls:
             try:
                 self._calls[precision] = _dv_boxes(self.g, self.threads, self.timeout, precision)
-            except (ArithmeticError, msolve.MsolveError) as exc:
+            except (ArithmeticError, MsolveError) as exc:
                 self._calls[precision] = exc
         result = self._calls[precision]
         if isinstance(result, BaseException):
@@ -183,7 +183,7 @@ class SharedDV:
             if precision in self._calls:
                 try:
                     groups, _ = self._groups(sigma, precision)
-                except (ArithmeticError, msolve.MsolveError):
+                except (ArithmeticError, MsolveError):
                     return None
                 if groups:
                     spans.append((groups[0][0], max(hi for _, hi, _ in groups)))

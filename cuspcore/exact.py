@@ -2,6 +2,7 @@
 and the shortest rational in an open interval.  Nothing here ever goes through a float."""
 from __future__ import annotations
 
+import math
 import threading
 from contextlib import contextmanager
 from decimal import Decimal, InvalidOperation
@@ -9,6 +10,8 @@ from fractions import Fraction
 from math import floor, isqrt, lcm
 
 import flint
+
+from .errors import GeometryError
 
 Interval = tuple[Fraction, Fraction]
 
@@ -137,6 +140,18 @@ def _decimal(d: Decimal, field: str, value, error) -> Fraction:
     return check_size(Fraction(d), field, value, error)
 
 
+def check_timeout(timeout, field: str = "timeout") -> float | None:
+    """``timeout`` as seconds: None (no limit) or a finite number > 0, else ``GeometryError``
+    naming ``field`` (a NaN would silently disable the limit of ``subprocess.run``)."""
+    if timeout is None:
+        return None
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float, Fraction)) \
+            or not math.isfinite(timeout) or timeout <= 0:
+        raise GeometryError(f"{field}: seconds, a finite number > 0 (or None: no limit), "
+                            f"got {timeout!r}")
+    return float(timeout)
+
+
 def parse_rational(value, field: str, error=ValueError) -> Fraction:
     """``value`` (str like '15.91', '-3/7', '1e-2'; int; Fraction; Decimal) as an exact Fraction.
 
@@ -177,8 +192,10 @@ def parse_rational(value, field: str, error=ValueError) -> Fraction:
     raise error(f"{field}: expected a number, got {type(value).__name__}")
 
 
-def to_str(q: Fraction) -> str:
-    """Shortest exact text for q: a terminating decimal when there is one, else 'p/q'."""
+def to_str(q: Fraction, places: int | None = 40) -> str:
+    """Exact text for q: an integer, a terminating decimal with at most ``places`` digits after
+    the point (``None``: any number), else 'p/q'.  Geometry ids hash the text with
+    ``places=None``; the 40-place default keeps displayed dyadic DV bounds short."""
     if q.denominator == 1:
         return str(q.numerator)
     den = q.denominator
@@ -189,12 +206,18 @@ def to_str(q: Fraction) -> str:
     while den % 5 == 0:
         den //= 5
         fives += 1
-    places = max(twos, fives)
-    if den == 1 and places <= 40:
+    digits = max(twos, fives)
+    if den == 1 and (places is None or digits <= places):
         # integers only: Decimal division would round to its 28-digit context
-        text = str(abs(q.numerator) * 10 ** places // q.denominator).rjust(places + 1, "0")
-        return f"{'-' if q < 0 else ''}{text[:-places]}.{text[-places:]}"
+        text = str(abs(q.numerator) * 10 ** digits // q.denominator).rjust(digits + 1, "0")
+        return f"{'-' if q < 0 else ''}{text[:-digits]}.{text[-digits:]}"
     return f"{q.numerator}/{q.denominator}"
+
+
+def to_ratio(q: Fraction) -> str:
+    """'p/q' (or an integer): the format of exact DV bounds in JSON and in datasets (dyadic
+    bounds have long decimal expansions; this stays compact)."""
+    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
 
 def i_add(a: Interval, b: Interval) -> Interval:
@@ -226,6 +249,8 @@ def sqrt_interval(a: Interval, bits: int = 192) -> Interval:
         raise ValueError("square root of an interval with a negative end")
     scale = 1 << (2 * bits)
     low = Fraction(isqrt(floor(lo * scale)), 1 << bits)
+    if low == 0 < lo:
+        low = min(lo, Fraction(1))      # sqrt(l) >= l for 0 < l <= 1: a positive bound stays positive
     top = Fraction(isqrt(-(-hi * scale // 1)) + 1, 1 << bits)
     return low, top
 

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import flint
 
 from . import msolve
-from .errors import CertificationError
+from .errors import CertificationError, MsolveError
 from .model import VARIABLES, Geometry, lift
 
 __all__ = ["SingularSurface", "CuspEliminant", "singular_surface", "cusp_eliminant", "split_primes"]
@@ -57,7 +57,7 @@ def _parse_mod(text: str, ctx, names):
             else:
                 name, _, e = factor.partition("^")
                 if name not in index:
-                    raise msolve.MsolveError(f"unknown variable {name!r} in msolve output")
+                    raise MsolveError(f"unknown variable {name!r} in msolve output")
                 exps[index[name]] += int(e or 1)
         key = tuple(exps)
         terms[key] = terms.get(key, 0) + coeff
@@ -83,7 +83,7 @@ def _eliminant(g: Geometry, polys_of, kept: tuple[str, ...], p: int, b0: int, th
             continue  # still involves the pose: not in the elimination ideal
         out.append(kctx.from_dict({tuple(m[len(VARIABLES):]): int(c) for m, c in poly.to_dict().items()}))
     if not out:
-        raise msolve.MsolveError("msolve returned no eliminant")
+        raise MsolveError("msolve returned no eliminant")
     return out
 
 

@@ -17,16 +17,13 @@ from typing import ClassVar
 
 import flint
 
+from .errors import GeometryError
 from .exact import check_common_size, parse_rational, to_str
 
-__all__ = ["GeometryError", "Geometry", "PAPER_ROBOT", "VARIABLES", "PoseEquations"]
+__all__ = ["Geometry", "PAPER_ROBOT", "VARIABLES", "PoseEquations"]
 
 VARIABLES = ("x", "y", "c", "s", "b")
 POSE = VARIABLES[:4]
-
-
-class GeometryError(ValueError):
-    """Invalid input; the message names the field and the reason."""
 
 
 def _q(v: Fraction) -> flint.fmpq:
@@ -100,18 +97,13 @@ class Geometry:
         return replace(self, sigma=-self.sigma)
 
     def scaled(self, k) -> "Geometry":
-        """Every length multiplied by the exact positive rational k."""
+        """Every length multiplied by the exact positive rational k (the same robot, at another
+        size: counts unchanged, DV scaled by k).  Raises ``GeometryError`` when the scaled design
+        exceeds the input size limit (as if it had been typed in)."""
         k = parse_rational(k, "k", GeometryError)
         if k <= 0:
             raise GeometryError(f"k: scale factor must be positive, got {to_str(k)}")
-        # Not through the constructor: scaling by k > 0 keeps every condition it checks, and
-        # the result may pass the input size limit by k's digits (verify scales every accepted
-        # design by 2 and 3/2)
-        out = object.__new__(Geometry)
-        for f in self.FIELDS:
-            object.__setattr__(out, f, getattr(self, f) * k)
-        object.__setattr__(out, "sigma", self.sigma)
-        return out
+        return replace(self, **{f: getattr(self, f) * k for f in self.FIELDS})
 
     # -- views -------------------------------------------------------------------------
     def as_strings(self) -> dict:
@@ -119,9 +111,6 @@ class Geometry:
         out = {f: to_str(getattr(self, f)) for f in self.FIELDS}
         out["sigma"] = self.sigma
         return out
-
-    def as_floats(self) -> dict:
-        return {f: float(getattr(self, f)) for f in self.FIELDS}
 
     def __str__(self):
         s = self.as_strings()

@@ -1,4 +1,4 @@
-"""Independent checks of one geometry: the invariants of DESIGN.md section 4.
+"""Independent checks of one geometry: the invariants of docs/design.md section 4.
 
 ``verify(g)`` re-derives what ``analyze`` claims by routes that do not share its reduced systems:
 
@@ -33,6 +33,7 @@ import flint
 from . import msolve
 from .counting import Analysis, analyze
 from .cusp import cusps
+from .errors import GeometryError, PositiveDimensional
 from .exact import arb_precision, simplest_between, to_str
 from .model import VARIABLES, Geometry, lift
 
@@ -216,14 +217,14 @@ def _sign_split(g: Geometry, boxes):
 def direct_solutions(g: Geometry, rho1: Fraction, *, timeout: float | None = None):
     """Certified boxes of the real solutions of ``full_cusp_system``, split by the sign of b:
     (this robot's, the mirror platform's); with a rational b3y the two are solved separately.
-    Raises ``msolve.PositiveDimensional`` when the robot's own cusp set is not finite."""
+    Raises ``PositiveDimensional`` when the robot's own cusp set is not finite."""
     solve = lambda h: msolve.real_solutions(FULL_VARIABLES, full_cusp_system(h, rho1), timeout=timeout)
     if rational_b3y(g) is None:
         return _sign_split(g, solve(g))
     own = _sign_split(g, solve(g))[0]
     try:
         other = _sign_split(g, solve(g.platform_mirror()))[1]
-    except msolve.PositiveDimensional:
+    except PositiveDimensional:
         other = None    # the mirror platform is degenerate: nothing to compare with
     return own, other
 
@@ -568,7 +569,12 @@ def verify(geometry: Geometry, *, analysis: Analysis | None = None, n_random: in
         raise ValueError(f"the analysis given is of {analysis.geometry}, not of {g}")
     scales = tuple(Fraction(k) for k in scales)
     jobs = {"platform": g.platform_mirror(), "mirror": g.mirror()}
-    jobs.update({f"k={to_str(k)}": g.scaled(k) for k in scales})
+    refused = {}
+    for k in scales:
+        try:
+            jobs[f"k={to_str(k)}"] = g.scaled(k)
+        except GeometryError as exc:      # a design at the input size limit cannot grow
+            refused[k] = str(exc)
     if analysis is None:
         jobs["self"] = g
     run = lambda h: _safe(analyze, h, workers=1, timeout=timeout)
@@ -583,7 +589,9 @@ def verify(geometry: Geometry, *, analysis: Analysis | None = None, n_random: in
     checks = [_parity_check(f"parity sigma={g.sigma:+d}", a),
               _parity_check(f"parity sigma={-g.sigma:+d} (platform mirror)", results["platform"]),
               _compare_check("full mirror (A3y,sigma negated)", a, results["mirror"])]
-    checks += [_compare_check(f"scaling k={to_str(k)}", a, results[f"k={to_str(k)}"], k)
+    checks += [Check(f"scaling k={to_str(k)}", True, f"skipped: the scaled design is refused "
+                                                     f"({refused[k]})") if k in refused else
+               _compare_check(f"scaling k={to_str(k)}", a, results[f"k={to_str(k)}"], k)
                for k in scales]
     if isinstance(a, BaseException):
         checks.append(Check("direct solves", False, f"not run: analyze failed: {_error(a)}"))

@@ -7,11 +7,12 @@
 
 The shell interface is ``explore run | top | summary | verify`` (``explore --help``).
 """
-from .analysis import format_summary, intervals, load, summary, top
-from .design import Candidate, candidates, geometry_id
-from .rows import SCHEMA
-from .runner import ResultsMismatch, RunReport, run_study
-from .spec import StudySpec, StudySpecError, load_spec, parse_spec
+from .dataset.frames import format_summary, intervals, load, summary, top
+from .study.design import Candidate, candidates, geometry_id
+from .dataset.rows import SCHEMA
+from .dataset.meta import ResultsMismatch
+from .engine.run import RunReport, run_study
+from .study.spec import StudySpec, StudySpecError, load_spec, parse_spec
 
 __all__ = ["load", "intervals", "top", "summary", "format_summary", "run_study", "RunReport",
            "ResultsMismatch", "load_spec", "parse_spec", "StudySpec", "StudySpecError",

@@ -1,8 +1,24 @@
 """The ``explore`` command: run | search | records | top | summary | verify | report.
 
-Exit status: 0 success; 1 a verification failed or an I/O error; 2 bad input (one line on stderr, starting
-with ``explore: error:``); 130 interrupted (rows already computed are stored: run again to
-resume).
+Exit status (the same table as ``cuspcore``'s; ``cuspcore.cli.run_main`` maps what a command
+raises to it):
+
+====  =======================================================================================
+0     success
+1     a check failed: ``explore verify`` or ``explore records`` found a failure
+2     bad input, one line ``explore: error: ...`` on stderr: a bad flag, spec or results
+      directory, a busy store, an unreachable dask scheduler, or a file that cannot be
+      written (an ``OSError``: missing permission, disk full, ...)
+3     could not be certified, one line ``explore: cannot certify: ...``: a
+      ``CertificationError`` (incl. ``DegenerateGeometry``) or an ``MsolveError`` (incl.
+      ``MsolveTimeout``) that escaped a command (study rows record theirs instead)
+130   interrupted (Ctrl-C, or SIGTERM during run/search), one line on stderr; the rows
+      already computed are stored: run again to resume
+====  =======================================================================================
+
+A reader that closes the output early (``explore top DIR | head -1``) ends the command
+quietly, with exit status 0.  ``--format`` is ``table`` (the default) or ``json`` everywhere,
+plus ``csv`` for ``top``.  ``--workers`` is always how many CPUs work at once (1 to 256).
 """
 from __future__ import annotations
 
@@ -11,11 +27,14 @@ import json
 import sys
 from pathlib import Path
 
-from cuspcore.cli import OneLineParser
-from cuspcore.cli import int_at_least
-from cuspcore.cli import positive_int as _positive
+from cuspcore.cli import (OneLineParser, int_at_least, positive_int, positive_seconds, run_main,
+                          workers_count, workers_help)
+
+from .search.spec import MAX_BUDGET
 
 __all__ = ["main"]
+
+MAX_SEED = 2**32 - 1        # numpy's random_state (the sample of ``verify``)
 
 
 class BadInput(Exception):
@@ -24,20 +43,24 @@ class BadInput(Exception):
 
 def _common_run_options(r):
     """The options that `run` and `search` share."""
-    r.add_argument("--workers", type=_positive, help="parallel analyses (default: the spec's, 2)")
+    r.add_argument("--workers", type=workers_count, metavar="N",
+                   help=workers_help("designs analysed at once, each by one single-threaded "
+                                     "msolve process; with --scheduler the cluster's own "
+                                     "workers count instead", "the spec's workers, itself 2 "
+                                     "by default"))
     r.add_argument("--backend", choices=["joblib", "dask"], help="default: the spec's (joblib)")
     r.add_argument("--scheduler", metavar="ADDRESS",
                    help="dask scheduler address (implies --backend dask; without it dask starts "
                         "a local cluster)")
-    r.add_argument("--worker-wait", type=float, default=None, metavar="SECONDS",
+    r.add_argument("--worker-wait", type=positive_seconds, default=None, metavar="SECONDS",
                    help="dask: stop (exit 2, unrun designs left for the next run) when no "
                         "worker has been connected for this long (default 120)")
-    r.add_argument("--connect-timeout", type=float, default=None, metavar="SECONDS",
+    r.add_argument("--connect-timeout", type=positive_seconds, default=None, metavar="SECONDS",
                    help="dask: seconds to reach the scheduler (default 30)")
     r.add_argument("--results", default="results", metavar="DIR",
                    help="parent directory of the dataset (default: results -> results/NAME)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
-    r.add_argument("--top", type=int, default=5, metavar="N",
+    r.add_argument("--top", type=int_at_least(0), default=5, metavar="N",
                    help="print the N best geometries at the end (default 5; 0: none)")
     r.add_argument("--retry", nargs="?", const="all", choices=["all", "error", "timeout"],
                    help="recompute the stored failed rows (error and timeout, or one kind) with "
@@ -46,7 +69,9 @@ def _common_run_options(r):
 
 def _parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="explore", description="Design-space studies of 3-RPR manipulators "
-                      "(certified cusp counts by cuspcore).")
+                      "(certified cusp counts by cuspcore).",
+                      epilog="exit status: 0 ok, 1 a check failed, 2 bad input, "
+                             "3 could not be certified, 130 interrupted")
     sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     r = sub.add_parser("run", help="run or resume a study (TOML spec)")
     r.add_argument("spec", help="study file, e.g. studies/quickstart.toml")
@@ -55,34 +80,38 @@ def _parser() -> argparse.ArgumentParser:
                         "[search] table)")
     se.add_argument("spec", help="study file with a [search] table, e.g. "
                     "studies/search_many_cusps.toml")
-    se.add_argument("--budget", type=_positive, help="designs this run evaluates "
-                    "(default: the spec's search.budget)")
+    se.add_argument("--budget", type=int_at_least(1, MAX_BUDGET), metavar="N",
+                    help=f"designs this run evaluates (1 to {MAX_BUDGET}; default: the spec's "
+                         "search.budget)")
     se.add_argument("--storage", metavar="URL", help="optuna storage, any SQLAlchemy URL "
                     "(default: sqlite in the results directory; share one to search together)")
     _common_run_options(se)
     rec = sub.add_parser("records", help="the best certified witness of each max_cusps value, "
                          "re-verified with an independent proof")
     rec.add_argument("results", nargs="+", help="one or more datasets")
-    rec.add_argument("--per-value", type=_positive, default=1, metavar="K",
+    rec.add_argument("--per-value", type=positive_int, default=1, metavar="K",
                      help="witnesses per max_cusps value (default 1)")
-    rec.add_argument("--min-cusps", type=int, default=0, metavar="N",
-                     help="only values of max_cusps >= N")
+    rec.add_argument("--min-cusps", type=int_at_least(0), default=0, metavar="N",
+                     help="only values of max_cusps >= N (an integer >= 0; default 0)")
     rec.add_argument("--no-verify", action="store_true",
                      help="skip cuspcore verify (the Krawczyk proof and the direct solve stay)")
     rec.add_argument("--format", choices=["table", "json"], default="table")
     t = sub.add_parser("top", help="the geometries with the most cusps")
     t.add_argument("results", help="a study's dataset, e.g. results/quickstart")
-    t.add_argument("-n", type=_positive, default=10, help="how many (default 10)")
+    t.add_argument("-n", type=positive_int, default=10, metavar="N", help="how many (default 10)")
     t.add_argument("--format", choices=["table", "csv", "json"], default="table")
     s = sub.add_parser("summary", help="counts by status, max_cusps distribution, timings")
     s.add_argument("results")
-    s.add_argument("--format", choices=["text", "json"], default="text")
+    s.add_argument("--format", choices=["table", "json"], default="table")
     v = sub.add_parser("verify", help="re-verify a random sample of ok rows with cuspcore.verify")
     v.add_argument("results")
-    v.add_argument("--sample", type=_positive, default=20, help="rows to check (default 20)")
-    v.add_argument("--seed", type=int, default=0, help="seed of the sample (default 0)")
-    v.add_argument("--workers", type=_positive, default=2,
-                   help="rows checked in parallel (default 2; 1: in this process)")
+    v.add_argument("--sample", type=positive_int, default=20, metavar="N",
+                   help="rows to check (default 20)")
+    v.add_argument("--seed", type=int_at_least(0, MAX_SEED), default=0, metavar="S",
+                   help=f"seed of the sample (0 to {MAX_SEED}; default 0)")
+    v.add_argument("--workers", type=workers_count, default=2, metavar="N",
+                   help=workers_help("rows checked at once, each single-threaded; 1 checks "
+                                     "them in this process", "2"))
     v.add_argument("--no-compare", action="store_true",
                    help="skip comparing each stored row with a fresh cuspcore.analyze")
     rp = sub.add_parser("report", help="one self-contained HTML report of a study (figures "
@@ -90,12 +119,12 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("results", help="a study's dataset, e.g. results/quickstart")
     rp.add_argument("-o", "--output", metavar="DIR",
                     help="directory of NAME-report.html (default: the results directory)")
-    rp.add_argument("--top", type=_positive, default=10, metavar="N",
+    rp.add_argument("--top", type=positive_int, default=10, metavar="N",
                     help="designs in the top table (default 10)")
     rp.add_argument("--figures", type=int_at_least(0), default=3, metavar="K",
                     help="top designs re-analysed (certified) and drawn (default 3)")
-    rp.add_argument("--workers", type=_positive, default=None,
-                    help="msolve processes per re-analysis (default: the cores)")
+    rp.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                    help=workers_help("msolve threads of each re-analysis"))
     return p
 
 
@@ -103,8 +132,8 @@ def _load(path: str):
     """The dataset's verified rows; what cannot be used is one warning line each on stderr."""
     import warnings
 
-    from .analysis import load
-    from .store import DatasetWarning
+    from .dataset.frames import load
+    from .dataset.store import DatasetWarning
     if not Path(path).is_dir():
         raise BadInput(f"{path}: no such results directory")
     with warnings.catch_warnings():
@@ -121,7 +150,7 @@ def _format_top(df) -> str:
     import pandas as pd
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         # widths go down to 1e-11: significant digits, not a fixed number of decimals
-        width = {"max_width": lambda x: f"{x:.3g}"} if "max_width" in df else {}
+        width = {"width": lambda x: f"{x:.3g}"} if "width" in df else {}
         return df.to_string(index=False, float_format=lambda x: f"{x:.3f}", formatters=width)
 
 
@@ -136,19 +165,17 @@ def _sigterm_as_interrupt():
 
 
 def _dask_options(a) -> dict:
+    """--worker-wait and --connect-timeout (checked by their type, positive_seconds)."""
     out = {"quiet": True}
-    for key, flag, value in (("wait", "--worker-wait", a.worker_wait),
-                             ("connect_timeout", "--connect-timeout", a.connect_timeout)):
+    for key, value in (("wait", a.worker_wait), ("connect_timeout", a.connect_timeout)):
         if value is not None:
-            if not 0 < value < float("inf"):
-                raise BadInput(f"{flag}: a positive number of seconds, got {value}")
             out[key] = value
     return out
 
 
 def _print_run(report, a) -> int:
     """The run's summary line, then its best designs."""
-    from .analysis import top
+    from .dataset.frames import top
     print(report.line())
     if a.top > 0:
         best = top(_load(str(report.path)), a.top)
@@ -158,7 +185,7 @@ def _print_run(report, a) -> int:
 
 
 def cmd_run(a) -> int:
-    from .runner import run_study
+    from .engine.run import run_study
     _sigterm_as_interrupt()
     return _print_run(run_study(a.spec, results=a.results, workers=a.workers,
                                 backend=a.backend, scheduler=a.scheduler,
@@ -167,7 +194,7 @@ def cmd_run(a) -> int:
 
 
 def cmd_search(a) -> int:
-    from .search import run_search
+    from .search.run import run_search
     _sigterm_as_interrupt()
     return _print_run(run_search(a.spec, results=a.results, storage=a.storage,
                                  budget=a.budget, workers=a.workers, backend=a.backend,
@@ -176,7 +203,7 @@ def cmd_search(a) -> int:
 
 
 def cmd_records(a) -> int:
-    from .records import find_records, format_records
+    from .reports.records import find_records, format_records
     for path in a.results:
         if not Path(path).is_dir():
             raise BadInput(f"{path}: no such results directory")
@@ -191,7 +218,7 @@ def cmd_records(a) -> int:
 
 
 def cmd_top(a) -> int:
-    from .analysis import top
+    from .dataset.frames import top
     best = top(_load(a.results), a.n)
     if a.format == "csv":
         print(best.to_csv(index=False), end="")
@@ -203,34 +230,31 @@ def cmd_top(a) -> int:
 
 
 def cmd_summary(a) -> int:
-    from .analysis import format_summary, summary
+    from .dataset.frames import format_summary, summary
     s = summary(_load(a.results))
     print(json.dumps(s, indent=2) if a.format == "json" else format_summary(s))
     return 0
 
 
 def cmd_verify(a) -> int:
-    from .verify import VerifyUnavailable, verify_rows
+    from .reports.reverify import verify_rows
     df = _load(a.results)
     ok = df[df["status"] == "ok"]
     if ok.empty:
         raise BadInput(f"{a.results}: no ok rows to verify")
     sample = ok.sample(n=min(a.sample, len(ok)), random_state=a.seed).sort_values("sample_index")
     failures = 0
-    try:
-        for gid, good, text in verify_rows(sample, workers=a.workers, compare=not a.no_compare):
-            print(f"== {gid}: {'ok' if good else 'FAILED'}")
-            print(text, flush=True)
-            failures += not good
-    except VerifyUnavailable as exc:
-        raise BadInput(str(exc)) from None
+    for gid, good, text in verify_rows(sample, workers=a.workers, compare=not a.no_compare):
+        print(f"== {gid}: {'ok' if good else 'FAILED'}")
+        print(text, flush=True)
+        failures += not good
     print(f"verified {len(sample)} of {len(ok)} ok rows: {len(sample) - failures} ok, "
           f"{failures} failed")
     return 1 if failures else 0
 
 
 def cmd_report(a) -> int:
-    from .report import write_report
+    from .reports.report import write_report
     _load(a.results)                 # bad input is reported before any figure is drawn
     if a.output is not None and Path(a.output).exists() and not Path(a.output).is_dir():
         raise BadInput(f"-o: {a.output} exists and is not a directory")
@@ -240,24 +264,31 @@ def cmd_report(a) -> int:
     return 0
 
 
+RESUMABLE = ("run", "search")     # their rows are stored as they come: an interrupted run resumes
+
+
 def main(argv=None) -> int:
-    """Entry point of the ``explore`` console script; returns the exit status."""
-    args = _parser().parse_args(argv)
-    from .backends import BackendError
-    from .runner import ResultsMismatch
-    from .spec import StudySpecError
-    from .store import StoreBusy
-    try:
-        return {"run": cmd_run, "search": cmd_search, "records": cmd_records, "top": cmd_top,
-                "summary": cmd_summary, "verify": cmd_verify,
-                "report": cmd_report}[args.command](args)
-    except (BadInput, StudySpecError, ResultsMismatch, StoreBusy, BackendError) as exc:
-        print(f"explore: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:          # disk full, permissions, ...: one line, not a traceback
-        print(f"explore: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("explore: interrupted; the rows computed so far are stored (run again to resume)",
-              file=sys.stderr)
-        return 130
+    """Entry point of the ``explore`` console script; returns the exit status (module
+    docstring)."""
+    command_name = None
+
+    def command() -> int:
+        nonlocal command_name
+        args = _parser().parse_args(argv)
+        command_name = args.command
+        from .dataset.meta import ResultsMismatch
+        from .dataset.store import StoreBusy
+        from .engine.backends import BackendError
+        from .study.spec import StudySpecError
+        commands = {"run": cmd_run, "search": cmd_search, "records": cmd_records,
+                    "top": cmd_top, "summary": cmd_summary, "verify": cmd_verify,
+                    "report": cmd_report}
+        try:
+            return commands[args.command](args)
+        except (StudySpecError, ResultsMismatch, StoreBusy, BackendError) as exc:
+            raise BadInput(str(exc)) from exc
+
+    return run_main("explore", command, bad_input=(BadInput,),
+                    interrupted=lambda: "interrupted; the rows computed so far are stored (run "
+                                        "again to resume)" if command_name in RESUMABLE
+                                        else "interrupted")

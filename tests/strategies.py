@@ -56,7 +56,7 @@ def geometries(draw, sigma=None) -> Geometry:
 
 def similar_to_base(g: Geometry) -> bool:
     """True if the platform B1B2B3 is similar to the base A1A2A3 with B_i <-> A_i (either
-    orientation): the known degenerate family of DESIGN.md section 4."""
+    orientation): the known degenerate family of docs/design.md section 4."""
     base = (g.A2x ** 2, (g.A3x - g.A2x) ** 2 + g.A3y ** 2, g.A3x ** 2 + g.A3y ** 2)
     plat = (g.d1 ** 2, g.d2 ** 2, g.d3 ** 2)
     return base[0] * plat[1] == base[1] * plat[0] and base[0] * plat[2] == base[2] * plat[0]

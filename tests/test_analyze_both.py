@@ -9,14 +9,14 @@ from cuspcore import (PAPER_ROBOT, Analysis, DegenerateGeometry, Geometry, Msolv
 from cuspcore import discriminant
 from cuspcore.discriminant import SharedDV, dv_solutions, dv_system
 
-# DESIGN.md section 6, Table 3: the counts of the paper's robot, interval by interval
+# docs/design.md section 6, Table 3: the counts of the paper's robot, interval by interval
 PAPER_COUNTS = [0, 2, 4, 2, 4, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 10, 8, 6, 8, 6, 4]
 
 DESIGNS = [PAPER_ROBOT,
            Geometry("10", "3", "8", "9", "7", "6", 1),             # tests/test_counting.py
            Geometry("12.5", "-4", "9.5", "11", "14", "8.5", 1),
            Geometry("12.77", "1.28", "5.95", "20.3", "10.63", "18.4", 1),   # tests/test_verify.py
-           Geometry("24.5", "17.4", "21.7", "10.4", "4", "8", 1),  # 12 cusps (DESIGN.md section 8)
+           Geometry("24.5", "17.4", "21.7", "10.4", "4", "8", 1),  # 12 cusps (docs/design.md section 8)
            Geometry("19.8", "8.2", "23", "17.6", "10.5", "9", 1)]  # 12 cusps
 # A2x=8, A3=(0,6), d=(4,5,3): rational b3y; sigma=+1 is directly similar to the base
 # (degenerate), sigma=-1 inversely similar (a generic robot)

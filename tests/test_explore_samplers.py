@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from explore import candidates, geometry_id, parse_spec
-from explore.design import exact_str
-from explore.samplers import latin_points, sobol_points
+from explore.study.design import exact_str
+from explore.study.samplers import latin_points, sobol_points
 
 PARAMS = {"A2x": {"range": [5, 25]}, "A3x": {"range": [-10, 20]}, "A3y": {"range": [3, 25]},
           "d1": {"range": [3, 25]}, "d2": {"range": [3, 25]}, "d3": {"range": [3, 25]}}

@@ -8,9 +8,9 @@ import pyarrow.parquet as pq
 import pytest
 
 import explore
-from explore.rows import SCHEMA, failure, identity
-from explore.sandbox import call_in_child
-from explore.store import ResultStore, StoreBusy, part_files, read_table
+from explore.dataset.rows import SCHEMA, build_row, failure
+from explore.engine.sandbox import call_in_child
+from explore.dataset.store import ResultStore, StoreBusy, part_files, read_table
 
 
 def add(a, b):
@@ -60,7 +60,7 @@ def rows(spec_text, tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(spec_text)
     cands = explore.candidates(explore.load_spec(f))
-    return [{**identity(c, "s"), **failure("error", "x"), "elapsed_s": 0.0, "version": "0"}
+    return [build_row(c, "s", {**failure("error", "x"), "elapsed_s": 0.0, "version": "0"})
             for c in cands]
 
 

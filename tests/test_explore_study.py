@@ -15,9 +15,9 @@ import pytest
 
 import explore
 from cuspcore import Geometry, MsolveTimeout, analyze
-from explore.evaluate import evaluate, orientation_results
-from explore.rows import SCHEMA
-from explore.store import ResultStore, StoreBusy
+from explore.engine.evaluate import evaluate, orientation_results
+from explore.dataset.rows import SCHEMA
+from explore.dataset.store import ResultStore, StoreBusy
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -328,10 +328,7 @@ def test_cli_top_summary_and_verify(reference, monkeypatch, capsys):
     assert main(["top", str(report.path / "nope")]) == 2
     assert capsys.readouterr().err.startswith("explore: error:")
 
-    # cuspcore.verify is written elsewhere: a stand-in with the same interface
-    import importlib.machinery
-    import types
-
+    # a stand-in for cuspcore.verify.verify: the command reports what the verifier says
     class Result:
         def __init__(self, ok):
             self.ok = ok
@@ -339,14 +336,12 @@ def test_cli_top_summary_and_verify(reference, monkeypatch, capsys):
         def table(self):
             return "all checks passed" if self.ok else "parity check FAILED"
 
-    fake = types.ModuleType("cuspcore.verify")
-    fake.__spec__ = importlib.machinery.ModuleSpec("cuspcore.verify", None)
-    fake.verify = lambda g, workers=1: Result(True)
-    monkeypatch.setitem(sys.modules, "cuspcore.verify", fake)
+    import cuspcore.verify
+    monkeypatch.setattr(cuspcore.verify, "verify", lambda g, **kw: Result(True))
     assert main(["verify", str(report.path), "--sample", "2", "--workers", "1"]) == 0
     out = capsys.readouterr().out
     assert "verified 2 of" in out and "stored row equals a fresh analysis" in out
-    fake.verify = lambda g, workers=1: Result(False)
+    monkeypatch.setattr(cuspcore.verify, "verify", lambda g, **kw: Result(False))
     assert main(["verify", str(report.path), "--sample", "1", "--workers", "1",
                  "--no-compare"]) == 1
     assert "FAILED" in capsys.readouterr().out

@@ -146,14 +146,14 @@ def test_issue9_item7_msolve_input_far_below_the_int_limit():
     assert 300 < longest < 600
 
 
-def test_issue9_item7_scaled_may_pass_the_limit():
-    """verify scales every accepted design by 2 and 3/2: that must not be refused."""
+def test_scaled_rechecks_the_input_limit():
+    """A scaled design obeys the input size limit like one typed in; verify reports the scaling
+    checks it cannot run as skipped (a design at the limit cannot grow)."""
     g = Geometry(A2x="9" * 30, A3x="0", A3y="9" * 30, d1="9" * 30, d2="9" * 30, d3="9" * 30)
-    s = g.scaled("3/2")
-    assert s.A2x == Fraction(3 * (10 ** 30 - 1), 2) and s.sigma == g.sigma
-    assert s.scaled("2/3") == g and s.b3x == g.b3x * Fraction(3, 2)
-    with pytest.raises(GeometryError):
-        Geometry(**s.as_strings())                 # typed in by a user, it is refused
+    with pytest.raises(GeometryError, match="input size"):
+        g.scaled("3/2")
+    s = Geometry("15.91", "0", "10", "17.04", "16.54", "20.84").scaled("3/2")
+    assert s.A2x == Fraction("23.865") and s.scaled("2/3").A2x == Fraction("15.91")
 
 
 def test_issue9_item7_to_str_is_exact_beyond_28_digits():
@@ -273,8 +273,8 @@ def test_issue9_item11_no_doubled_braces():
 
 
 def test_issue9_item11_geometry_fields_come_from_cuspcore():
-    import explore.spec
-    assert explore.spec.FIELDS is cuspcore.Geometry.FIELDS
+    import explore.study.spec
+    assert explore.study.spec.FIELDS is cuspcore.Geometry.FIELDS
 
 
 @pytest.mark.parametrize("module, args, prefix, see", [

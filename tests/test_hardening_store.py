@@ -17,10 +17,10 @@ import pyarrow.parquet as pq
 import pytest
 
 import explore
-from explore.design import iter_candidates, study_size
-from explore.evaluate import evaluate, orientation_results
-from explore.rows import failure
-from explore.store import DAMAGED, STAGING, DatasetWarning, ResultStore, part_files, scan
+from explore.study.design import iter_candidates, study_size
+from explore.engine.evaluate import evaluate, orientation_results
+from explore.dataset.rows import failure
+from explore.dataset.store import DAMAGED, STAGING, DatasetWarning, ResultStore, part_files, scan
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -264,8 +264,8 @@ def test_issue9_item3_bit_flips_are_detected(study, tmp_path):
 def test_issue9_item3_odd_counts_are_corruption(study):
     """A row whose values agree with its digest but that no certified analysis produces (an
     odd count, max_cusps not the maximum) is refused too."""
-    from explore.rows import row_problem
-    from explore.store import _sealed_table
+    from explore.dataset.rows import row_problem
+    from explore.dataset.store import _sealed_table
     row = scan(study[1]).rows[0]
     odd = {**row, "intervals": [dict(iv) for iv in row["intervals"]]}
     odd["intervals"][1]["cusps"] += 1
@@ -396,12 +396,12 @@ def test_issue9_item10_mismatch_names_the_key_and_missing_meta_warns(study, tmp_
 # -- item 11: small defects -----------------------------------------------------------------
 
 def test_issue9_item11_unknown_backend_and_checked_status():
-    from explore.backends import BackendError, make_backend
+    from explore.engine.backends import BackendError, make_backend
     with pytest.raises(BackendError, match="backend: must be one of joblib, dask"):
         make_backend("lokky", 2)
     with pytest.raises(ValueError, match="status"):
         failure("ok", "not a failure")
-    p = subprocess.run([PY, "-O", "-c", "from explore.rows import failure; failure('bogus', 'x')"],
+    p = subprocess.run([PY, "-O", "-c", "from explore.dataset.rows import failure; failure('bogus', 'x')"],
                        cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 1 and "ValueError: status" in p.stderr
 

@@ -1,5 +1,4 @@
 """The msolve wrapper: parsing, and every failure of the external program is an error."""
-import os
 import stat
 from fractions import Fraction
 
@@ -7,7 +6,8 @@ import flint
 import pytest
 
 from cuspcore import msolve
-from cuspcore.msolve import Box, MsolveError, MsolveTimeout, PositiveDimensional, _parse_real
+from cuspcore.errors import MsolveError, MsolveTimeout, PositiveDimensional
+from cuspcore.msolve import Box, _parse_real
 
 
 def test_parse_dyadic_and_exact_bounds():

@@ -15,10 +15,10 @@ import pytest
 
 from cuspcore import PAPER_ROBOT, analyze, cusps
 from cuspcore.cli import main
-from cuspcore.curves import singular_curve
-from cuspcore.plots import counts_figure, plot_counts, plot_curve, plot_slice
+from cuspcore.display.curves import singular_curve
+from cuspcore.display.plots import counts_figure, plot_counts, plot_curve, plot_slice
 
-# DESIGN.md section 6 (the paper's Tables 2 and 3)
+# docs/design.md section 6 (the paper's Tables 2 and 3)
 TABLE2 = [(0.845, 3.777), (13.851, 6.260), (31.276, 16.178), (17.988, 26.446), (30.449, 26.619),
           (16.027, 29.566)]
 TABLE3_DV = ["0.148", "1.655", "1.660", "2.261", "2.975", "9.186", "9.186", "9.257", "9.257",
@@ -185,7 +185,7 @@ def test_library_never_uses_pyplot(tmp_path):
 import sys, matplotlib
 backend = matplotlib.rcParams._get("backend")
 from cuspcore import PAPER_ROBOT
-from cuspcore.plots import plot_counts, plot_slice
+from cuspcore.display.plots import plot_counts, plot_slice
 rows = [{{"lo": 0.0, "hi": 2.0, "cusps": 0}}, {{"lo": 2.0, "hi": None, "cusps": 2}}]
 plot_counts(rows).figure.savefig({str(tmp_path / "c.png")!r})
 plot_slice(PAPER_ROBOT, "14.98").figure.savefig({str(tmp_path / "s.svg")!r})
@@ -308,12 +308,12 @@ def test_cli_plot_existing_options(tmp_path):
 def test_cli_plot_bad_input(tmp_path, capsys, monkeypatch, args, message):
     """One line on stderr, exit status 2, nothing computed."""
     import cuspcore.cli
-    import cuspcore.plots
+    import cuspcore.display.plots
 
     def forbidden(*a, **k):
         raise AssertionError("computed despite bad input")
     for name in ("plot_slice", "plot_curve", "counts_figure"):
-        monkeypatch.setattr(cuspcore.plots, name, forbidden)
+        monkeypatch.setattr(cuspcore.display.plots, name, forbidden)
     monkeypatch.setattr(cuspcore.cli, "analyze", forbidden)
     argv = ["plot", *(a.replace("{tmp}", str(tmp_path)) for a in args)]
     try:

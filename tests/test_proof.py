@@ -7,9 +7,9 @@ import pytest
 import explore
 from cuspcore import PAPER_ROBOT, CertificationError, Geometry, cusps
 from cuspcore.proof import prove_cusps
-from explore.records import find_records
+from explore.reports.records import find_records
 
-# DESIGN.md section 6 and 8
+# docs/design.md sections 6 and 8
 TABLE_2 = [(0.845, 3.777), (13.851, 6.260), (31.276, 16.178), (17.988, 26.446),
            (30.449, 26.619), (16.027, 29.566)]
 TWELVE = Geometry("24.5", "17.4", "21.7", "10.4", "4", "8")        # 12 on ]31.0905, 31.1192[
@@ -54,18 +54,18 @@ def test_a_point_that_is_not_a_cusp_is_not_certified():
 @pytest.fixture(scope="module")
 def fixture_dataset(tmp_path_factory):
     """A dataset of three certified rows: the paper's robot (10 cusps on ]28.094, 28.107[,
-    Table 3), its mirror platform and the 12-cusp design of DESIGN.md section 8."""
+    Table 3), its mirror platform and the 12-cusp design of docs/design.md section 8."""
     from cuspcore import analyze
-    from explore.design import Candidate, geometry_id
-    from explore.rows import identity, ok_result
-    from explore.store import ResultStore
+    from explore.study.design import Candidate, geometry_id
+    from explore.dataset.rows import build_row, ok_result
+    from explore.dataset.store import ResultStore
     path = tmp_path_factory.mktemp("records") / "fixture"
     rows = []
     for i, g in enumerate((PAPER_ROBOT, PAPER_ROBOT.platform_mirror(), TWELVE)):
         values = {f: getattr(g, f) for f in g.FIELDS}
         c = Candidate(i, geometry_id(values, g.sigma), g.as_strings(), g.sigma)
-        rows.append({**identity(c, "fixture"), **ok_result(analyze(g, workers=1)),
-                     "elapsed_s": 0.0, "version": "test"})
+        rows.append(build_row(c, "fixture", {**ok_result(analyze(g, workers=1)),
+                                             "elapsed_s": 0.0, "version": "test"}))
     with ResultStore(path) as store:
         store.write(rows)
     return path

@@ -1,4 +1,4 @@
-"""Property tests over random geometries (DESIGN.md section 4).
+"""Property tests over random geometries (docs/design.md section 4).
 
 Analyses cost seconds, so one generated geometry feeds every property: ``test_invariants``
 analyses the robot, its mirror platform, its full mirror and a scaled copy once (concurrently,
@@ -32,7 +32,7 @@ N_RANDOM = 2
 
 def directly_similar(g: Geometry) -> bool:
     """Platform similar to the base with the same orientation (B_i <-> A_i): the degenerate
-    family of DESIGN.md section 4 (its cusps are not simple)."""
+    family of docs/design.md section 4 (its cusps are not simple)."""
     return similar_to_base(g) and (g.A3y > 0) == (g.sigma > 0)
 
 

@@ -22,7 +22,7 @@ SYMMETRIC = [Geometry(5, 0, 5, 5, 5, 5, 1),
              Geometry(10, 6, 8, 7, 9, 7, 1),        # |A3| = 10 = A2x, d1 = d3 = 7
              Geometry("12.5", "3.5", "-12", "8.25", "11.1", "8.25", -1)]   # |A3| = 12.5
 
-# The platform mirror of the degenerate design of DESIGN.md section 4: the platform (4, 5, 3) is
+# The platform mirror of the degenerate design of docs/design.md section 4: the platform (4, 5, 3) is
 # similar to the base (8, 10, 6) but with the opposite orientation.  b3y = -3 is rational, and
 # with b fixed to -3 the DV system and the slice systems are zero-dimensional (checked with
 # msolve by hand: 14 real DV solutions, even counts).  The pipeline kept b as an unknown with

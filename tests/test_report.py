@@ -16,12 +16,12 @@ import pytest
 
 import explore
 from cuspcore import Geometry, count_cusps
-from cuspcore.plots import plot_counts, plot_slice
+from cuspcore.display.plots import plot_counts, plot_slice
 from explore.cli import main
-from explore.report import (best_so_far, is_search, max_cusps_figure, parallel_figure,
+from explore.reports.report import (best_so_far, is_search, max_cusps_figure, parallel_figure,
                             report_html, search_evaluations, search_figure, write_report)
-from explore.spec import FIELDS
-from explore.store import ResultStore, read_table
+from explore.study.spec import FIELDS
+from explore.dataset.store import ResultStore, read_table
 from test_explore_study import write_spec
 
 STRATEGIES = ("tpe", "cmaes", "local", "random")

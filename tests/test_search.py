@@ -15,11 +15,11 @@ import pytest
 
 import explore
 from cuspcore import Geometry, analyze
-from explore.objective import FAILED_VALUE, objective, tiebreak
-from explore.search import default_storage, run_search
-from explore.space import SearchSpace
-from explore.store import part_files
-from explore.strategies import LocalSampler
+from explore.search.objective import FAILED_VALUE, objective, tiebreak
+from explore.search.run import default_storage, run_search
+from explore.search.space import SearchSpace
+from explore.dataset.store import part_files
+from explore.search.strategies import LocalSampler
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -334,7 +334,7 @@ def test_space_maps_exact_grid_points(tmp_path):
 
 
 def test_a_design_claimed_by_another_process_is_told_its_value(tmp_path):
-    from explore.claims import Claims
+    from explore.search.claims import Claims
     storage = f"sqlite:///{tmp_path / 'shared.db'}"
     seed = '\nseed_from = [{ A2x = "6.1", A3x = "1", A3y = "4.8", d1 = "3.7", d2 = "3.3", d3 = "3.8" }]\n'
     spec = spec_file(tmp_path, strategy="random", budget=1, extra=seed)
@@ -351,7 +351,7 @@ def test_a_design_claimed_by_another_process_is_told_its_value(tmp_path):
     b = explore.load(tmp_path / "b" / "hunt")
     assert not set(b["geometry_id"]) & set(owner_trial.user_attrs["geometry_ids"])
     # the claims table: one owner per design; an owner's own earlier claim passes on
-    claims = Claims(storage, "hunt")
+    claims = Claims(storage, "hunt").open()
     gid = owner_trial.user_attrs["geometry_ids"][0]
     assert claims.claim(gid, 999, "someone-else").trial == owner_trial.number
     mine = owner_trial.user_attrs["owner"]

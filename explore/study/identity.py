@@ -10,7 +10,7 @@ from __future__ import annotations
 from .design import exact_str
 from .spec import FIELDS, StudySpec
 
-__all__ = ["spec_identity", "search_identity", "identity_changes", "PREFIX_STABLE"]
+__all__ = ["spec_identity", "identity_changes", "PREFIX_STABLE"]
 
 PREFIX_STABLE = ("random", "sobol")     # a larger n keeps the first designs
 
@@ -35,15 +35,6 @@ def spec_identity(spec: StudySpec) -> dict[str, str]:
     out["constraints.platform_triangle"] = str(c.platform_triangle).lower()
     out["constraints.min_base_area"] = exact_str(c.min_base_area)
     out["constraints.min_platform_area"] = exact_str(c.min_platform_area)
-    return out
-
-
-def search_identity(spec: StudySpec) -> dict[str, str]:
-    """The identity of a search's dataset: its space (parameters, decimals, sigma,
-    constraints), not the study's sampler, seed or n, nor the strategy (a search may change
-    strategy between runs; each row records its own)."""
-    out = {k: v for k, v in spec_identity(spec).items() if k not in ("sampler", "seed", "n")}
-    out["kind"] = "search"
     return out
 
 

@@ -19,19 +19,21 @@ import logging
 import re
 import sys
 import time
+from abc import ABC, abstractmethod
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, CancelledError, wait
 from dataclasses import dataclass
 from typing import Callable, Iterable, Iterator
 
-__all__ = ["execute", "make_backend", "LokyBackend", "DaskBackend", "BackendError",
+from ..study.spec import BACKENDS
+
+__all__ = ["execute", "make_backend", "Backend", "LokyBackend", "DaskBackend", "BackendError",
            "NoWorkers", "Lost", "WATCHDOG_GRACE", "WORKER_WAIT", "CONNECT_TIMEOUT", "BACKENDS"]
 
 WATCHDOG_GRACE = 30.0     # seconds past a task's timeout before the pool is declared stuck
 WORKER_WAIT = 120.0       # seconds a dask cluster may have no worker before the run stops
 CONNECT_TIMEOUT = 30.0    # seconds to reach a dask scheduler
 POLL = 1.0
-BACKENDS = ("joblib", "dask")
 _ADDRESS = re.compile(r"^(tcp|tls|ws|wss|ucx|inproc)://\S+$")
 
 
@@ -52,7 +54,54 @@ class Lost:
     elapsed: float | None = None
 
 
-class LokyBackend:
+class Backend(ABC):
+    """Where tasks run: ``execute`` drives any backend through these methods only."""
+    name: str
+
+    @property
+    @abstractmethod
+    def slots(self) -> int:
+        """How many tasks may be in flight at once."""
+
+    @abstractmethod
+    def submit(self, fn, arg):
+        """A future of ``fn(arg)`` run on a worker."""
+
+    @abstractmethod
+    def wait_any(self, futures, timeout: float) -> set:
+        """The futures done, waiting up to ``timeout`` seconds for the first one."""
+
+    @abstractmethod
+    def started(self, futures) -> set:
+        """The futures a worker is running now (a task's time counts from its start)."""
+
+    @abstractmethod
+    def check(self):
+        """Raise ``BackendError`` if the backend cannot go on."""
+
+    @abstractmethod
+    def lost(self, exc: BaseException) -> BackendError | None:
+        """The error that stops the run when ``exc`` means the backend itself is gone, else
+        None (the task failed)."""
+
+    @abstractmethod
+    def is_crash(self, exc: BaseException) -> bool:
+        """True when ``exc`` means a worker process died (its tasks are retried alone)."""
+
+    @abstractmethod
+    def restart(self):
+        """Replace the workers (after a crash or a stuck task)."""
+
+    @abstractmethod
+    def close(self):
+        """The run ended normally."""
+
+    @abstractmethod
+    def abort(self):
+        """The run stops on an exception: drop what is in flight."""
+
+
+class LokyBackend(Backend):
     """joblib's loky process pool (the processes are reused across studies in one session)."""
     name = "joblib"
 
@@ -106,7 +155,7 @@ class LokyBackend:
         self.restart()
 
 
-class DaskBackend:
+class DaskBackend(Backend):
     """A dask.distributed cluster: ``scheduler`` is its address; without one a LocalCluster of
     ``workers`` single-threaded processes is started (and closed at the end).  ``wait``: how
     long the cluster may have no worker before ``NoWorkers`` stops the run."""

@@ -7,8 +7,9 @@ reported is each row's certified count.
 
 Tie-breaks, from the row's intervals (counts on ]lo, hi[ between DV points):
 
-* ``width``: the relative width (hi - lo) / hi of the widest interval at the maximal count,
-  on a log scale: a wide max-count interval is robust; a narrow one is about to vanish.
+* ``width``: the design's width (``cuspcore.ladder``: the relative width (hi - lo) / hi of its
+  widest max-count interval), on a log scale: a wide max-count interval is robust; a narrow
+  one is about to vanish.
 * ``gap``: how far the maximum is from max + 2.  A DV point is a birth (the count rises by
   2, a minimum of rho1 on the cusp curve) or a death (it falls by 2, a maximum).  If the last
   death below a max-count interval ]lo, hi[ moved right past lo, or the first birth above it
@@ -21,19 +22,14 @@ from __future__ import annotations
 
 import math
 
+from cuspcore import ladder
+
 __all__ = ["TIEBREAKS", "FAILED_VALUE", "objective", "tiebreak", "near_miss"]
 
 TIEBREAKS = ("width", "gap", "width+gap")
 FAILED_VALUE = -1.0
 DECADES = 12.0          # relative widths from 1e-12 to 1 map onto [0, 1)
 _TOP = 0.999
-
-
-def _relative(iv) -> float:
-    hi = iv["hi"]
-    if hi is None or (isinstance(hi, float) and math.isnan(hi)):
-        return 1.0
-    return max(hi - iv["lo"], 0.0) / hi if hi > 0 else 0.0
 
 
 def _log_score(rel: float) -> float:
@@ -43,23 +39,19 @@ def _log_score(rel: float) -> float:
     return min(max(1 + math.log10(rel) / DECADES, 0.0), 1.0)
 
 
-def _hi(iv) -> float:
-    hi = iv["hi"]
-    return math.inf if hi is None or (isinstance(hi, float) and math.isnan(hi)) else hi
-
-
 def near_miss(intervals) -> float | None:
     """The smallest relative distance from a max-count interval to a death below it or a
     birth above it (see the module docstring), or None when there is none."""
     counts = [iv["cusps"] for iv in intervals]
     top = max(counts)
     # DV point i sits between intervals i and i+1
-    points = [(_hi(intervals[i]), counts[i + 1] - counts[i]) for i in range(len(intervals) - 1)]
+    points = [(ladder.upper(intervals[i]["hi"]), counts[i + 1] - counts[i])
+              for i in range(len(intervals) - 1)]
     best = None
     for iv in intervals:
         if iv["cusps"] != top:
             continue
-        lo, hi = iv["lo"], _hi(iv)
+        lo, hi = iv["lo"], ladder.upper(iv["hi"])
         deaths = [x for x, d in points if d < 0 and x < lo]
         births = [x for x, d in points if d > 0 and x > hi]
         gaps = ([(lo - max(deaths)) / lo] if deaths else []) + \
@@ -73,8 +65,7 @@ def tiebreak(intervals, kind: str = "width+gap") -> float:
     """The tie-break in [0, 1) of one analysis' intervals (dicts lo, hi, cusps)."""
     if kind not in TIEBREAKS:
         raise ValueError(f"tiebreak: one of {', '.join(TIEBREAKS)}, got {kind!r}")
-    top = max(iv["cusps"] for iv in intervals)
-    width = _log_score(max(_relative(iv) for iv in intervals if iv["cusps"] == top))
+    width = _log_score(ladder.design_width(intervals))
     miss = near_miss(intervals)
     gap = 0.0 if miss is None else 1 - _log_score(miss)
     score = {"width": width, "gap": gap, "width+gap": (width + gap) / 2}[kind]

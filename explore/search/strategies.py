@@ -16,7 +16,9 @@ from optuna.samplers import BaseSampler, RandomSampler
 from optuna.trial import TrialState
 
 from .space import SearchSpace
-from .spec import FIELDS
+from .spec import SearchSpec
+from .storage import set_system_attr
+from ..study.spec import FIELDS
 
 __all__ = ["LocalSampler", "make_sampler"]
 
@@ -41,8 +43,9 @@ class LocalSampler(BaseSampler):
     ``startup`` trials (or while nothing is completed) it samples uniformly, unless the study
     was seeded (enqueued trials marked with the user attribute ``seed``)."""
 
-    def __init__(self, space: SearchSpace, *, step: float = 0.05, patience: int = 8,
-                 startup: int = 20, top: int = 5, seed: int | None = None):
+    def __init__(self, space: SearchSpace, *, step: float = SearchSpec.step,
+                 patience: int = SearchSpec.patience, startup: int = SearchSpec.startup,
+                 top: int = 5, seed: int | None = None):
         self._space, self._step, self._patience = space, step, patience
         self._startup, self._top = startup, top
         self._rng = np.random.default_rng(seed)
@@ -81,10 +84,9 @@ class LocalSampler(BaseSampler):
             params = self._perturb(search_space, parent.params, units, 1 + attempt / 10)
             if self._key(params) not in tried:
                 break
-        study._storage.set_trial_system_attr(trial._trial_id, "local:parent", parent.number)
-        study._storage.set_trial_system_attr(trial._trial_id, "local:scale", scale)
-        study._storage.set_trial_system_attr(
-            trial._trial_id, "local:step", float(np.mean(list(units.values()) or [0])))
+        set_system_attr(study, trial, "local:parent", parent.number)
+        set_system_attr(study, trial, "local:scale", scale)
+        set_system_attr(study, trial, "local:step", float(np.mean(list(units.values()) or [0])))
         return params
 
     # -- state, recomputed from the stored trials --------------------------------------
@@ -172,16 +174,16 @@ class LocalSampler(BaseSampler):
         return out
 
 
-def make_sampler(strategy: str, space: SearchSpace, *, seed: int, startup: int,
-                 step: float, patience: int) -> BaseSampler:
-    """The optuna sampler of a strategy (see the module docstring)."""
-    if strategy == "tpe":
-        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=startup,
+def make_sampler(search: SearchSpec, space: SearchSpace, seed: int) -> BaseSampler:
+    """The optuna sampler of the search's strategy (see the module docstring), seeded."""
+    s = search
+    if s.strategy == "tpe":
+        return optuna.samplers.TPESampler(seed=seed, n_startup_trials=s.startup,
                                           multivariate=True, constant_liar=True)
-    if strategy == "cmaes":
-        return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=startup)
-    if strategy == "random":
+    if s.strategy == "cmaes":
+        return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=s.startup)
+    if s.strategy == "random":
         return RandomSampler(seed=seed)
-    if strategy == "local":
-        return LocalSampler(space, step=step, patience=patience, startup=startup, seed=seed)
-    raise ValueError(f"strategy: unknown {strategy!r}")
+    if s.strategy == "local":
+        return LocalSampler(space, step=s.step, patience=s.patience, startup=s.startup, seed=seed)
+    raise ValueError(f"strategy: unknown {s.strategy!r}")

@@ -21,14 +21,14 @@ import numpy as np
 import pandas as pd
 
 import cuspcore
-from cuspcore import Geometry
+from cuspcore import Geometry, ladder
 from cuspcore.exact import to_str
-from cuspcore.plots import counts_figure, plot_slice
+from cuspcore.display.plots import counts_figure, plot_slice
 
-from .analysis import load, summary, top
-from .spec import FIELDS
+from ..dataset.frames import load, summary, top
+from ..study.spec import FIELDS
 
-__all__ = ["report_html", "write_report", "is_search", "widest_max_interval", "search_figure",
+__all__ = ["report_html", "write_report", "is_search", "search_figure",
            "search_evaluations", "best_so_far", "max_cusps_figure", "parallel_figure"]
 
 MAX_FAILURES = 200          # rows of the failures table (the rest is counted)
@@ -113,14 +113,6 @@ def is_search(df: pd.DataFrame) -> bool:
 
 def _geometry(row) -> Geometry:
     return Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
-
-
-def widest_max_interval(analysis):
-    """The interval of ``analysis`` with the most cusps and, among those, the widest
-    (the unbounded last interval counts as infinitely wide)."""
-    best = analysis.max_cusps
-    cands = [iv for iv in analysis.intervals if iv.cusps == best]
-    return max(cands, key=lambda iv: math.inf if iv.hi is None else iv.hi_float - iv.lo_float)
 
 
 # -- sections --------------------------------------------------------------------------------------
@@ -227,14 +219,14 @@ def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout)
     best = top(df, n_top)
     out = [f"<h2>Top {len(best)} designs</h2>",
            '<p class="note">Ranked by max_cusps, then by the width of the rho1 range reaching '
-           "it (max_width), then geometry_id.</p>"]
+           "it (width: the relative width of the widest max-count interval), then geometry_id.</p>"]
     if best.empty:
         out.append("<p>No ok rows.</p>")
         return "\n".join(out)
     rows = [[i + 1, r.geometry_id, *(r[f] for f in FIELDS), f"{int(r.sigma):+d}",
-             r.max_cusps, _width(r.max_width), r.n_boundaries, _fmt(r.elapsed_s, 2)]
+             r.max_cusps, _width(r.width), r.n_boundaries, _fmt(r.elapsed_s, 2)]
             for i, r in best.iterrows()]
-    out.append(_table(rows, ["#", "geometry_id", *FIELDS, "sigma", "max_cusps", "max_width",
+    out.append(_table(rows, ["#", "geometry_id", *FIELDS, "sigma", "max_cusps", "width",
                              "DV points", "elapsed_s"], text_cols=(1,)))
     for i, r in best.head(n_figures).iterrows():
         g = _geometry(r)
@@ -248,9 +240,9 @@ def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout)
         if a.max_cusps != int(r.max_cusps):
             out.append(f'<p class="warn">the stored row says {r.max_cusps} cusps, the '
                        f"re-analysis {a.max_cusps}: the stored result is out of date.</p>")
-        iv = widest_max_interval(a)
+        iv = ladder.widest(a.intervals)
         hi = "+infinity" if iv.hi is None else f"{iv.hi_float:.9g}"
-        width = "unbounded" if iv.hi is None else f"width {iv.hi_float - iv.lo_float:.3g}"
+        width = "unbounded" if iv.hi is None else f"width {ladder.width(iv):.3g}"
         sample = to_str(iv.sample)
         fig_counts = counts_figure(a)
         try:

@@ -43,20 +43,23 @@ from pathlib import Path
 from cuspcore import Geometry
 from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
 
-from .backends import BACKENDS
-from .searchspec import SearchSpec, parse_search
 
-__all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",
+__all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec", "exact", "integer", "EXTENSIONS",
            "FIELDS", "SAMPLERS", "BACKENDS"]
 
 FIELDS = Geometry.FIELDS
 LENGTHS = ("A2x", "d1", "d2", "d3")          # must be positive
 SAMPLERS = ("random", "sobol", "latin", "grid")
+BACKENDS = ("joblib", "dask")      # explore.engine.backends implements them
 MAX_DECIMALS = 12
 MAX_GEOMETRIES = 1_000_000
+MAX_SPEC_BYTES = 1 << 20      # a study file is a page of TOML, never megabytes
 
 _TOP_KEYS = {"name", "description", "sampler", "seed", "n", "decimals", "sigma", "timeout",
-             "workers", "backend", "scheduler", "batch_size", "params", "constraints", "search"}
+             "workers", "backend", "scheduler", "batch_size", "params", "constraints"}
+# tables of the commands built on a study (``explore search``): kept raw in ``StudySpec.tables``
+# and parsed by their command, so that this module knows nothing of them
+EXTENSIONS = ("search",)
 _PARAM_KEYS = {"value", "range", "values", "steps"}
 _CONSTRAINT_KEYS = {"platform_triangle", "min_base_area", "min_platform_area"}
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
@@ -112,7 +115,7 @@ class StudySpec:
     constraints: Constraints = field(default_factory=Constraints)
     description: str = ""
     source: str = ""          # the path it came from, for messages
-    search: SearchSpec | None = None     # the [search] table (explore search)
+    tables: dict = field(default_factory=dict)   # raw extension tables, e.g. "search"
 
     @property
     def varying(self) -> list[ParamSpec]:
@@ -120,7 +123,7 @@ class StudySpec:
         return [self.params[f] for f in FIELDS if self.params[f].varies]
 
 
-def _exact(value, key: str) -> Fraction:
+def exact(value, key: str) -> Fraction:
     """A TOML number or string as an exact Fraction, by cuspcore's rule (and its input size
     limit).  TOML floats are read through their shortest repr, which is the decimal the user
     typed (15.91 -> '15.91')."""
@@ -131,7 +134,8 @@ def _exact(value, key: str) -> Fraction:
     return parse_rational(value, key, StudySpecError)
 
 
-def _int(value, key: str, lo: int, hi: int | None = None) -> int:
+def integer(value, key: str, lo: int, hi: int | None = None) -> int:
+    """A TOML integer in [lo, hi] (``hi`` None: no upper bound), else ``StudySpecError``."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise StudySpecError(f"{key}: expected an integer, got {value!r}")
     if value < lo or (hi is not None and value > hi):
@@ -153,7 +157,7 @@ def _param(name: str, raw) -> ParamSpec:
         if isinstance(raw, list):
             raise StudySpecError(f"{key}: a bare list is ambiguous; write {{ range = [lo, hi] }} "
                                  "or { values = [...] }")
-        p = ParamSpec(name, value=_exact(raw, key))
+        p = ParamSpec(name, value=exact(raw, key))
     else:
         _unknown(raw, _PARAM_KEYS, key)
         given = [k for k in ("value", "range", "values") if k in raw]
@@ -165,14 +169,14 @@ def _param(name: str, raw) -> ParamSpec:
         if "steps" in raw:
             if kind != "range":
                 raise StudySpecError(f"{key}.steps: only applies to a range")
-            steps = _int(raw["steps"], f"{key}.steps", 2)
+            steps = integer(raw["steps"], f"{key}.steps", 2)
         if kind == "value":
-            p = ParamSpec(name, value=_exact(raw["value"], f"{key}.value"))
+            p = ParamSpec(name, value=exact(raw["value"], f"{key}.value"))
         elif kind == "range":
             r = raw["range"]
             if not isinstance(r, list) or len(r) != 2:
                 raise StudySpecError(f"{key}.range: expected [lo, hi]")
-            lo, hi = (_exact(v, f"{key}.range") for v in r)
+            lo, hi = (exact(v, f"{key}.range") for v in r)
             if not lo < hi:
                 raise StudySpecError(f"{key}.range: empty range [{r[0]}, {r[1]}] (need lo < hi; "
                                      "for a single value write the number)")
@@ -181,7 +185,7 @@ def _param(name: str, raw) -> ParamSpec:
             vs = raw["values"]
             if not isinstance(vs, list) or not vs:
                 raise StudySpecError(f"{key}.values: expected a non-empty list")
-            vals = tuple(_exact(v, f"{key}.values") for v in vs)
+            vals = tuple(exact(v, f"{key}.values") for v in vs)
             if len(set(vals)) != len(vals):
                 raise StudySpecError(f"{key}.values: values must be distinct")
             p = ParamSpec(name, values=vals)
@@ -237,7 +241,7 @@ def _constraints(raw) -> Constraints:
         raise StudySpecError(f"constraints.platform_triangle: expected true or false, got {tri!r}")
     areas = {}
     for k in ("min_base_area", "min_platform_area"):
-        v = _exact(raw.get(k, 0), f"constraints.{k}")
+        v = exact(raw.get(k, 0), f"constraints.{k}")
         if v < 0:
             raise StudySpecError(f"constraints.{k}: must be >= 0")
         areas[k] = v
@@ -281,7 +285,7 @@ def _check_feasible(spec: StudySpec):
 
 def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
     """A validated ``StudySpec`` from the parsed TOML table (raises ``StudySpecError``)."""
-    _unknown(data, _TOP_KEYS, "")
+    _unknown(data, _TOP_KEYS | set(EXTENSIONS), "")
     name = data.get("name")
     if not isinstance(name, str) or not _NAME.match(name):
         raise StudySpecError(f"name: required, a letter then letters, digits, '_', '-' or '.' "
@@ -298,7 +302,7 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
     sampler = data.get("sampler", "random")
     if sampler not in SAMPLERS:
         raise StudySpecError(f"sampler: must be one of {', '.join(SAMPLERS)}, got {sampler!r}")
-    seed = _int(data.get("seed", 0), "seed", 0)
+    seed = integer(data.get("seed", 0), "seed", 0)
     n = data.get("n")
     if n is not None:
         if isinstance(n, bool) or not isinstance(n, int):
@@ -307,19 +311,19 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
             raise StudySpecError(f"n: a study needs at least one geometry, got n = {n}")
         if n > MAX_GEOMETRIES:
             raise StudySpecError(f"n: at most {MAX_GEOMETRIES} geometries, got {n}")
-    elif sampler != "grid" and "search" not in data:
+    elif sampler != "grid" and not any(k in data for k in EXTENSIONS):
         raise StudySpecError(f"n: required for the {sampler} sampler (number of geometries)")
     sigmas = _sigmas(data.get("sigma", 1))
     if n is not None and sampler != "grid" and n % len(sigmas):
         raise StudySpecError(f"n: with sigma = \"both\" each design is run in both orientations, "
                              f"so n must be even (got {n})")
-    decimals = _int(data.get("decimals", 2), "decimals", 0, MAX_DECIMALS)
+    decimals = integer(data.get("decimals", 2), "decimals", 0, MAX_DECIMALS)
     _check_size(params, decimals)
     timeout = data.get("timeout", 300)
     if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0 \
             or not math.isfinite(timeout):
         raise StudySpecError(f"timeout: seconds per geometry, a positive number (got {timeout!r})")
-    workers = _int(data.get("workers", 2), "workers", 1)
+    workers = integer(data.get("workers", 2), "workers", 1, 256)
     backend = data.get("backend", "joblib")
     if backend not in BACKENDS:
         raise StudySpecError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
@@ -328,18 +332,17 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
         raise StudySpecError("scheduler: expected an address such as \"tcp://host:8786\"")
     if scheduler is not None and backend != "dask":
         raise StudySpecError("scheduler: only used with backend = \"dask\"")
-    batch_size = _int(data.get("batch_size", 8), "batch_size", 1)
+    batch_size = integer(data.get("batch_size", 8), "batch_size", 1)
     description = data.get("description", "")
     if not isinstance(description, str):
         raise StudySpecError("description: expected a string")
     constraints = _constraints(data.get("constraints", {}))
-    search = (parse_search(data["search"], StudySpecError, _exact, FIELDS)
-              if "search" in data else None)
+    tables = {k: data[k] for k in EXTENSIONS if k in data}
     spec = StudySpec(name=name, params=params, sampler=sampler, seed=seed, n=n,
                      decimals=decimals, sigmas=sigmas, timeout=float(timeout), workers=workers,
                      backend=backend, scheduler=scheduler, batch_size=batch_size,
                      constraints=constraints, description=description, source=source,
-                     search=search)
+                     tables=tables)
     if sampler == "grid" and n is None and any(p.kind == "range" and p.steps is None
                                                for p in spec.varying):
         p = next(p for p in spec.varying if p.kind == "range" and p.steps is None)
@@ -353,7 +356,12 @@ def load_spec(path) -> StudySpec:
     """Read and validate a study TOML file (raises ``StudySpecError``, also for I/O and syntax)."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        with open(path, "rb") as fh:        # at most the limit: /dev/zero is a "file" too
+            data = fh.read(MAX_SPEC_BYTES + 1)
+        if len(data) > MAX_SPEC_BYTES:
+            raise StudySpecError(f"{path}: more than {MAX_SPEC_BYTES} bytes; a study file is at "
+                                 f"most {MAX_SPEC_BYTES} bytes")
+        text = data.decode("utf-8")
     except OSError as exc:
         raise StudySpecError(f"{path}: cannot read the study file ({exc.strerror})") from None
     except UnicodeDecodeError as exc:

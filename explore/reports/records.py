@@ -1,7 +1,7 @@
 """Records: for each value of max_cusps found in some datasets, the best witnesses, re-checked.
 
-A witness is an ok row; the best ones have the widest interval of rho1 at their maximal count
-(the most robust designs).  Each witness is re-established from scratch, by routes that do not
+A witness is an ok row; the best ones have the widest max-count interval (the largest relative
+width, docs/design.md section 14: the most robust designs).  Each witness is re-established from scratch, by routes that do not
 share the stored row:
 
 1. a fresh certified ``cuspcore.analyze`` (its max_cusps must be the row's);
@@ -21,13 +21,13 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-from cuspcore import CertificationError, Geometry, analyze
+from cuspcore import CertificationError, Geometry, analyze, ladder
 from cuspcore.exact import to_str
 from cuspcore.proof import prove_cusps
 from cuspcore.verify import direct_count, verify
 
-from .analysis import max_cusps_width
-from .spec import FIELDS
+from ..dataset.frames import ranked
+from ..study.spec import FIELDS
 
 __all__ = ["Record", "find_records", "format_records", "witnesses"]
 
@@ -66,14 +66,11 @@ class Record:
 
 
 def witnesses(frames: list[pd.DataFrame], per_value: int = 1, min_cusps: int = 0):
-    """The best ``per_value`` ok rows of each max_cusps value (widest max-count interval first),
-    over all the datasets, highest value first, each design once."""
-    ok = pd.concat([df[df["status"] == "ok"] for df in frames], ignore_index=True)
-    ok = ok.drop_duplicates("geometry_id")
-    ok = ok[ok["max_cusps"] >= min_cusps].copy()
-    ok["width"] = [max_cusps_width(v) for v in ok["intervals"]]
-    ok = ok.sort_values(["max_cusps", "width", "geometry_id"], ascending=[False, False, True])
-    return ok.groupby("max_cusps", sort=False).head(per_value)
+    """The best ``per_value`` ok rows of each max_cusps value (``ranked``: widest max-count
+    interval first), over all the datasets, highest value first, each design once."""
+    rows = ranked(pd.concat(frames, ignore_index=True)).drop_duplicates("geometry_id")
+    rows = rows[rows["max_cusps"] >= min_cusps]
+    return rows.groupby("max_cusps", sort=False).head(per_value)
 
 
 def check(row, do_verify: bool = True) -> Record:
@@ -89,8 +86,7 @@ def check(row, do_verify: bool = True) -> Record:
     if a.max_cusps != rec.max_cusps:
         rec.problems.append(f"a fresh analysis gives max_cusps {a.max_cusps}, "
                             f"the row {rec.max_cusps}")
-    best = max((iv for iv in a.intervals if iv.cusps == a.max_cusps),
-               key=lambda iv: (iv.hi.lo if iv.hi else 10 ** 9) - (iv.lo.hi if iv.lo else 0))
+    best = ladder.widest(a.intervals)
     rec.lo = "0" if best.lo is None else to_str(best.lo.hi)
     rec.hi = "inf" if best.hi is None else to_str(best.hi.lo)
     rec.lo_float, rec.hi_float = best.lo_float, best.hi_float

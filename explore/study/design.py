@@ -17,6 +17,7 @@ from math import ceil, floor
 from typing import Iterator
 
 from cuspcore import Geometry, GeometryError
+from cuspcore.exact import to_str
 
 from .samplers import grid_indices, grid_levels, unit_chunks
 from .spec import FIELDS, MAX_GEOMETRIES, ParamSpec, StudySpec, StudySpecError
@@ -29,25 +30,10 @@ MIN_DRAWS = 20_000           # ... but never before this many
 PROBE_DESIGNS = 500          # designs drawn up front to find infeasible constraints early
 
 
-def exact_str(q: Fraction) -> str:
-    """Canonical exact text: an integer, a terminating decimal, else 'p/q' (as cuspcore prints)."""
-    if q.denominator == 1:
-        return str(q.numerator)
-    den, k = q.denominator, 0
-    while den % 2 == 0:
-        den //= 2
-        k += 1
-    j = 0
-    while den % 5 == 0:
-        den //= 5
-        j += 1
-    if den != 1:
-        return f"{q.numerator}/{q.denominator}"
-    digits = max(k, j)
-    scaled = q * 10 ** digits           # an integer
-    sign = "-" if scaled < 0 else ""
-    text = str(abs(scaled.numerator)).rjust(digits + 1, "0")
-    return f"{sign}{text[:-digits]}.{text[-digits:]}"
+def exact_str(q) -> str:
+    """The canonical exact text of a design value (an integer, a terminating decimal of any
+    length, else 'p/q'): what rows store and geometry ids hash."""
+    return to_str(Fraction(q), places=None)
 
 
 def geometry_id(values: dict[str, Fraction], sigma: int) -> str:

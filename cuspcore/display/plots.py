@@ -18,9 +18,10 @@ from decimal import ROUND_DOWN, Decimal
 
 import numpy as np
 
-from .cusp import cusps as certified_cusps
-from .cusp import parse_rho1
-from .exact import to_str
+from ..cusp import cusps as certified_cusps
+from ..cusp import parse_rho1
+from .. import ladder
+from ..exact import to_str
 
 __all__ = ["plot_slice", "plot_counts", "counts_figure", "plot_curve", "bound_labels"]
 
@@ -182,7 +183,7 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
 
     ``points``: the slice's cusps (default: ``cuspcore.cusps(g, rho1)``, certified); each one is
     marked (gid ``cusps``) and numbered in the order of ``cuspcore cusps``.  The curve (gid
-    ``singular-curve``) is traced in floats from the exact model (``cuspcore.curves``) and
+    ``singular-curve``) is traced in floats from the exact model (``cuspcore.display.curves``) and
     refined to pass through every cusp: it is a picture; the markers are the certified cusps.
 
     Cusps too close to be told apart are shown again in zoom panels (``zoom``; markers with gid
@@ -264,13 +265,9 @@ def _ladder(analysis):
     geometry = getattr(analysis, "geometry", None)
     bounds, counts = [0.0], []
     for iv in ivs:
-        if isinstance(iv, dict):
-            hi, n = iv["hi"], iv["cusps"]
-            hi = None if hi is None or (isinstance(hi, float) and math.isnan(hi)) else float(hi)
-        else:
-            hi, n = iv.hi_float, iv.cusps
-        bounds.append(hi)
-        counts.append(int(n))
+        _, hi, n = ladder.ends(iv)
+        bounds.append(None if math.isinf(hi) else hi)
+        counts.append(n)
     return bounds, counts, geometry
 
 
@@ -380,15 +377,15 @@ def plot_curve(g_or_analysis, ax=None, *, rho1_max: float | None = None, workers
                timeout: float | None = None, h_max: float = 0.02):
     """The cusp curve in joint space (rho1, rho2, rho3), 3-D (gid ``cusp-curve``).
 
-    Traced numerically: a float continuation along C in pose space (``cuspcore.curves``),
+    Traced numerically: a float continuation along C in pose space (``cuspcore.display.curves``),
     seeded by the certified cusps of one slice inside each DV interval (``cuspcore.cusps`` at
     the interval samples, marked: gid ``slice-cusps``) and refined near the DV points, which
     are marked where they lie on the curve (midpoints of their certified isolating boxes: gid
     ``dv-points``).  The title says whether the traced curve crosses every sample slice in
     exactly its certified number of cusps.  ``ax`` must be a 3-D Axes.  Returns the Axes."""
-    from .counting import samples
+    from ..counting import samples
     from .curves import joint_coordinates, trace_cusp_curve
-    from .discriminant import dv_solutions
+    from ..discriminant import dv_solutions
     g = getattr(g_or_analysis, "geometry", g_or_analysis)
     dv = dv_solutions(g, threads=workers, timeout=timeout)
     if hasattr(g_or_analysis, "intervals"):

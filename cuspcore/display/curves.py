@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import Geometry
+from ..model import Geometry
 
 __all__ = ["FloatPolynomials", "SliceCurve", "singular_curve", "CuspCurve", "trace_cusp_curve",
            "joint_coordinates"]

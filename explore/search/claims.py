@@ -4,7 +4,9 @@ Several ``explore search`` processes (on several machines) may share one optuna 
 writing its own results directory.  Before a design is evaluated, its trial claims it with an
 INSERT on a primary key, which the database makes atomic: a design is evaluated by one
 process only, and a process that proposes a design claimed elsewhere takes the owner's value
-instead of computing it again.
+instead of computing it again.  A claim whose trial failed (its process was killed and its
+trial failed on recovery, say) blocks nothing: the next trial that proposes the design takes it
+over.
 """
 from __future__ import annotations
 
@@ -12,7 +14,9 @@ from dataclasses import dataclass
 
 import sqlalchemy as sa
 
-__all__ = ["Claims", "Claim", "engine_for"]
+from .storage import engine_for, racing
+
+__all__ = ["Claims", "Claim"]
 
 _META = sa.MetaData()
 _TABLE = sa.Table(
@@ -30,18 +34,18 @@ class Claim:
     owner: str
 
 
-def engine_for(url: str) -> sa.Engine:
-    """An engine for ``url``; SQLite waits for the other writers' locks instead of failing."""
-    kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
-    return sa.create_engine(url, **kwargs)
-
-
 class Claims:
-    """The claims of one study in the database at ``url``."""
+    """The claims of one study in the database at ``url``; ``open()`` connects and creates the
+    table when it is missing (``close()`` disconnects)."""
 
     def __init__(self, url: str, study: str):
-        self.engine, self.study = engine_for(url), study
-        _META.create_all(self.engine, checkfirst=True)
+        self.url, self.study = url, study
+        self.engine = None
+
+    def open(self) -> "Claims":
+        self.engine = engine_for(self.url)
+        racing(lambda: _META.create_all(self.engine, checkfirst=True))
+        return self
 
     def claim(self, design: str, trial: int, owner: str) -> Claim:
         """Claim ``design`` for ``trial``; returns the claim that holds: this one, or the
@@ -62,12 +66,15 @@ class Claims:
             conn.execute(_TABLE.update().where(key).values(trial=trial))
         return Claim(trial, owner)
 
-    def owned(self, owner: str) -> dict[str, int]:
-        """design -> trial for the claims of ``owner``."""
+    def take_over(self, design: str, held: Claim, trial: int, owner: str) -> bool:
+        """Move the claim ``held`` (whose trial failed) to ``trial`` of ``owner``; False when
+        another process took it over first (one conditional UPDATE: atomic)."""
+        key = ((_TABLE.c.study == self.study) & (_TABLE.c.design == design)
+               & (_TABLE.c.trial == held.trial) & (_TABLE.c.owner == held.owner))
         with self.engine.begin() as conn:
-            rows = conn.execute(sa.select(_TABLE.c.design, _TABLE.c.trial).where(
-                (_TABLE.c.study == self.study) & (_TABLE.c.owner == owner))).all()
-        return {r.design: r.trial for r in rows}
+            done = conn.execute(_TABLE.update().where(key).values(trial=trial, owner=owner))
+        return done.rowcount == 1
 
     def close(self):
-        self.engine.dispose()
+        if self.engine is not None:
+            self.engine.dispose()

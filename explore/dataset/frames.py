@@ -5,22 +5,23 @@ already renamed into place).
 """
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
 import pandas as pd
 
+from cuspcore import ladder
+
 from .rows import STATUSES
-from .spec import FIELDS
+from ..study.spec import FIELDS
 from .store import DatasetWarning, scan
 
-__all__ = ["load", "intervals", "top", "summary", "format_summary", "max_cusps_width"]
+__all__ = ["load", "intervals", "ranked", "top", "summary", "format_summary"]
 
 
 def load(path) -> pd.DataFrame:
     """One row per geometry, in sampling order (``sample_index``), with the columns of
-    ``explore.rows.SCHEMA``.  ``boundaries`` holds lists of floats and ``intervals`` lists of
+    ``explore.dataset.rows.SCHEMA``.  ``boundaries`` holds lists of floats and ``intervals`` lists of
     dicts {lo, hi, cusps} (hi None: +infinity).  Empty DataFrame if nothing is stored yet.
 
     Only verified rows are returned (page checksums, row digests, certified-count sanity):
@@ -51,35 +52,27 @@ def intervals(df: pd.DataFrame) -> pd.DataFrame:
             out["geometry_id"].append(gid)
             out["interval"].append(i)
             out["lo"].append(float(iv["lo"]))
-            out["hi"].append(math.inf if iv["hi"] is None or pd.isna(iv["hi"]) else float(iv["hi"]))
+            out["hi"].append(ladder.upper(iv["hi"]))
             out["cusps"].append(int(iv["cusps"]))
     res = pd.DataFrame(out)
     return res.astype({"interval": "int32", "lo": "float64", "hi": "float64", "cusps": "int32"})
 
 
-def max_cusps_width(ivs) -> float:
-    """Total length of the rho1 intervals where the count is maximal (inf if unbounded)."""
-    if ivs is None or len(ivs) == 0:
-        return float("nan")
-    best = max(iv["cusps"] for iv in ivs)
-    width = 0.0
-    for iv in ivs:
-        if iv["cusps"] == best:
-            hi = iv["hi"]
-            width += math.inf if hi is None or pd.isna(hi) else hi - iv["lo"]
-    return width
+def ranked(df: pd.DataFrame) -> pd.DataFrame:
+    """The ok rows, best first: most cusps, then the largest ``width`` (a column added here:
+    the relative width of the widest max-count interval, ``cuspcore.ladder.design_width``),
+    then geometry_id, so the order is deterministic.  ``top``, the records and the seeds of a
+    search all rank with this."""
+    ok = df[df["status"] == "ok"].copy()
+    ok["width"] = [ladder.design_width(v) for v in ok["intervals"]]
+    return ok.sort_values(["max_cusps", "width", "geometry_id"], ascending=[False, False, True],
+                          kind="stable")
 
 
 def top(df: pd.DataFrame, n: int = 10) -> pd.DataFrame:
-    """The ``n`` ok geometries with the most cusps; ties go to the widest rho1 range reaching
-    that count (column ``max_width``), then to geometry_id (so the order is deterministic)."""
-    ok = df[df["status"] == "ok"].copy()
-    ok["max_width"] = [max_cusps_width(v) for v in ok["intervals"]]
-    ok = ok.sort_values(["max_cusps", "max_width", "geometry_id"],
-                        ascending=[False, False, True], kind="stable")
-    cols = ["geometry_id", *FIELDS, "sigma", "max_cusps", "max_width", "n_boundaries",
-            "elapsed_s"]
-    return ok[cols].head(n).reset_index(drop=True)
+    """The ``n`` best ok geometries (``ranked``) with their ``width``."""
+    cols = ["geometry_id", *FIELDS, "sigma", "max_cusps", "width", "n_boundaries", "elapsed_s"]
+    return ranked(df)[cols].head(n).reset_index(drop=True)
 
 
 def summary(df: pd.DataFrame) -> dict:

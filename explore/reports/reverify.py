@@ -1,32 +1,17 @@
-"""Re-verification of stored ok rows: ``cuspcore.verify.verify`` on each geometry, plus a check
-that the stored row equals a fresh ``cuspcore.analyze`` (counts exactly, DV points to 1e-9).
-
-``cuspcore.verify`` is imported lazily: a cuspcore without it only disables this command.
+"""Re-verification of stored ok rows (``explore verify``): ``cuspcore.verify.verify`` on each
+geometry, plus a check that the stored row equals a fresh ``cuspcore.analyze`` (counts exactly,
+DV points to 1e-9).
 """
 from __future__ import annotations
 
-import importlib
-import importlib.util
-import inspect
 import math
 
-from .spec import FIELDS
+import cuspcore.verify
+from cuspcore import Geometry, analyze, ladder
 
-__all__ = ["verify_rows", "compare_row", "VerifyUnavailable"]
+from ..study.spec import FIELDS
 
-
-class VerifyUnavailable(ImportError):
-    """This cuspcore has no ``cuspcore.verify`` module."""
-
-
-def _verifier():
-    try:
-        found = importlib.util.find_spec("cuspcore.verify") is not None
-    except (ImportError, ValueError):
-        found = False
-    if not found:
-        raise VerifyUnavailable("cuspcore.verify is not available in this cuspcore installation")
-    return importlib.import_module("cuspcore.verify").verify
+__all__ = ["verify_rows", "compare_row"]
 
 
 def compare_row(row: dict, analysis) -> list[str]:
@@ -39,8 +24,7 @@ def compare_row(row: dict, analysis) -> list[str]:
         diffs.append(f"{len(stored)} intervals stored != {len(analysis.intervals)}")
         return diffs
     for i, (s, iv) in enumerate(zip(stored, analysis.intervals)):
-        hi = s["hi"]
-        hi = None if hi is None or (isinstance(hi, float) and math.isnan(hi)) else hi
+        hi = None if math.isinf(ladder.upper(s["hi"])) else s["hi"]
         same_hi = (hi is None and iv.hi_float is None) or (
             hi is not None and iv.hi_float is not None and math.isclose(hi, iv.hi_float,
                                                                         rel_tol=1e-9, abs_tol=1e-12))
@@ -51,20 +35,11 @@ def compare_row(row: dict, analysis) -> list[str]:
     return diffs
 
 
-def _accepts_analysis(verify) -> bool:
-    try:
-        return "analysis" in inspect.signature(verify).parameters
-    except (TypeError, ValueError):
-        return False
-
-
 def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
-    from cuspcore import Geometry, analyze
     g = Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
-    verify = _verifier()
     analysis, notes = None, ""
     if compare:
-        # one fresh analysis serves both the comparison and (when it takes one) the verifier
+        # one fresh analysis serves both the comparison and the verifier
         try:
             analysis = analyze(g, workers=1)
             diffs = compare_row(row, analysis)
@@ -72,9 +47,8 @@ def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
             diffs = [f"analyze raised {type(exc).__name__}: {exc}"]
         notes = ("\nstored row differs from a fresh analysis:\n  " + "\n  ".join(diffs) if diffs
                  else "\nstored row equals a fresh analysis")
-    extra = {"analysis": analysis} if analysis is not None and _accepts_analysis(verify) else {}
     try:
-        result = verify(g, workers=1, **extra)
+        result = cuspcore.verify.verify(g, workers=1, analysis=analysis)
         good, text = bool(result.ok), str(result.table())
     except Exception as exc:        # noqa: BLE001 - a verifier that fails is a failed check
         good, text = False, f"verify raised {type(exc).__name__}: {exc}"
@@ -86,7 +60,6 @@ def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
 def verify_rows(df, workers: int = 2, compare: bool = True):
     """Yield ``(geometry_id, ok, report text)`` for every row of ``df`` (ok rows of a study),
     in order; ``workers`` > 1 checks rows in parallel processes (each single-threaded)."""
-    _verifier()          # fail before starting anything
     rows = [dict(r) for r in df.to_dict(orient="records")]
     if workers == 1:
         for r in rows:

@@ -17,10 +17,12 @@ from fractions import Fraction
 
 import pyarrow as pa
 
-from .design import Candidate
-from .spec import FIELDS
+from cuspcore.exact import to_ratio
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "STATUSES", "FAILED", "RESULT_COLUMNS", "identity",
+from ..study.design import Candidate
+from ..study.spec import FIELDS
+
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "STATUSES", "FAILED", "RESULT_COLUMNS", "build_row",
            "ok_result", "failure", "float_column", "row_digest", "row_problem"]
 
 SCHEMA_VERSION = b"2"
@@ -58,20 +60,22 @@ RESULT_COLUMNS = ("max_cusps", "n_boundaries", "boundaries", "boundaries_exact",
 _DIGESTED = tuple(n for n in SCHEMA.names if n != "row_digest")
 
 
-def identity(c: Candidate, study: str, trial: int | None = None,
-             strategy: str | None = None) -> dict:
-    """The columns that depend only on the candidate (deterministic)."""
+def build_row(c: Candidate, study: str, result: dict, *, trial: int | None = None,
+              strategy: str | None = None) -> dict:
+    """The complete row of one geometry: the identity columns of candidate ``c`` (deterministic)
+    and the result columns of its evaluation (``ok_result`` or ``failure``, with ``elapsed_s``
+    and ``version``).  Every row of a study or a search is built here."""
     row = {"geometry_id": c.geometry_id, "study": study, "sample_index": c.index}
     row.update({f: c.values[f] for f in FIELDS})
     row.update({float_column(f): float(Fraction(c.values[f])) for f in FIELDS})
     row["sigma"] = c.sigma
     row["trial"], row["strategy"] = trial, strategy
+    missing = [k for k in ("status", "error", *RESULT_COLUMNS, "elapsed_s", "version")
+               if k not in result]
+    if missing:
+        raise ValueError(f"result of {c.geometry_id}: missing {', '.join(missing)}")
+    row.update(result)
     return row
-
-
-def _ratio(q: Fraction) -> str:
-    """'p/q' (or an integer): DV bounds are dyadic with long expansions; this stays compact."""
-    return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
 
 def ok_result(analysis) -> dict:
@@ -80,7 +84,7 @@ def ok_result(analysis) -> dict:
             "max_cusps": analysis.max_cusps,
             "n_boundaries": len(analysis.boundaries),
             "boundaries": [p.value for p in analysis.boundaries],
-            "boundaries_exact": [{"lo": _ratio(p.lo), "hi": _ratio(p.hi)}
+            "boundaries_exact": [{"lo": to_ratio(p.lo), "hi": to_ratio(p.hi)}
                                  for p in analysis.boundaries],
             "intervals": [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps}
                           for iv in analysis.intervals]}

@@ -13,8 +13,8 @@ from math import ceil, floor
 
 from optuna.distributions import BaseDistribution, CategoricalDistribution, IntDistribution
 
-from .design import exact_str, violation
-from .spec import FIELDS, StudySpec
+from ..study.design import exact_str, violation
+from ..study.spec import FIELDS, StudySpec
 
 __all__ = ["SearchSpace"]
 

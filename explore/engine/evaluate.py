@@ -14,26 +14,57 @@ from typing import Iterator
 import cuspcore
 from cuspcore import Geometry, GeometryError, MsolveTimeout, analyze_orientations
 
-from .rows import failure, ok_result
+from ..dataset.rows import build_row, failure, ok_result
+from ..study.design import Candidate
 from .sandbox import stream_in_child
-from .spec import FIELDS
+from ..study.spec import FIELDS
 
 __all__ = ["Task", "evaluate", "orientation_results", "failure_of"]
 
 
 @dataclass(frozen=True)
 class Task:
-    """What a worker needs: the exact design, the orientations to analyse (in this order) and
-    the hard limit per orientation in seconds.  ``key`` names the task (a geometry_id)."""
-    key: str
-    values: dict
-    sigmas: tuple[int, ...]
+    """One design to evaluate: its candidates (the orientations wanted, in order; they carry
+    the exact values and the geometry ids), the study they belong to, the search trial and
+    strategy that asked for it (None in a study) and the hard limit per orientation in
+    seconds."""
+    candidates: tuple[Candidate, ...]
+    study: str
     timeout: float | None
+    trial: int | None = None
+    strategy: str | None = None
+
+    @property
+    def key(self) -> str:
+        """The task's name: the geometry_id of its first orientation."""
+        return self.candidates[0].geometry_id
+
+    @property
+    def values(self) -> dict:
+        return self.candidates[0].values
+
+    @property
+    def sigmas(self) -> tuple[int, ...]:
+        return tuple(c.sigma for c in self.candidates)
 
     @property
     def limit(self) -> float | None:
         """The hard limit of the whole task: ``timeout`` per orientation."""
-        return None if self.timeout is None else self.timeout * len(self.sigmas)
+        return None if self.timeout is None else self.timeout * len(self.candidates)
+
+    def rows(self, results: list[dict]) -> list[dict]:
+        """The rows of the task from one result per orientation, in the task's order."""
+        if len(results) != len(self.candidates):
+            raise ValueError(f"task {self.key}: {len(results)} results for "
+                             f"{len(self.candidates)} orientations")
+        return [build_row(c, self.study, r, trial=self.trial, strategy=self.strategy)
+                for c, r in zip(self.candidates, results)]
+
+    def failed(self, status: str, message: str, elapsed: float | None = None) -> list[dict]:
+        """The rows of a task that gave no result (``status`` 'invalid', 'error' or 'timeout'),
+        every orientation with the same message."""
+        return self.rows([{**failure(status, message), "elapsed_s": elapsed,
+                           "version": cuspcore.__version__} for _ in self.candidates])
 
 
 def failure_of(exc: BaseException) -> dict:
@@ -59,11 +90,11 @@ def orientation_results(values: dict, sigmas: tuple[int, ...], timeout: float | 
 
 
 def evaluate(task: Task, work=orientation_results) -> list[dict]:
-    """One result per orientation of the task: its columns plus ``elapsed_s`` (wall time from
-    the previous orientation's result, or from the start, so that a shared computation is
-    charged to the first) and ``version``.  ``work(values, sigmas, timeout)`` is what runs in
-    the sandbox (replaceable for tests); orientations it did not finish get the sandbox's
-    verdict (timeout, or error for a crash)."""
+    """The rows of the task, one per orientation, each with ``elapsed_s`` (wall time from the
+    previous orientation's result, or from the start, so that a shared computation is charged
+    to the first) and ``version``.  ``work(values, sigmas, timeout)`` is what runs in the
+    sandbox (replaceable for tests); orientations it did not finish get the sandbox's verdict
+    (timeout, or error for a crash)."""
     out = stream_in_child(work, task.values, task.sigmas, task.timeout, timeout=task.limit)
     results, last = [], 0.0
     for item, t in zip(out.items, out.times):
@@ -82,4 +113,4 @@ def evaluate(task: Task, work=orientation_results) -> list[dict]:
             verdict = failure("error", out.value)
         share = (out.elapsed - last) / missing
         results += [{**verdict, "elapsed_s": share} for _ in range(missing)]
-    return [{**r, "version": cuspcore.__version__} for r in results]
+    return task.rows([{**r, "version": cuspcore.__version__} for r in results])
