@@ -3,6 +3,7 @@ and the shortest rational in an open interval.  Nothing here ever goes through a
 from __future__ import annotations
 
 import math
+import re
 import threading
 from contextlib import contextmanager
 from decimal import Decimal, InvalidOperation
@@ -14,6 +15,9 @@ import flint
 from .errors import GeometryError
 
 Interval = tuple[Fraction, Fraction]
+# an ASCII decimal (optionally with an exponent) or p/q with ASCII integers
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
+                     r"|[+-]?[0-9]+\s*/\s*[+-]?[0-9]+")
 
 _PRECISION_LOCK = threading.RLock()
 
@@ -175,6 +179,9 @@ def parse_rational(value, field: str, error=ValueError) -> Fraction:
         text = value.strip()
         if len(text) > MAX_TEXT:
             raise _too_large(field, value, f"it is written with {len(text)} characters", error)
+        if not _NUMBER.fullmatch(text):     # int() and Decimal() also take '١٤' and '1_000'
+            raise error(f"{field}: {_shown(value)} is not a number (expected ASCII digits, e.g. "
+                        "15.91, 1e-2 or 3/7)")
         try:
             if "/" in text:
                 num, den = text.split("/")

@@ -105,8 +105,12 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--format", choices=["table", "json"], default="table")
     v = sub.add_parser("verify", help="re-verify a random sample of ok rows with cuspcore.verify")
     v.add_argument("results")
-    v.add_argument("--sample", type=positive_int, default=20, metavar="N",
-                   help="rows to check (default 20)")
+    which = v.add_mutually_exclusive_group()
+    which.add_argument("--sample", type=positive_int, default=20, metavar="N",
+                       help="ok rows to check, drawn at random (default 20)")
+    which.add_argument("--all", action="store_true",
+                       help="re-establish every row: each ok row by a fresh analysis and "
+                            "cuspcore.verify, each invalid row by cuspcore refusing it again")
     v.add_argument("--seed", type=int_at_least(0, MAX_SEED), default=0, metavar="S",
                    help=f"seed of the sample (0 to {MAX_SEED}; default 0)")
     v.add_argument("--workers", type=workers_count, default=2, metavar="N",
@@ -151,7 +155,9 @@ def _format_top(df) -> str:
     with pd.option_context("display.width", 200, "display.max_columns", 30):
         # widths go down to 1e-11: significant digits, not a fixed number of decimals
         width = {"width": lambda x: f"{x:.3g}"} if "width" in df else {}
-        return df.to_string(index=False, float_format=lambda x: f"{x:.3f}", formatters=width)
+        # stored values, checked for corruption only: `explore verify --all` re-establishes them
+        shown = df.rename(columns={"max_cusps": "max_cusps(stored)"})
+        return shown.to_string(index=False, float_format=lambda x: f"{x:.3f}", formatters=width)
 
 
 def _sigterm_as_interrupt():
@@ -210,6 +216,9 @@ def cmd_records(a) -> int:
     frames = [_load(path) for path in a.results]
     records = find_records(frames, per_value=a.per_value, min_cusps=a.min_cusps,
                            verify=not a.no_verify)
+    if not records:
+        at_least = f" with max_cusps >= {a.min_cusps}" if a.min_cusps else ""
+        raise BadInput(f"{', '.join(a.results)}: no ok rows{at_least}: no record to check")
     if a.format == "json":
         print(json.dumps([r.to_dict() for r in records], indent=2))
     else:
@@ -237,19 +246,30 @@ def cmd_summary(a) -> int:
 
 
 def cmd_verify(a) -> int:
-    from .reports.reverify import verify_rows
+    from .reports.reverify import refused_again, verify_rows
     df = _load(a.results)
     ok = df[df["status"] == "ok"]
-    if ok.empty:
+    if ok.empty and not a.all:
         raise BadInput(f"{a.results}: no ok rows to verify")
-    sample = ok.sample(n=min(a.sample, len(ok)), random_state=a.seed).sort_values("sample_index")
+    sample = ok if a.all else ok.sample(n=min(a.sample, len(ok)), random_state=a.seed)
+    sample = sample.sort_values("sample_index")
     failures = 0
     for gid, good, text in verify_rows(sample, workers=a.workers, compare=not a.no_compare):
         print(f"== {gid}: {'ok' if good else 'FAILED'}")
         print(text, flush=True)
         failures += not good
-    print(f"verified {len(sample)} of {len(ok)} ok rows: {len(sample) - failures} ok, "
-          f"{failures} failed")
+    summary = (f"verified {len(sample)} of {len(ok)} ok rows: {len(sample) - failures} ok, "
+               f"{failures} failed")
+    if a.all:
+        invalid = df[df["status"] == "invalid"]
+        wrong = [gid for gid, why in refused_again(invalid) if why is not None]
+        for gid in wrong:
+            print(f"== {gid}: FAILED\nstored as invalid, but cuspcore accepts this geometry")
+        failures += len(wrong)
+        unproven = int(df["status"].isin(["error", "timeout"]).sum())
+        summary += (f"; {len(invalid) - len(wrong)} of {len(invalid)} invalid rows refused "
+                    f"again; {unproven} error/timeout rows claim no result (not re-run)")
+    print(summary)
     return 1 if failures else 0
 
 

@@ -106,8 +106,10 @@ def _zoom_plan(xy: np.ndarray, span: float, limit: int = 6) -> list[tuple[list[i
         sub = xy[members]
         w = max(0.75 * max(math.dist(p, q) for p in sub for q in sub), 1e-9)
         plan.append((members, w, parent))
+        # a group that does not split any further (cusps that coincide in floats, at a rho1
+        # inside a DV point's isolating interval) gets one panel, not one per nesting level
         queue += [([members[i] for i in m], len(plan) - 1)
-                  for m in _clusters(sub, ZOOM_AGAIN * 2 * w)]
+                  for m in _clusters(sub, ZOOM_AGAIN * 2 * w) if len(m) < len(members)]
     return plan
 
 

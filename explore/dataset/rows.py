@@ -6,7 +6,11 @@ filled: ``ok`` -> max_cusps, n_boundaries, boundaries, boundaries_exact, interva
 / ``error`` / ``timeout`` -> ``error`` holds the message and the result columns are null.
 ``trial`` and ``strategy`` are set by searches (null in studies).  ``row_digest`` is the
 SHA-256 of every other value of the row (``row_digest``): a byte flipped on disk that changes a
-value read back changes the digest, so the row is reported, never used.
+value read back changes the digest, so the row is reported, never used.  The digest detects
+corruption, not forgery: anyone can recompute it for a rewritten row.  ``row_problem`` also
+refuses values that no certified analysis produces (odd counts, a count jumping by more than 2
+at a DV point of one solution, ...), and only ``explore records`` / ``explore verify``
+re-establish a stored value from scratch.
 """
 from __future__ import annotations
 
@@ -28,6 +32,7 @@ __all__ = ["SCHEMA", "SCHEMA_VERSION", "STATUSES", "FAILED", "RESULT_COLUMNS", "
 SCHEMA_VERSION = b"2"
 STATUSES = ("ok", "invalid", "error", "timeout")
 FAILED = ("error", "timeout")            # statuses that `--retry` recomputes
+MERGED = Fraction(1, 2 ** 256)   # DV points narrower than this may hold several DV solutions
 
 INTERVAL = pa.struct([("lo", pa.float64()), ("hi", pa.float64()), ("cusps", pa.int32())])
 EXACT_POINT = pa.struct([("lo", pa.string()), ("hi", pa.string())])
@@ -136,7 +141,19 @@ def row_problem(row: dict) -> str | None:
         return f"odd or negative counts {counts}"
     if row["max_cusps"] != max(counts):
         return f"max_cusps {row['max_cusps']} is not the largest interval count {max(counts)}"
-    if not (row.get("n_boundaries") == len(bounds) == len(ivs) - 1
-            == len(row.get("boundaries_exact") or [])):
+    exact = row.get("boundaries_exact") or []
+    if not (row.get("n_boundaries") == len(bounds) == len(ivs) - 1 == len(exact)):
         return "the numbers of DV points and intervals do not fit together"
+    for i, (point, before, after) in enumerate(zip(exact, counts, counts[1:])):
+        try:
+            lo, hi = Fraction(point["lo"]), Fraction(point["hi"])
+        except (TypeError, ValueError, ZeroDivisionError):
+            return f"DV point {i + 1} has no exact isolating interval"
+        if not lo <= hi:
+            return f"DV point {i + 1} has an empty isolating interval"
+        # one DV solution changes the count by 0 or +-2; only a point the 2^-512 refinement
+        # could not split (narrower than MERGED) may hold several solutions
+        if abs(after - before) > 2 and hi - lo > MERGED:
+            return (f"the count jumps from {before} to {after} at DV point {i + 1}, which holds "
+                    "one DV solution (a change of 0 or +-2)")
     return None

@@ -205,7 +205,7 @@ def _write_file(table: pa.Table, staging: Path, target: Path):
     """``table`` to ``target`` through a file in ``staging`` (same filesystem), atomically."""
     tmp = staging / f"{uuid.uuid4().hex}.parquet"
     try:
-        with open(tmp, "wb") as fh:
+        with open(tmp, "xb") as fh:        # never through a file or link already there
             pq.write_table(table, fh, compression="zstd", write_page_checksum=True)
             fh.flush()
             os.fsync(fh.fileno())

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import pandas as pd
 
-from cuspcore import CertificationError, Geometry, analyze, ladder
+from cuspcore import CertificationError, Geometry, GeometryError, analyze, ladder
 from cuspcore.exact import to_str
 from cuspcore.proof import prove_cusps
 from cuspcore.verify import direct_count, verify
@@ -34,8 +34,10 @@ __all__ = ["Record", "find_records", "format_records", "witnesses"]
 
 @dataclass
 class Record:
-    """One witness of ``max_cusps`` and what re-checking it established."""
-    geometry: Geometry
+    """One witness of ``max_cusps`` and what re-checking it established.  ``stored`` holds the
+    row's geometry as written (``geometry`` is None when those values are not a geometry)."""
+    geometry: Geometry | None
+    stored: dict
     max_cusps: int
     source: str
     geometry_id: str
@@ -57,7 +59,7 @@ class Record:
                 and self.verified is not False)
 
     def to_dict(self) -> dict:
-        return {**self.geometry.as_strings(), "max_cusps": self.max_cusps, "ok": self.ok,
+        return {**self.stored, "max_cusps": self.max_cusps, "ok": self.ok,
                 "interval": {"lo": self.lo, "hi": self.hi, "lo_float": self.lo_float,
                              "hi_float": self.hi_float},
                 "rho1": self.rho1, "proven_cusps": self.proven, "direct_cusps": self.direct,
@@ -76,8 +78,14 @@ def witnesses(frames: list[pd.DataFrame], per_value: int = 1, min_cusps: int = 0
 def check(row, do_verify: bool = True) -> Record:
     """Re-establish one witness row (see the module docstring)."""
     t0 = time.monotonic()
-    g = Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
-    rec = Record(g, int(row["max_cusps"]), str(row.get("study", "")), row["geometry_id"])
+    stored = {**{f: str(row[f]) for f in FIELDS}, "sigma": int(row["sigma"])}
+    rec = Record(None, stored, int(row["max_cusps"]), str(row.get("study", "")),
+                 row["geometry_id"])
+    try:
+        g = rec.geometry = Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
+    except GeometryError as exc:        # a forged or damaged value: nothing to re-establish
+        rec.problems.append(f"the stored geometry is not one: {exc}")
+        return rec
     try:
         a = analyze(g, workers=1)
     except (ArithmeticError, RuntimeError) as exc:
@@ -123,7 +131,7 @@ def format_records(records: list[Record]) -> str:
             f"{'max-count interval of rho1':<30} {'rho1':>12}  proven direct verify")
     lines = [head]
     for r in records:
-        s = r.geometry.as_strings()
+        s = r.stored
         geo = ", ".join(s[f] for f in FIELDS) + f", {s['sigma']:+d}"
         hi = "inf" if r.hi_float is None else f"{r.hi_float:.8g}"
         span = f"]{r.lo_float:.8g}, {hi}["

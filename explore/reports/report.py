@@ -14,6 +14,8 @@ import base64
 import html
 import io
 import math
+import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -215,27 +217,54 @@ def parallel_figure(ok: pd.DataFrame):
     return fig
 
 
+def _reanalysed(best: pd.DataFrame, n_figures: int, workers, timeout) -> dict:
+    """geometry_id -> a fresh ``cuspcore.analyze`` (or the exception it raised) of the first
+    ``n_figures`` top designs."""
+    out = {}
+    for _, r in best.head(n_figures).iterrows():
+        try:
+            out[r.geometry_id] = cuspcore.analyze(_geometry(r), workers=workers, timeout=timeout)
+        except Exception as exc:  # noqa: BLE001 - a report shows what failed and goes on
+            out[r.geometry_id] = exc
+    return out
+
+
+def _established(r, fresh: dict) -> str:
+    a = fresh.get(r.geometry_id)
+    if a is None:
+        return "stored"
+    if isinstance(a, BaseException):
+        return "re-analysis failed"
+    return "re-established" if a.max_cusps == int(r.max_cusps) else "DIFFERS"
+
+
 def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout) -> str:
     best = top(df, n_top)
     out = [f"<h2>Top {len(best)} designs</h2>",
            '<p class="note">Ranked by max_cusps, then by the width of the rho1 range reaching '
-           "it (width: the relative width of the widest max-count interval), then geometry_id.</p>"]
+           "it (width: the relative width of the widest max-count interval), then geometry_id. "
+           "The values are the stored ones; the column <em>count</em> says which were "
+           "re-established now by a fresh certified analysis (the first "
+           f"{min(n_figures, len(best))}, drawn below) and which are only stored (a stored "
+           "row is checked for corruption, not re-proven: <code>explore verify --all</code> "
+           "and <code>explore records</code> re-establish them).</p>"]
     if best.empty:
         out.append("<p>No ok rows.</p>")
         return "\n".join(out)
+    fresh = _reanalysed(best, n_figures, workers, timeout)
     rows = [[i + 1, r.geometry_id, *(r[f] for f in FIELDS), f"{int(r.sigma):+d}",
-             r.max_cusps, _width(r.width), r.n_boundaries, _fmt(r.elapsed_s, 2)]
+             r.max_cusps, _established(r, fresh), _width(r.width), r.n_boundaries,
+             _fmt(r.elapsed_s, 2)]
             for i, r in best.iterrows()]
-    out.append(_table(rows, ["#", "geometry_id", *FIELDS, "sigma", "max_cusps", "width",
-                             "DV points", "elapsed_s"], text_cols=(1,)))
+    out.append(_table(rows, ["#", "geometry_id", *FIELDS, "sigma", "max_cusps", "count", "width",
+                             "DV points", "elapsed_s"], text_cols=(1, 10)))
     for i, r in best.head(n_figures).iterrows():
         g = _geometry(r)
         out.append(f"<h3>#{i + 1} {_esc(r.geometry_id)}: {_esc(str(g))}</h3>")
-        try:
-            a = cuspcore.analyze(g, workers=workers, timeout=timeout)
-        except Exception as exc:  # noqa: BLE001 - a report shows what failed and goes on
-            out.append(f'<p class="warn">re-analysis failed: {_esc(type(exc).__name__)}: '
-                       f"{_esc(exc)}</p>")
+        a = fresh[r.geometry_id]
+        if isinstance(a, BaseException):
+            out.append(f'<p class="warn">re-analysis failed: {_esc(type(a).__name__)}: '
+                       f"{_esc(a)}</p>")
             continue
         if a.max_cusps != int(r.max_cusps):
             out.append(f'<p class="warn">the stored row says {r.max_cusps} cusps, the '
@@ -395,7 +424,16 @@ def write_report(results, out_dir=None, **options) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     name = results.resolve().name
     target = out_dir / f"{name}-report.html"
-    tmp = out_dir / f".{name}-report.html.tmp"
-    tmp.write_text(report_html(df, name=name, **options), encoding="utf-8")
-    tmp.replace(target)
+    text = report_html(df, name=name, **options)
+    # an unpredictable name created exclusively in the target directory: a planted symlink is
+    # never followed, and nothing is left behind when the rename fails
+    fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{name}-report.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return target

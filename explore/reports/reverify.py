@@ -7,11 +7,11 @@ from __future__ import annotations
 import math
 
 import cuspcore.verify
-from cuspcore import Geometry, analyze, ladder
+from cuspcore import Geometry, GeometryError, analyze, ladder
 
 from ..study.spec import FIELDS
 
-__all__ = ["verify_rows", "compare_row"]
+__all__ = ["verify_rows", "compare_row", "refused_again"]
 
 
 def compare_row(row: dict, analysis) -> list[str]:
@@ -35,8 +35,27 @@ def compare_row(row: dict, analysis) -> list[str]:
     return diffs
 
 
+def _geometry(row: dict) -> Geometry:
+    return Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
+
+
+def refused_again(df):
+    """``(geometry_id, None)`` for each row of ``df`` (invalid rows) that cuspcore refuses
+    again, else ``(geometry_id, "accepted")``."""
+    for row in df.to_dict(orient="records"):
+        try:
+            _geometry(row)
+        except (GeometryError, TypeError, ValueError):
+            yield row["geometry_id"], None
+            continue
+        yield row["geometry_id"], "accepted"
+
+
 def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
-    g = Geometry(*(row[f] for f in FIELDS), sigma=int(row["sigma"]))
+    try:
+        g = _geometry(row)
+    except (GeometryError, TypeError, ValueError) as exc:   # a forged or damaged value
+        return row["geometry_id"], False, f"the stored geometry is not one: {exc}"
     analysis, notes = None, ""
     if compare:
         # one fresh analysis serves both the comparison and the verifier

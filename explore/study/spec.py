@@ -53,6 +53,7 @@ SAMPLERS = ("random", "sobol", "latin", "grid")
 BACKENDS = ("joblib", "dask")      # explore.engine.backends implements them
 MAX_DECIMALS = 12
 MAX_GEOMETRIES = 1_000_000
+MAX_NAME = 100
 MAX_SPEC_BYTES = 1 << 20      # a study file is a page of TOML, never megabytes
 
 _TOP_KEYS = {"name", "description", "sampler", "seed", "n", "decimals", "sigma", "timeout",
@@ -290,6 +291,9 @@ def parse_spec(data: dict, source: str = "<spec>") -> StudySpec:
     if not isinstance(name, str) or not _NAME.match(name):
         raise StudySpecError(f"name: required, a letter then letters, digits, '_', '-' or '.' "
                              f"(got {name!r})")
+    if len(name) > MAX_NAME:
+        raise StudySpecError(f"name: at most {MAX_NAME} characters (it names the results "
+                             f"directory and the report's file), got {len(name)}")
     raw_params = data.get("params")
     if not isinstance(raw_params, dict):
         raise StudySpecError("params: required table with A2x, A3x, A3y, d1, d2, d3")
