@@ -64,7 +64,7 @@ def command(spec: Path, results: Path, storage: str, budget: int | None = None) 
     return cmd + (["--budget", str(budget)] if budget else [])
 
 
-def check(results: Path, storage: str, seeds: bool) -> list[str]:
+def check(results: Path, storage: str) -> list[str]:
     """The problems of one search's dataset and trials (empty: all checks pass)."""
     df = explore.load(results / "hunt")
     trials = optuna.load_study(study_name="hunt", storage=storage).get_trials()
@@ -93,14 +93,17 @@ def check(results: Path, storage: str, seeds: bool) -> list[str]:
              and abs(t.value - objective([by_id[g] for g in t.user_attrs["geometry_ids"]])) > 1e-12]
     if wrong:
         problems.append(f"trials whose value is not the objective of their rows: {wrong}")
-    if seeds:
-        from fractions import Fraction
-        want = {geometry_id({k: Fraction(v) for k, v in s.items()}, sigma)
-                for s in SEEDS for sigma in (1, -1)}
-        missing = want - set(df["geometry_id"])
-        if missing:
-            problems.append(f"seed geometries never evaluated: {sorted(missing)}")
     return problems
+
+
+def seeds_missing(frames) -> list[str]:
+    """The seed geometries that no dataset of the storage holds (with a second search, the
+    seeds that one evaluated are told to the other, not evaluated twice)."""
+    from fractions import Fraction
+    want = {geometry_id({k: Fraction(v) for k, v in s.items()}, sigma)
+            for s in SEEDS for sigma in (1, -1)}
+    have = set().union(*(set(df["geometry_id"]) for df in frames))
+    return sorted(want - have)
 
 
 def main() -> int:
@@ -140,13 +143,16 @@ def main() -> int:
     if final.returncode:
         print(f"the final run failed: {final.stderr}")
         return 1
-    problems = {"a (killed)": check(tmp / "a", storage, seeds=True)}
+    problems = {"a (killed)": check(tmp / "a", storage)}
+    frames = [explore.load(tmp / "a" / "hunt")]
     if a.shared:
-        problems["b"] = check(tmp / "b", storage, seeds=False)
-        rows = [explore.load(tmp / d / "hunt") for d in ("a", "b")]
-        both = set(rows[0]["geometry_id"]) & set(rows[1]["geometry_id"])
-        if both:
-            problems["a and b"] = [f"{len(both)} geometries evaluated by both searches"]
+        problems["b"] = check(tmp / "b", storage)
+        frames.append(explore.load(tmp / "b" / "hunt"))
+        both = set(frames[0]["geometry_id"]) & set(frames[1]["geometry_id"])
+        problems["a and b"] = [f"{len(both)} geometries evaluated by both searches"] if both \
+            else []
+    missing = seeds_missing(frames)
+    problems["seeds"] = [f"seed geometries never evaluated: {missing}"] if missing else []
     trials = optuna.load_study(study_name="hunt", storage=storage).get_trials()
     print(f"{a.kills} SIGKILLs, {len(trials)} trials, {time.monotonic() - t0:.0f} s, "
           f"load {load:.2f} -> {os.getloadavg()[0]:.2f}; data in {tmp}")

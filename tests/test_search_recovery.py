@@ -282,3 +282,42 @@ def test_the_default_storage_lives_inside_any_results_directory(tmp_path, folder
     search(spec_file(tmp_path), results, budget=1)
     assert (results / "hunt" / "_search.db").is_file()
     assert len(list(tmp_path.iterdir())) == 2       # the spec and the results directory
+
+
+def test_the_local_sampler_steps_as_the_spec_says(tmp_path):
+    """The sampler's defaults are the [search] table's, and production passes the spec's."""
+    from dataclasses import replace
+
+    from explore.search.strategies import LocalSampler, make_sampler
+    search = load_search(spec_file(tmp_path))           # no step, patience, startup given
+    space = SearchSpace(search.study)
+    default = LocalSampler(space)
+    assert (default._step, default._patience, default._startup) == \
+        (search.step, search.patience, search.startup) == (0.02, 8, 20)
+    made = make_sampler(replace(search, strategy="local", step=0.003, patience=3, startup=1),
+                        space, seed=1)
+    assert (made._step, made._patience, made._startup) == (0.003, 3, 1)
+
+
+def test_a_kill_inside_ask_on_a_shared_storage_is_recovered_by_its_own_directory(
+        tmp_path, monkeypatch):
+    """The trial exists without its owner while optuna's ask runs; the marker of that ask,
+    left in the results directory by the kill, lets the directory's next run recover it at
+    once (not after STALE_SECONDS)."""
+    import datetime
+    import json
+    storage = f"sqlite:///{tmp_path / 'shared.db'}"
+    spec = spec_file(tmp_path)
+    search(spec, tmp_path / "a", storage=storage, budget=1)
+    marker = tmp_path / "a" / "hunt" / search_run.ASKING
+    marker.write_text(json.dumps({"time": datetime.datetime.now().isoformat()}))
+    study = optuna.load_study(study_name="hunt", storage=storage)
+    study.enqueue_trial(seed_params(spec), user_attrs={"seed": "inline"})
+    orphan = study.ask()                               # the kill came before its owner
+    monkeypatch.setattr(search_run, "ASK_GRACE", 0.0)
+    search(spec, tmp_path / "a", storage=storage, budget=1)
+    ts = {t.number: t for t in study.get_trials()}
+    assert ts[orphan.number].state == optuna.trial.TrialState.FAIL
+    assert not [t for t in ts.values() if t.state == optuna.trial.TrialState.RUNNING]
+    assert seed_ids() <= set(explore.load(tmp_path / "a" / "hunt")["geometry_id"])
+    assert not marker.exists()

@@ -163,23 +163,32 @@ class DaskBackend(Backend):
 
     def __init__(self, workers: int, scheduler: str | None = None, wait: float = WORKER_WAIT,
                  connect_timeout: float = CONNECT_TIMEOUT, quiet: bool = False):
+        self.workers, self.address, self.wait = workers, scheduler, wait
+        self.connect_timeout, self.quiet = connect_timeout, quiet
+        self.client = self._cluster = None
+        self._n = 0
+        self._threads, self._threads_at = 0, float("-inf")
+        self._empty_since = None
+
+    def open(self) -> "DaskBackend":
+        """Connect to the scheduler (or start the local cluster); ``BackendError`` in one line
+        when that is not possible."""
+        scheduler, workers = self.address, self.workers
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:
             raise BackendError("the dask backend needs dask.distributed: "
                                "pip install 'dask[distributed]'") from None
-        if quiet:   # dask logs a lost scheduler with tracebacks; explore says it in one line
+        if self.quiet:   # dask logs a lost scheduler with tracebacks; explore says it in one line
             for name in list(logging.root.manager.loggerDict):
                 if name == "distributed" or name.startswith("distributed."):
                     logging.getLogger(name).setLevel(logging.CRITICAL)
         if scheduler is not None and not _ADDRESS.match(scheduler):
             raise BackendError(f"scheduler: {scheduler!r} is not a dask scheduler address "
                                "(expected e.g. tcp://HOST:8786)")
-        self.address, self.wait = scheduler, wait
-        self._cluster = None
         try:
             if scheduler:
-                self.client = Client(scheduler, timeout=connect_timeout)
+                self.client = Client(scheduler, timeout=self.connect_timeout)
             else:
                 self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                              processes=True, dashboard_address=None)
@@ -188,9 +197,7 @@ class DaskBackend(Backend):
         except (OSError, TimeoutError, ValueError) as exc:
             raise BackendError(f"cannot connect to the dask scheduler {scheduler}: "
                                f"{_one_line(exc)}") from None
-        self._n = 0
-        self._threads, self._threads_at = 0, float("-inf")
-        self._empty_since = None
+        return self
 
     def _call(self, fn, *args, **kwargs):
         """A client call; a lost scheduler becomes one ``BackendError`` line."""
@@ -267,6 +274,8 @@ class DaskBackend(Backend):
         pass            # dask replaces dead workers itself
 
     def close(self):
+        if self.client is None:
+            return
         try:
             self.client.close()
             if self._cluster is not None:
@@ -287,7 +296,7 @@ def make_backend(name: str, workers: int, scheduler: str | None = None, **dask_o
     """The backend called ``name`` (one of ``BACKENDS``); ``dask_options`` (wait,
     connect_timeout, quiet) go to ``DaskBackend``."""
     if name == "dask":
-        return DaskBackend(workers, scheduler, **dask_options)
+        return DaskBackend(workers, scheduler, **dask_options).open()
     if name == "joblib":
         return LokyBackend(workers)
     raise BackendError(f"backend: must be one of {', '.join(BACKENDS)}, got {name!r}")

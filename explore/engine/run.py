@@ -91,7 +91,7 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
     spec = with_overrides(spec, workers, backend, scheduler)
     total = study_size(spec)
     path = Path(results) / spec.name
-    with open_results(path, spec, echo, dask_options) as (store, runner):
+    with open_results(path, spec, echo, dask_options) as (store, pool):
         check_identity(store, spec_identity(spec), study_meta(spec), echo,
                        wanted=lambda: {c.geometry_id for c in iter_candidates(spec)})
         stored = store.ids
@@ -127,7 +127,7 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
 
         try:
             report.computed = evaluate_tasks(
-                tasks(), store=store, backend=runner, batch_size=spec.batch_size, progress=bar,
+                tasks(), store=store, backend=pool, batch_size=spec.batch_size, progress=bar,
                 work=_evaluate, replace_failed=bool(redo), direct=pop_direct)
         finally:
             bar.close()

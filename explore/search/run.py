@@ -24,6 +24,7 @@ Guarantees:
 from __future__ import annotations
 
 import datetime
+import json
 import time
 import uuid
 import warnings
@@ -57,6 +58,8 @@ __all__ = ["run_search", "SearchReport", "default_storage"]
 
 MAX_PROPOSALS_PER_EVALUATION = 50     # rejected/duplicate proposals before the search gives up
 STALE_SECONDS = 300.0     # a live process records a trial's owner within ms of asking it
+ASK_GRACE = 5.0           # ... and within this many seconds even when its sampler is slow
+ASKING = "_asking.json"   # in the results directory while this process is inside optuna's ask
 
 
 @dataclass
@@ -204,6 +207,7 @@ class _Search:
         """Tell or re-enqueue this directory's interrupted trials; the tasks that recompute
         the lost rows of finished trials."""
         redo = []
+        self._claim_orphans()
         now = datetime.datetime.now()
         for t in self.trials():
             if not self.ours(t):
@@ -226,6 +230,41 @@ class _Search:
                 missing = self.numbered([c for c, r in zip(cands, have) if r is None])
                 redo.append(self.task(missing, t.number))
         return redo
+
+    def _claim_orphans(self):
+        """The trial a kill inside ``ask`` left without an owner is this directory's when the
+        marker of that ask is still here: an ownerless RUNNING trial created after the marker,
+        still ownerless ``ASK_GRACE`` seconds after its creation (a live process has recorded
+        its owner by then), is failed and re-enqueued like any interrupted trial of ours."""
+        marker = self.store.path / ASKING
+        if not marker.exists():
+            return
+        since = datetime.datetime.fromisoformat(json.loads(marker.read_text())["time"])
+
+        def orphans():
+            return [t for t in self.trials((TrialState.RUNNING,))
+                    if "owner" not in t.user_attrs and t.datetime_start is not None
+                    and t.datetime_start >= since]
+        found = orphans()
+        if found:
+            youngest = max(t.datetime_start for t in found)
+            wait = ASK_GRACE - (datetime.datetime.now() - youngest).total_seconds()
+            if wait > 0:
+                time.sleep(wait)
+            for t in orphans():
+                if (datetime.datetime.now() - t.datetime_start).total_seconds() >= ASK_GRACE:
+                    self._requeue(t)
+        marker.unlink(missing_ok=True)
+
+    def _ask(self, distributions) -> optuna.Trial:
+        """optuna's ask, with this process's owner recorded on the trial; a marker in the
+        results directory covers the moment the trial exists without its owner."""
+        marker = self.store.path / ASKING
+        marker.write_text(json.dumps({"time": datetime.datetime.now().isoformat()}))
+        trial = self.study.ask(distributions)
+        trial.set_user_attr("owner", self.owner)
+        marker.unlink()
+        return trial
 
     def _requeue(self, t):
         """Fail an interrupted trial and enqueue what it was to evaluate: the parameters it was
@@ -311,8 +350,7 @@ class _Search:
                 return
             proposals += 1
             t0 = time.perf_counter()
-            trial = self.study.ask(distributions)
-            trial.set_user_attr("owner", self.owner)
+            trial = self._ask(distributions)
             trial.set_user_attr("strategy", self.search.strategy)
             task = self.settle(trial)
             self.report.machinery_s += time.perf_counter() - t0
@@ -450,7 +488,7 @@ def run_search(spec, *, results: str | Path = "results", storage: str | None = N
         problem = check_storage(given)
         if problem is not None:
             raise StudySpecError(f"storage: cannot use {given}: {problem}")
-    with open_results(path, study, echo, dask_options) as (store, runner):
+    with open_results(path, study, echo, dask_options) as (store, pool):
         meta = check_identity(store, search_identity(study),
                               {**study_meta(study), "search_owner": uuid.uuid4().hex}, echo)
         own = default_storage(path)
@@ -461,7 +499,7 @@ def run_search(spec, *, results: str | Path = "results", storage: str | None = N
         run.open()
         try:
             run.enqueue_retries()
-            report = run.run(budget, progress, runner, _evaluate)
+            report = run.run(budget, progress, pool, _evaluate)
         finally:
             run.close()
     report.wall_s = time.monotonic() - t0
