@@ -22,7 +22,6 @@ from explore.reports.report import (best_so_far, is_search, max_cusps_figure, pa
                             report_html, search_evaluations, search_figure, write_report)
 from explore.study.spec import FIELDS
 from explore.dataset.store import ResultStore, read_table
-from test_explore_study import write_spec
 
 STRATEGIES = ("tpe", "cmaes", "local", "random")
 VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "meta", "source",
@@ -30,11 +29,9 @@ VOID = {"area", "base", "br", "col", "embed", "hr", "img", "input", "link", "met
 
 
 @pytest.fixture(scope="module")
-def study(tmp_path_factory):
-    """The small study of test_explore_study (20 rows: ok and invalid, both sigma)."""
-    tmp = tmp_path_factory.mktemp("report")
-    report = explore.run_study(write_spec(tmp), results=tmp / "results", progress=False)
-    return report.path
+def study(small_study):
+    """The results of the small study of conftest.py (20 rows: ok and invalid, both sigma)."""
+    return small_study[1].path
 
 
 @pytest.fixture(scope="module")

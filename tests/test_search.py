@@ -1,5 +1,6 @@
-"""explore search: certified rows, resume after SIGKILL, shared storages, the [search] table,
-the objective, the local strategy, and explore records."""
+"""explore search: certified rows, resume after SIGKILL, shared storages (SQLite, PostgreSQL),
+the [search] table, the objective, the local strategy, the search space's grid, and designs
+claimed by another process."""
 import math
 import os
 import shutil
@@ -24,32 +25,6 @@ from explore.search.strategies import LocalSampler
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
 
-SEARCH = """
-name = "hunt"
-decimals = 1
-sigma = "both"
-timeout = 60
-batch_size = 2
-[params]
-A2x = {{ range = [5, 8] }}
-A3x = {{ values = [0, 1] }}
-A3y = {{ range = [4, 6] }}
-d1 = {{ range = [3, 4] }}
-d2 = {{ range = [3, 4] }}
-d3 = {{ range = [3, 4] }}
-[search]
-strategy = "{strategy}"
-budget = {budget}
-startup = 3
-seed = {seed}
-"""
-
-
-def spec_file(tmp_path, strategy="local", budget=8, seed=1, extra="", name="hunt.toml"):
-    path = tmp_path / name
-    path.write_text(SEARCH.format(strategy=strategy, budget=budget, seed=seed) + extra)
-    return path
-
 
 def trials(path: Path, storage: str | None = None):
     storage = storage or default_storage(path)
@@ -63,9 +38,9 @@ def evaluated(ts):
 
 
 @pytest.fixture(scope="module")
-def searched(tmp_path_factory):
+def searched(tmp_path_factory, study_file):
     tmp = tmp_path_factory.mktemp("search")
-    spec = spec_file(tmp, budget=10)
+    spec = study_file(tmp, "hunt", budget=10)
     report = run_search(spec, results=tmp / "results", progress=False)
     return spec, report
 
@@ -110,13 +85,8 @@ def test_search_resume_adds_the_budget_and_tells_stored_designs(searched, tmp_pa
         sorted(df["geometry_id"])
 
 
-def _run_cli(*args, **kw):
-    return subprocess.run([PY, "-m", "explore", *map(str, args)], cwd=ROOT, capture_output=True,
-                          text=True, **kw)
-
-
-def test_search_sigkill_then_resume_loses_and_repeats_nothing(tmp_path):
-    spec = spec_file(tmp_path, budget=12, extra="")
+def test_search_sigkill_then_resume_loses_and_repeats_nothing(tmp_path, study_file, cli):
+    spec = study_file(tmp_path, "hunt", budget=12, extra="")
     results = tmp_path / "results"
     out = results / "hunt"
     proc = subprocess.Popen([PY, "-m", "explore", "search", str(spec), "--results",
@@ -134,8 +104,8 @@ def test_search_sigkill_then_resume_loses_and_repeats_nothing(tmp_path):
     running = [t for t in before if t.state == optuna.trial.TrialState.RUNNING]
     # trials whose rows were written count as done, even when the kill came before their tell
     done_before = explore.load(out)["trial"].nunique()
-    p = _run_cli("search", spec, "--results", results, "--no-progress",
-                 "--budget", 12 - done_before)
+    p = cli("explore", "search", spec, "--results", results, "--no-progress",
+            "--budget", 12 - done_before)
     assert p.returncode == 0, p.stderr
     df = explore.load(out)
     ts = trials(out)
@@ -171,8 +141,8 @@ def two_searches(spec, tmp_path, storage: str) -> list:
     return [explore.load(tmp_path / f"r{i}" / "hunt") for i in range(2)]
 
 
-def test_two_searches_share_one_sqlite_storage(tmp_path):
-    spec = spec_file(tmp_path, strategy="random", budget=6)
+def test_two_searches_share_one_sqlite_storage(tmp_path, study_file):
+    spec = study_file(tmp_path, "hunt", strategy="random", budget=6)
     storage = f"sqlite:///{tmp_path / 'shared.db'}"
     frames = two_searches(spec, tmp_path, storage)
     ids = [g for df in frames for g in df["geometry_id"]]
@@ -197,7 +167,7 @@ def _postgres():
 
 @pytest.mark.skipif(_postgres() is None, reason="needs Debian's postgresql (initdb, pg_ctl) "
                     "and psycopg (pip install 'cusp-explorer[postgres]')")
-def test_two_searches_share_one_postgresql_storage(tmp_path):
+def test_two_searches_share_one_postgresql_storage(tmp_path, study_file):
     import pwd
     import socket
     with socket.socket() as s:
@@ -220,7 +190,7 @@ def test_two_searches_share_one_postgresql_storage(tmp_path):
                    capture_output=True)
     try:
         url = f"postgresql://explore@127.0.0.1:{port}/postgres"
-        spec = spec_file(tmp_path, strategy="random", budget=4)
+        spec = study_file(tmp_path, "hunt", strategy="random", budget=4)
         ids = [g for df in two_searches(spec, tmp_path, url) for g in df["geometry_id"]]
         assert len(ids) == len(set(ids)) == 16
     finally:
@@ -238,24 +208,23 @@ def test_two_searches_share_one_postgresql_storage(tmp_path):
     ("step = 2", "search.step"),
     ('storage = "results/x.db"', "search.storage"),
 ])
-def test_bad_search_keys_are_one_line(tmp_path, line, key):
-    text = SEARCH.format(strategy="local", budget=3, seed=1)
+def test_bad_search_keys_are_one_line(tmp_path, study_text, cli, line, key):
+    text = study_text("hunt", budget=3)
     name = line.split("=")[0].strip()
     text = "\n".join(ln for ln in text.splitlines() if not ln.startswith(name + " ")) + "\n" + line
     spec = tmp_path / "bad.toml"
     spec.write_text(text + "\n")
-    p = _run_cli("search", spec, "--results", tmp_path / "r")
+    p = cli("explore", "search", spec, "--results", tmp_path / "r")
     assert p.returncode == 2 and "Traceback" not in p.stderr
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"explore: error: {key}"), p.stderr
     assert not (tmp_path / "r").exists()
 
 
-def test_study_without_search_table_is_refused(tmp_path):
+def test_study_without_search_table_is_refused(tmp_path, study_text, cli):
     spec = tmp_path / "plain.toml"
-    spec.write_text("n = 4\n" + SEARCH.format(strategy="local", budget=3, seed=1)
-                    .split("[search]")[0])
-    p = _run_cli("search", spec, "--results", tmp_path / "r")
+    spec.write_text("n = 4\n" + study_text("hunt", budget=3).split("[search]")[0])
+    p = cli("explore", "search", spec, "--results", tmp_path / "r")
     assert p.returncode == 2
     assert p.stderr.startswith("explore: error: search: ") and "no [search] table" in p.stderr
 
@@ -291,8 +260,8 @@ def test_objective_is_lexicographic_with_the_tiebreaks():
 
 # -- the local strategy -----------------------------------------------------------------------
 
-def test_local_sampler_keeps_its_state_in_the_storage(tmp_path):
-    spec = explore.load_spec(spec_file(tmp_path))
+def test_local_sampler_keeps_its_state_in_the_storage(tmp_path, study_file):
+    spec = explore.load_spec(study_file(tmp_path, "hunt"))
     space = SearchSpace(spec)
     storage = f"sqlite:///{tmp_path / 'local.db'}"
     target = {"A2x": 66, "A3y": 50, "d1": 35, "d2": 35, "d3": 35}
@@ -319,9 +288,9 @@ def test_local_sampler_keeps_its_state_in_the_storage(tmp_path):
     assert study.best_value > max(t.value for t in ts[:3])
 
 
-def test_space_maps_exact_grid_points(tmp_path):
+def test_space_maps_exact_grid_points(tmp_path, study_file):
     from fractions import Fraction
-    spec = explore.load_spec(spec_file(tmp_path))
+    spec = explore.load_spec(study_file(tmp_path, "hunt"))
     space = SearchSpace(spec)
     params = {"A2x": 61, "A3x": "1", "A3y": 45, "d1": 33, "d2": 30, "d3": 40}
     values = space.values(params)
@@ -333,11 +302,11 @@ def test_space_maps_exact_grid_points(tmp_path):
     assert space.canonical({**values, "A3y": -values["A3y"]}) == values
 
 
-def test_a_design_claimed_by_another_process_is_told_its_value(tmp_path):
+def test_a_design_claimed_by_another_process_is_told_its_value(tmp_path, study_file):
     from explore.search.claims import Claims
     storage = f"sqlite:///{tmp_path / 'shared.db'}"
     seed = '\nseed_from = [{ A2x = "6.1", A3x = "1", A3y = "4.8", d1 = "3.7", d2 = "3.3", d3 = "3.8" }]\n'
-    spec = spec_file(tmp_path, strategy="random", budget=1, extra=seed)
+    spec = study_file(tmp_path, "hunt", strategy="random", budget=1, extra=seed)
     first = run_search(spec, results=tmp_path / "a", storage=storage, progress=False)
     assert first.evaluations == 1
     study = optuna.load_study(study_name="hunt", storage=storage)

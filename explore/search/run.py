@@ -270,16 +270,19 @@ class _Search:
         """Fail an interrupted trial and enqueue what it was to evaluate: the parameters it was
         enqueued with (a seed, a retry; never the partial set a kill inside ``ask`` left), or
         its full parameters once it had its design; a sampler's own unfinished proposal is
-        simply failed."""
-        set_user_attr(self.study, t, "interrupted", True)
-        self.tell(t.number, None)
+        simply failed.  The new trial is enqueued before the old one fails, and only once: a
+        kill between the two leaves the old trial RUNNING, and the next recovery finds its
+        successor (``requeued_from``) instead of losing it."""
         params = enqueued_params(t)
         if params is None and "geometry_ids" in t.user_attrs:
             params = t.params
         if params is not None:
-            attrs = {k: t.user_attrs[k] for k in ("seed", "retry_of") if k in t.user_attrs}
-            self.study.enqueue_trial(params, user_attrs={"requeued_from": t.number, **attrs})
+            if not any(x.user_attrs.get("requeued_from") == t.number for x in self.trials()):
+                attrs = {k: t.user_attrs[k] for k in ("seed", "retry_of") if k in t.user_attrs}
+                self.study.enqueue_trial(params, user_attrs={"requeued_from": t.number, **attrs})
             self.report.requeued += 1
+        set_user_attr(self.study, t, "interrupted", True)
+        self.tell(t.number, None)
 
     # -- seeds -------------------------------------------------------------------------
     def seed(self):
@@ -320,7 +323,8 @@ class _Search:
             v = {f: x * k for f, x in v.items()}
         for f in FIELDS:
             if p[f].kind == "fixed" and v[f] != p[f].value:
-                return None, f"{f} = {exact_str(v[f])}, the search fixes it to {exact_str(p[f].value)}"
+                return None, (f"{f} = {exact_str(v[f])}, the search fixes it to "
+                              f"{exact_str(p[f].value)}")
             if p[f].kind == "range" and not p[f].range[0] <= v[f] <= p[f].range[1]:
                 lo, hi = p[f].range
                 return None, (f"{f} = {exact_str(v[f])} is outside the search range "

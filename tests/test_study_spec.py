@@ -1,10 +1,13 @@
-"""Study specs: strict validation (errors name the key), the embedded studies, the CLI's exit 2."""
+"""Study specs: strict validation (errors name the key, no doubled braces), the input size limit
+and UTF-8 of a spec, the study's name, the embedded studies, and the CLI's one line and exit 2."""
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+import cuspcore
+from cuspcore import Geometry, GeometryError
 from explore import StudySpecError, candidates, load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -151,3 +154,73 @@ def test_cli_bad_spec_exits_2_with_one_line(tmp_path):
     lines = p.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("explore: error: colour: unknown key")
     assert not (tmp_path / "r").exists()      # failed before touching the results
+
+
+def test_geometry_fields_come_from_cuspcore():
+    import explore.study.spec
+    assert explore.study.spec.FIELDS is cuspcore.Geometry.FIELDS
+
+
+def test_messages_have_no_doubled_braces():
+    msg = error_of(spec(params_A2x=[5, 8]))
+    assert "{ range = [lo, hi] }" in msg and "{ values = [...] }" in msg and "{{" not in msg
+
+
+@pytest.mark.parametrize("name, ok", [("1study", False), ("_x", False), ("-x", False),
+                                      (".x", False), ("x1", True), ("Study_2.b-c", True)])
+def test_name_must_start_with_a_letter(name, ok):
+    if ok:
+        assert parse_spec({**BASE, "name": name}).name == name
+    else:
+        msg = error_of({**BASE, "name": name})
+        assert msg.startswith("name: required, a letter then letters, digits")
+
+
+# -- the input size limit and the file's encoding ---------------------------------------------
+
+def write_spec(tmp_path, params: str, top: str = "") -> Path:
+    """A spec file with the paper's base and ``params`` (TOML text) for the platform."""
+    f = tmp_path / "s.toml"
+    f.write_text(f'name = "x"\nn = 2\n{top}[params]\nA2x = 15.91\nA3x = 0\nA3y = 10\n{params}')
+    return f
+
+
+def test_huge_fixed_value_is_refused_like_in_cuspcore(cli, one_line_error, paper_fields,
+                                                      tmp_path):
+    msg = error_of(spec(params_d1="1e400"))
+    assert msg.startswith("params.d1: '1e400' exceeds the input size of the certified pipeline")
+    # the same reason, word for word, as cuspcore's for the same value
+    with pytest.raises(GeometryError) as exc:
+        Geometry(**dict(paper_fields, d1="1e400"))
+    assert msg.split(": ", 1)[1] == str(exc.value).split(": ", 1)[1]
+    f = write_spec(tmp_path, 'd1 = "1e400"\nd2 = 16.54\nd3 = 20.84\n')
+    line = one_line_error(cli("explore", "run", str(f), "--results", str(tmp_path / "r")),
+                          "explore: error: params.d1: '1e400' exceeds the input size")
+    assert "10^30" in line and not (tmp_path / "r").exists()
+
+
+def test_huge_range_or_decimals_exceed_the_input_limit(cli, one_line_error, tmp_path):
+    assert error_of(spec(decimals=12, params_d2={"range": [16, 1e300]})).startswith(
+        "params.d2.range: '1e+300' exceeds the input size")
+    # each end is accepted, but the sampled 12-decimal values would need 38 digits
+    msg = error_of(spec(decimals=12, params_d2={"range": [16, 1e25]}))
+    assert msg.startswith("params.d2.range: designs sampled with decimals = 12 would exceed the "
+                          "input size") and "38 digits" in msg
+    f = write_spec(tmp_path, "d1 = 17.04\nd2 = { range = [16, 1e300] }\nd3 = 20.84\n",
+                   top="decimals = 12\n")
+    one_line_error(cli("explore", "run", str(f), "--results", str(tmp_path / "r")),
+                   "explore: error: params.d2.range: '1e+300' exceeds the input size")
+    # at the limit the designs are sampled and every one is a valid cuspcore Geometry
+    ok = candidates(parse_spec(spec(decimals=12, params_d1={"range": [4, 1e17]},
+                                    params_d2={"range": [3, 1e17]},
+                                    params_d3={"range": [4, 1e17]})))
+    assert len(ok) == 4 and all(c.invalid is None for c in ok)
+
+
+def test_non_utf8_spec_is_refused(cli, one_line_error, tmp_path):
+    f = tmp_path / "latin1.toml"
+    f.write_bytes('name = "x"\ndescription = "Étude"\n'.encode("latin-1"))
+    with pytest.raises(StudySpecError, match=r"latin1\.toml: not a UTF-8 text file \(byte 26 is 0xc9\)"):
+        load_spec(f)
+    one_line_error(cli("explore", "run", str(f), "--results", str(tmp_path / "r")),
+                   f"explore: error: {f}: not a UTF-8 text file")

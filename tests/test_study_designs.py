@@ -1,11 +1,17 @@
-"""Samplers: determinism, exact decimals, stratification, grids, constraints, stable ids."""
+"""The designs of a study: samplers (determinism, exact decimals, stratification), grids,
+constraints, stable ids, and a lazy stream of designs (a million start at once, in flat
+memory)."""
+import time
+import tomllib
+import tracemalloc
 from fractions import Fraction
 
 import numpy as np
 import pytest
 
+import explore
 from explore import candidates, geometry_id, parse_spec
-from explore.study.design import exact_str
+from explore.study.design import exact_str, iter_candidates, study_size
 from explore.study.samplers import latin_points, sobol_points
 
 PARAMS = {"A2x": {"range": [5, 25]}, "A3x": {"range": [-10, 20]}, "A3y": {"range": [3, 25]},
@@ -100,6 +106,27 @@ def test_geometry_id_is_exact_and_stable():
     assert geometry_id(v, 1) == "04cd723ee0c56c20"      # pinned: ids must never change
     assert exact_str(Fraction("-0.05")) == "-0.05" and exact_str(Fraction(1, 3)) == "1/3"
     assert exact_str(Fraction(-7, 2)) == "-3.5" and exact_str(Fraction(12)) == "12"
+
+
+def test_designs_are_lazy_and_memory_is_flat(study_text):
+    spec = explore.parse_spec(tomllib.loads(study_text("million")))
+    t0 = time.monotonic()
+    assert study_size(spec) == 1_000_000
+    stream = iter_candidates(spec)
+    first = next(stream)
+    assert first.index == 0 and time.monotonic() - t0 < 5
+
+    def peak(count):
+        tracemalloc.start()
+        for _, _ in zip(range(count), iter_candidates(spec)):
+            pass
+        top = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        return top
+    small, large = peak(2_000), peak(20_000)
+    # only duplicate detection grows: well under 200 bytes per design (a design's objects
+    # take ~2 KB, which is what a list of candidates cost)
+    assert (large - small) / 18_000 < 200, (small, large)
 
 
 from hypothesis import given, settings, strategies as st  # noqa: E402
