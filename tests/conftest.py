@@ -14,9 +14,11 @@ Shared here:
   to change them): ``small_study`` and ``tiny_study``; ``copy_of``, ``values_of`` and
   ``quiet_load`` to copy and compare them;
 * ``paper_fields``: the six lengths of the paper's robot as typed in.
+* ``require``: skip a test whose real component is missing (a failure in CI).
 """
 import hypothesis_profiles  # noqa: F401  (registers the ci / thorough profiles before hypothesis loads one)
 
+import os
 import shutil
 import subprocess
 import sys
@@ -231,3 +233,18 @@ def quiet_load():
             df = explore.load(path)
         return df, [str(w.message) for w in caught if issubclass(w.category, DatasetWarning)]
     return load
+
+
+@pytest.fixture(scope="session")
+def require():
+    """``require(available, what)``: skip a test whose real component (Chromium, PostgreSQL) is
+    missing, except where ``CUSP_EXPLORER_REAL=1`` (CI, whose ``.ci/run`` installs them): there
+    a missing component fails the test, so every submission tests the real thing."""
+    def check(available, what: str):
+        if available:
+            return
+        if os.environ.get("CUSP_EXPLORER_REAL") == "1":
+            pytest.fail(f"{what} is missing, and CUSP_EXPLORER_REAL=1 requires it")
+        pytest.skip(f"{what} is missing")
+    return check
+

@@ -239,9 +239,8 @@ def console_errors(log: str) -> list[str]:
             or (":CONSOLE" in ln and "error" in ln.lower())]
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian: apt-get "
-                    "install -y chromium); the report is not opened in a browser")
-def test_report_opens_in_headless_chromium(report, tmp_path):
+def test_report_opens_in_headless_chromium(report, tmp_path, require):
+    require(CHROMIUM, "Chromium (Debian: apt-get install -y chromium)")
     # the detector sees a console error on a page that has one
     bad = tmp_path / "bad.html"
     bad.write_text("<!DOCTYPE html><html><body><script>noSuchFunction();</script></body></html>")

@@ -165,9 +165,9 @@ def _postgres():
     return True
 
 
-@pytest.mark.skipif(_postgres() is None, reason="needs Debian's postgresql (initdb, pg_ctl) "
-                    "and psycopg (pip install 'cusp-explorer[postgres]')")
-def test_two_searches_share_one_postgresql_storage(tmp_path, study_file):
+def test_two_searches_share_one_postgresql_storage(tmp_path, study_file, require):
+    require(_postgres(), "Debian's postgresql (initdb, pg_ctl) and psycopg "
+                         "(pip install 'cusp-explorer[postgres]')")
     import pwd
     import socket
     with socket.socket() as s:

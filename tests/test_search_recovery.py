@@ -321,3 +321,24 @@ def test_a_kill_inside_ask_on_a_shared_storage_is_recovered_by_its_own_directory
     assert not [t for t in ts.values() if t.state == optuna.trial.TrialState.RUNNING]
     assert seed_ids() <= set(explore.load(tmp_path / "a" / "hunt")["geometry_id"])
     assert not marker.exists()
+
+
+def test_the_storage_adapter_works_on_the_installed_optuna(tmp_path):
+    """Every private optuna call of explore.search.storage, on a real RDB storage, inside the
+    tested version range."""
+    from explore.search import storage as adapter
+    lo, hi = adapter.TESTED
+    major, minor = map(int, optuna.__version__.split(".")[:2])
+    assert lo <= (major, minor) < hi
+    study = adapter.open_study("s", adapter.sqlite_url(tmp_path / "s.db"),
+                               optuna.samplers.RandomSampler(seed=1))
+    study.enqueue_trial({"k": 3})
+    trial = study.ask({"k": optuna.distributions.IntDistribution(0, 9)})
+    adapter.set_system_attr(study, trial, "local:parent", 7)
+    adapter.set_user_attr(study, trial, "owner", "me")
+    frozen = adapter.trial_by_number(study, trial.number)
+    assert frozen.system_attrs["local:parent"] == 7 and frozen.user_attrs["owner"] == "me"
+    assert adapter.enqueued_params(frozen) == {"k": 3}
+    adapter.record_identity(study, {"decimals": "2"})
+    assert adapter.identity_of(study) == {"decimals": "2"}
+    assert adapter.check_storage(adapter.sqlite_url(tmp_path / "s.db")) is None
