@@ -1,4 +1,4 @@
-"""The ``explore`` command: run | search | records | top | summary | verify | report.
+"""The ``explore`` command: run | search | map | records | top | summary | verify | report.
 
 Exit status (the same table as ``cuspcore``'s; ``cuspcore.cli.run_main`` maps what a command
 raises to it):
@@ -27,8 +27,8 @@ import json
 import sys
 from pathlib import Path
 
-from cuspcore.cli import (OneLineParser, int_at_least, positive_int, positive_seconds, run_main,
-                          workers_count, workers_help)
+from cuspcore.cli import (OneLineParser, int_at_least, plot_file, positive_int, positive_seconds,
+                          run_main, workers_count, workers_help)
 
 from .search.spec import MAX_BUDGET
 
@@ -41,8 +41,8 @@ class BadInput(Exception):
     """Reported as one line with exit status 2."""
 
 
-def _common_run_options(r):
-    """The options that `run` and `search` share."""
+def _engine_options(r):
+    """The options of every command that evaluates designs (run, search, map)."""
     r.add_argument("--workers", type=workers_count, metavar="N",
                    help=workers_help("designs analysed at once, each by one single-threaded "
                                      "msolve process; with --scheduler the cluster's own "
@@ -60,6 +60,11 @@ def _common_run_options(r):
     r.add_argument("--results", default="results", metavar="DIR",
                    help="parent directory of the dataset (default: results -> results/NAME)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _common_run_options(r):
+    """The options that `run` and `search` share."""
+    _engine_options(r)
     r.add_argument("--top", type=int_at_least(0), default=5, metavar="N",
                    help="print the N best geometries at the end (default 5; 0: none)")
     r.add_argument("--retry", nargs="?", const="all", choices=["all", "error", "timeout"],
@@ -86,6 +91,12 @@ def _parser() -> argparse.ArgumentParser:
     se.add_argument("--storage", metavar="URL", help="optuna storage, any SQLAlchemy URL "
                     "(default: sqlite in the results directory; share one to search together)")
     _common_run_options(se)
+    mp = sub.add_parser("map", help="chart max_cusps over a plane of two design parameters (a "
+                        "study file with a [map] table)")
+    mp.add_argument("spec", help="study file with a [map] table, e.g. studies/map_record14.toml")
+    mp.add_argument("--plot", type=plot_file, metavar="FILE",
+                    help="also draw the chart (PNG or SVG, by the extension)")
+    _engine_options(mp)
     rec = sub.add_parser("records", help="the best certified witness of each max_cusps value, "
                          "re-verified with an independent proof")
     rec.add_argument("results", nargs="+", help="one or more datasets")
@@ -208,6 +219,24 @@ def cmd_search(a) -> int:
                                  retry=a.retry, dask_options=_dask_options(a)), a)
 
 
+def cmd_map(a) -> int:
+    from .map.run import run_map
+    _sigterm_as_interrupt()
+    report = run_map(a.spec, results=a.results, workers=a.workers, backend=a.backend,
+                     scheduler=a.scheduler, progress=not a.no_progress,
+                     dask_options=_dask_options(a))
+    print(report.line())
+    if a.plot:
+        from .reports.map_chart import map_figure
+        from .map.boundaries import load_boundaries
+        from .map.spec import load_map
+        spec = load_map(a.spec)
+        map_figure(spec, _load(str(report.path)), load_boundaries(report.path)).savefig(
+            a.plot, dpi=200)
+        print(a.plot)
+    return 0
+
+
 def cmd_records(a) -> int:
     from .reports.records import find_records, format_records
     for path in a.results:
@@ -284,7 +313,7 @@ def cmd_report(a) -> int:
     return 0
 
 
-RESUMABLE = ("run", "search")     # their rows are stored as they come: an interrupted run resumes
+RESUMABLE = ("run", "search", "map")     # their rows are stored as they come: an interrupted run resumes
 
 
 def main(argv=None) -> int:
@@ -300,7 +329,7 @@ def main(argv=None) -> int:
         from .dataset.store import StoreBusy
         from .engine.backends import BackendError
         from .study.spec import StudySpecError
-        commands = {"run": cmd_run, "search": cmd_search, "records": cmd_records,
+        commands = {"run": cmd_run, "search": cmd_search, "map": cmd_map, "records": cmd_records,
                     "top": cmd_top, "summary": cmd_summary, "verify": cmd_verify,
                     "report": cmd_report}
         try:

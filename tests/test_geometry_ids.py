@@ -2,7 +2,8 @@
 them, so a change in the canonical text of a design (or in a sampler) would orphan every
 existing dataset.  These ids were computed by the code that wrote today's datasets and are
 pinned here: the first designs of every committed study file, the seeds of the search file,
-and a design whose exact decimals are longer than cuspcore's 40-place display limit."""
+the first nodes of the map files, and a design whose exact decimals are longer than cuspcore's
+40-place display limit."""
 from fractions import Fraction as F
 from itertools import islice
 from pathlib import Path
@@ -25,10 +26,25 @@ FIRST_IDS = {
 SEED_IDS = [("4097c28457dd523d", "676709de65194421"), ("72b5dbf00fa5cb53", "17671969eba83b81")]
 
 
+MAP_IDS = {"map_paper.toml": ["91b15b62f3a62508", "105f4879fa8004ee", "598648af9f032d19"],
+           "map_record14.toml": ["ef04e9a4cee333f8", "18ce4ed448667f4d", "93928fbf10cd41cb"]}
+
+
 def test_every_study_file_is_pinned():
-    searches = {p.name for p in STUDIES.glob("*.toml") if "search" in load_spec(p).tables}
-    assert {p.name for p in STUDIES.glob("*.toml")} - searches == set(FIRST_IDS)
-    assert searches == {"search_many_cusps.toml"}
+    tables = {p.name: set(load_spec(p).tables) for p in STUDIES.glob("*.toml")}
+    assert {n for n, t in tables.items() if not t} == set(FIRST_IDS)
+    assert {n for n, t in tables.items() if "search" in t} == {"search_many_cusps.toml"}
+    assert {n for n, t in tables.items() if "map" in t} == set(MAP_IDS)
+
+
+@pytest.mark.parametrize("name", sorted(MAP_IDS))
+def test_first_node_ids_of_the_map_files(name):
+    from explore.map.run import Lattice
+    from explore.map.spec import load_map
+    m = load_map(STUDIES / name)
+    lattice = Lattice(m)
+    assert [lattice.candidate(i, 0).geometry_id for i in (0, m.coarse, 2 * m.coarse)] == \
+        MAP_IDS[name]
 
 
 @pytest.mark.parametrize("name", sorted(FIRST_IDS))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+import json
 import math
 import os
 import tempfile
@@ -383,22 +384,23 @@ def _search_section(df: pd.DataFrame) -> str:
 
 def report_html(df: pd.DataFrame, *, name: str | None = None, n_top: int = 10,
                 n_figures: int = 3, workers: int | None = None,
-                timeout: float | None = 300) -> str:
+                timeout: float | None = 300, chart: str = "") -> str:
     """The report of the study rows ``df`` (as from ``explore.load``) as one HTML document.
 
     The first ``n_figures`` of the ``n_top`` best designs are re-analysed with
     ``cuspcore.analyze`` (``workers``, ``timeout``) and drawn.  Search columns ``trial`` and
-    ``strategy`` are optional (their section appears only when they are present)."""
+    ``strategy`` are optional (their section appears only when they are present); ``chart``
+    is the HTML of a map's chart (``map_section``), placed first."""
     name = name or ", ".join(sorted(df["study"].dropna().unique())) or "study"
     ok = df[df["status"] == "ok"]
     stamp = time.strftime("%Y-%m-%d %H:%M:%S %Z")
-    kind = "Search" if is_search(df) else "Study"
+    kind = "Map" if chart else "Search" if is_search(df) else "Study"
     parts = [f"<h1>{kind} {_esc(name)}</h1>",
              f'<p class="meta">{len(df)} geometries, {len(ok)} ok; report written {stamp} by '
              f"cuspcore {_esc(cuspcore.__version__)}. Every count is certified (exact "
              "arithmetic and certified root isolation); figures are drawn in floats, for "
              "display only.</p>",
-             _status_section(df)]
+             chart, _status_section(df)]
     if len(ok):
         parts += ["<h2>max_cusps</h2>", _figure(max_cusps_figure(ok)),
                   "<h2>Parameters against max_cusps</h2>", _figure(parallel_figure(ok))]
@@ -410,6 +412,28 @@ def report_html(df: pd.DataFrame, *, name: str | None = None, n_top: int = 10,
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             f"<title>{_esc(name)}: cusp-explorer report</title>\n<style>{CSS}</style>\n"
             f"</head>\n<body>\n{body}\n</body>\n</html>\n")
+
+
+def map_section(results: Path, df: pd.DataFrame) -> str:
+    """The chart of a map dataset (its spec read back from ``_study.json``), or "" for another
+    kind of dataset."""
+    import tomllib
+
+    from ..map.boundaries import load_boundaries
+    from ..map.spec import parse_map
+    from ..study.spec import StudySpecError, parse_spec
+    from .map_chart import map_figure
+    try:
+        meta = json.loads((Path(results) / "_study.json").read_text())
+        if meta.get("identity", {}).get("kind") != "map":
+            return ""
+        spec = parse_map(parse_spec(tomllib.loads(meta["spec"]), meta.get("source", "")))
+    except (OSError, ValueError, KeyError, StudySpecError, tomllib.TOMLDecodeError) as exc:
+        return f'<p class="warn">the map chart cannot be drawn: {_esc(exc)}</p>'
+    b = load_boundaries(results)
+    return ("<h2>The map</h2>" + _figure(map_figure(spec, df, b), f"max_cusps over "
+            f"({spec.x}, {spec.y}): {len(df)} certified designs, {len(b)} boundary points "
+            "(brackets between two certified designs of different counts)", dpi=150))
 
 
 def write_report(results, out_dir=None, **options) -> Path:
@@ -424,7 +448,7 @@ def write_report(results, out_dir=None, **options) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     name = results.resolve().name
     target = out_dir / f"{name}-report.html"
-    text = report_html(df, name=name, **options)
+    text = report_html(df, name=name, chart=map_section(results, df), **options)
     # an unpredictable name created exclusively in the target directory: a planted symlink is
     # never followed, and nothing is left behind when the rename fails
     fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{name}-report.", suffix=".tmp")

@@ -58,9 +58,9 @@ MAX_SPEC_BYTES = 1 << 20      # a study file is a page of TOML, never megabytes
 
 _TOP_KEYS = {"name", "description", "sampler", "seed", "n", "decimals", "sigma", "timeout",
              "workers", "backend", "scheduler", "batch_size", "params", "constraints"}
-# tables of the commands built on a study (``explore search``): kept raw in ``StudySpec.tables``
+# tables of the commands built on a study (``explore search``, ``explore map``): kept raw in ``StudySpec.tables``
 # and parsed by their command, so that this module knows nothing of them
-EXTENSIONS = ("search",)
+EXTENSIONS = ("search", "map")
 _PARAM_KEYS = {"value", "range", "values", "steps"}
 _CONSTRAINT_KEYS = {"platform_triangle", "min_base_area", "min_platform_area"}
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")

@@ -1,0 +1,190 @@
+"""Run a map: the certified max_cusps on a lattice of exact designs over a plane of two design
+parameters, refined where neighbours differ, with the boundary points between them.
+
+The starting grid has ``resolution`` x ``resolution`` cells.  A cell whose ok corners differ in
+max_cusps is cut into four (a quadtree), level after level, down to cells of 1/``finest`` of
+each range; a cell whose corners agree is not (so a region smaller than a starting cell that
+touches none of its corners can be missed: the map says where it looked).  Every node is a
+normal certified row of the map's dataset (one per node, with its status; ``sample_index`` is
+the node's place in the lattice, so a resumed map writes the same rows as an uninterrupted
+one), evaluated through the engine of studies (backends, sandbox, store).  Failed nodes
+(invalid, error such as a degenerate design, timeout) are rows with their status and never
+make a boundary.
+
+A boundary point is a pair of adjacent nodes at the finest step, both ok, whose max_cusps
+differ: the plane's boundary crosses the segment between them (``kind`` "bracket", certified
+by the exact analyses of its two ends).  They are written to ``results/NAME/boundaries/``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Iterator
+
+from ..dataset.meta import check_identity, study_meta
+from ..dataset.store import ResultStore, scan
+from ..engine.backends import make_backend
+from ..engine.evaluate import Task, evaluate
+from ..engine.loop import Progress, echo_stderr, evaluate_tasks, with_overrides
+from ..engine.run import invalid_rows
+from ..study.design import Candidate, exact_str, geometry_id
+from ..study.spec import FIELDS
+from .boundaries import boundary_points, write_boundaries
+from .spec import MapSpec, load_map, map_identity
+
+__all__ = ["run_map", "MapReport", "Lattice"]
+
+
+@dataclass
+class MapReport:
+    """What a map run did (``computed`` now; the rest over the whole map)."""
+    study: str
+    path: Path
+    nodes: int = 0
+    computed: int = 0
+    levels: int = 0
+    by_status: dict = field(default_factory=dict)
+    boundaries: int = 0
+    full_grid: int = 0          # nodes of the uniform grid at the finest resolution
+    wall_s: float = 0.0
+
+    def line(self) -> str:
+        st = ", ".join(f"{v} {k}" for k, v in sorted(self.by_status.items()))
+        saved = f"{self.full_grid / max(self.nodes, 1):.1f}x fewer than the uniform grid"
+        return (f"{self.study}: {self.nodes} designs ({st}) on {self.levels} levels, "
+                f"{self.computed} computed now; {saved}; {self.boundaries} boundary points; "
+                f"{self.wall_s:.1f} s -> {self.path}")
+
+
+class Lattice:
+    """The map's nodes (i, j), 0 <= i, j <= finest: their candidates, and the rows stored."""
+
+    def __init__(self, spec: MapSpec):
+        self.spec = spec
+        self.rows: dict[tuple[int, int], dict] = {}
+
+    def candidate(self, i: int, j: int) -> Candidate:
+        values = self.spec.design(i, j)
+        strings = {f: exact_str(values[f]) for f in FIELDS}
+        index = j * (self.spec.finest + 1) + i          # the node's place: runs agree
+        return Candidate(index, geometry_id(values, self.spec.sigma), strings, self.spec.sigma)
+
+    def max_cusps(self, node) -> int | None:
+        """The certified max_cusps of an ok node, else None (failed or not evaluated)."""
+        row = self.rows.get(node)
+        return row["max_cusps"] if row is not None and row["status"] == "ok" else None
+
+    def splits(self, i: int, j: int, step: int) -> bool:
+        """True when the ok corners of the cell (i, j, step) differ in max_cusps."""
+        corners = {self.max_cusps(n) for n in ((i, j), (i + step, j), (i, j + step),
+                                                (i + step, j + step))}
+        corners.discard(None)
+        return len(corners) > 1
+
+
+def _grid(finest: int, step: int) -> list[tuple[int, int]]:
+    return [(i, j) for j in range(0, finest + 1, step) for i in range(0, finest + 1, step)]
+
+
+def _children(cells: list[tuple[int, int]], step: int) -> tuple[list, list]:
+    """The nodes a level adds inside the cells it cuts, and the cells of the next level."""
+    half = step // 2
+    nodes, nxt = set(), []
+    for i, j in cells:
+        nodes.update((i + a, j + b) for a in (0, half, step) for b in (0, half, step))
+        nxt += [(i + a, j + b) for a in (0, half) for b in (0, half)]
+    return sorted(nodes, key=lambda n: (n[1], n[0])), nxt
+
+
+def run_map(spec, *, results: str | Path = "results", workers: int | None = None,
+            backend: str | None = None, scheduler: str | None = None, progress: bool = True,
+            echo=echo_stderr, dask_options: dict | None = None, _evaluate=evaluate) -> MapReport:
+    """Run (or resume) the map of ``spec`` (a study file with a ``[map]`` table, its
+    ``StudySpec`` or a ``MapSpec``); rows go to ``results/<name>/``, boundary points to
+    ``results/<name>/boundaries/``.  Raises like ``run_study``."""
+    t0 = time.monotonic()
+    m = load_map(spec)
+    study = with_overrides(m.study, workers, backend, scheduler)
+    m = replace(m, study=study)
+    path = Path(results) / study.name
+    report = MapReport(study.name, path, full_grid=(m.finest + 1) ** 2)
+    lattice = Lattice(m)
+    options = dict(dask_options or {})
+    # the backend first: a scheduler that cannot be reached leaves no directory behind
+    pools = [make_backend(study.backend, study.workers, study.scheduler, **options)]
+    try:
+        with ResultStore(path) as store:
+            for line in store.repairs:
+                echo(line)
+            check_identity(store, map_identity(m), study_meta(study), echo)
+            stored = {r["geometry_id"]: r for r in scan(path).rows}
+            step, cells = m.coarse, None
+            wanted = _grid(m.finest, step)
+            bar = Progress(None, 0, store.best_max_cusps(), progress, f"{study.name} (map)",
+                           unit="design")
+            try:
+                while True:
+                    report.levels += 1
+                    report.computed += _evaluate_nodes(lattice, wanted, stored, store,
+                                                       pools[-1], study, bar, _evaluate)
+                    if cells is None:
+                        cells = [(i, j) for j in range(0, m.finest, step)
+                                 for i in range(0, m.finest, step)]
+                    split = [(i, j) for i, j in cells if lattice.splits(i, j, step)]
+                    if step == 1 or not split:
+                        break
+                    wanted, cells = _children(split, step)
+                    step //= 2
+                    # evaluate_tasks closed the last one (a dask client is gone with it)
+                    pools.append(make_backend(study.backend, study.workers, study.scheduler,
+                                              **options))
+            finally:
+                bar.close()
+            points = boundary_points(lattice)
+            write_boundaries(path, points)
+    except BaseException:
+        pools[-1].abort()
+        raise
+    report.nodes = len(lattice.rows)
+    report.boundaries = len(points)
+    for row in lattice.rows.values():
+        report.by_status[row["status"]] = report.by_status.get(row["status"], 0) + 1
+    report.wall_s = time.monotonic() - t0
+    return report
+
+
+def _evaluate_nodes(lattice: Lattice, nodes, stored: dict, store, pool, study, bar,
+                    work) -> int:
+    """Evaluate the nodes not stored yet (each once), record every node's row; returns the
+    number of rows written."""
+    todo: dict[str, tuple[int, int]] = {}
+    direct: list[dict] = []
+
+    def tasks() -> Iterator[Task]:
+        for node in nodes:
+            if node in lattice.rows:
+                continue
+            c = lattice.candidate(*node)
+            if c.geometry_id in stored:
+                lattice.rows[node] = stored[c.geometry_id]
+                continue
+            todo[c.geometry_id] = node
+            task = Task((c,), study.name, study.timeout)
+            if c.invalid is not None:
+                rows = invalid_rows(task)
+                direct.extend(rows)
+                lattice.rows[node] = rows[0]
+                continue
+            yield task
+
+    def pop_direct() -> list[dict]:
+        rows = list(direct)
+        direct.clear()
+        return rows
+
+    def on_rows(task: Task, rows: list[dict]):
+        lattice.rows[todo[task.key]] = rows[0]
+
+    return evaluate_tasks(tasks(), store=store, backend=pool, batch_size=study.batch_size,
+                          progress=bar, work=work, on_rows=on_rows, direct=pop_direct)
