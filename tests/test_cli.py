@@ -362,6 +362,7 @@ def test_summary_format_table(capsys, dataset):
 WORKERS = {("cuspcore", "analyze"), ("cuspcore", "cusps"), ("cuspcore", "verify"),
            ("cuspcore", "plot", "slice"), ("cuspcore", "plot", "counts"),
            ("cuspcore", "plot", "curve"), ("explore", "run"), ("explore", "search"),
+           ("explore", "map"),
            ("explore", "verify"), ("explore", "report")}
 
 
@@ -383,6 +384,7 @@ def _argv(path, tmp_path):
              ("cuspcore", "plot", "counts"): ["-o", str(tmp_path / "x.png")],
              ("cuspcore", "plot", "curve"): ["-o", str(tmp_path / "x.png")],
              ("explore", "run"): ["spec.toml"], ("explore", "search"): ["spec.toml"],
+             ("explore", "map"): ["spec.toml"],
              ("explore", "verify"): ["DIR"], ("explore", "report"): ["DIR"]}.get(path, [])
     return prog, [*sub, *extra]
 

@@ -117,13 +117,15 @@ def test_search_sigkill_then_resume_loses_and_repeats_nothing(tmp_path, study_fi
     assert sorted(ids) == sorted(df["geometry_id"])
     assert set(df["trial"]) == {t.number for t in owned}
     assert len(owned) == 12 and len(df) == 24
-    # trials left RUNNING by the kill were failed and re-enqueued (or told from their rows)
+    # trials left RUNNING by the kill were failed and re-enqueued (or told from their rows); a
+    # sampler's proposal cut short inside ask (a partial set of parameters) is only failed
     assert not [t for t in ts if t.state == optuna.trial.TrialState.RUNNING]
     for t in running:
         now = next(x for x in ts if x.number == t.number)
         if now.state == optuna.trial.TrialState.FAIL:
             assert now.user_attrs.get("interrupted")
-            assert any(x.user_attrs.get("requeued_from") == t.number for x in ts)
+            complete = len(now.params) == 6 or "fixed_params" in now.system_attrs
+            assert any(x.user_attrs.get("requeued_from") == t.number for x in ts) == complete
         else:
             assert now.state == optuna.trial.TrialState.COMPLETE
 

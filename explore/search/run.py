@@ -269,13 +269,13 @@ class _Search:
     def _requeue(self, t):
         """Fail an interrupted trial and enqueue what it was to evaluate: the parameters it was
         enqueued with (a seed, a retry; never the partial set a kill inside ``ask`` left), or
-        its full parameters once it had its design; a sampler's own unfinished proposal is
-        simply failed.  The new trial is enqueued before the old one fails, and only once: a
+        its parameters when the sampler had proposed all of them; a partial proposal of the
+        sampler's is simply failed (the sampler proposes again).  The new trial is enqueued before the old one fails, and only once: a
         kill between the two leaves the old trial RUNNING, and the next recovery finds its
         successor (``requeued_from``) instead of losing it."""
         params = enqueued_params(t)
-        if params is None and "geometry_ids" in t.user_attrs:
-            params = t.params
+        if params is None and set(t.params) == set(self.space.distributions()):
+            params = t.params           # a complete proposal of the sampler's
         if params is not None:
             if not any(x.user_attrs.get("requeued_from") == t.number for x in self.trials()):
                 attrs = {k: t.user_attrs[k] for k in ("seed", "retry_of") if k in t.user_attrs}
