@@ -1,4 +1,5 @@
-"""`cuspcore` command line: analyze, cusps, verify, plot.  Thin: parsing and printing only.
+"""`cuspcore` command line: analyze, cusps, verify, motion, plot.  Thin: parsing and printing
+only.
 
 Exit status (the same table as ``explore``'s; ``run_main`` maps what a command raises to it):
 
@@ -234,6 +235,50 @@ def _cmd_cusps(ns) -> int:
     return 0
 
 
+def animation_file(text: str) -> Path:
+    """argparse type of ``--animate``: a .gif in a writable directory (checked first)."""
+    path = Path(text)
+    if path.suffix.lower() != ".gif":
+        raise argparse.ArgumentTypeError(f"{text}: the animation is a GIF (give a .gif file)")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no such directory {str(path.parent)!r}")
+    if path.is_dir() or not os.access(path.parent, os.W_OK | os.X_OK) or (
+            path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"{text}: not writable")
+    try:
+        import PIL  # noqa: F401  (matplotlib's PillowWriter; Pillow is a matplotlib dependency)
+    except ImportError:
+        raise argparse.ArgumentTypeError("--animate needs Pillow (pip install pillow)") from None
+    return path
+
+
+def _cmd_motion(ns) -> int:
+    from .motion import motion
+    g = geometry_from_args(ns)
+    points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+    if not 1 <= ns.cusp <= len(points):
+        raise GeometryError(f"cusp: expected 1 to {len(points)} (the cusps of the slice "
+                            f"rho1={ns.rho1}), got {ns.cusp}")
+    m = motion(g, ns.rho1, ns.cusp, points=points, timeout=ns.timeout)   # CertificationError: 3
+    if ns.format == "json":
+        print(json.dumps(m.to_dict()))
+    else:
+        print(m.table())
+    if ns.plot:
+        from matplotlib.figure import Figure
+
+        from .display.motion_plots import plot_motion_slice, plot_workspace
+        fig = Figure(figsize=(15, 5.4), layout="constrained")
+        a, z, w = fig.subplots(1, 3, width_ratios=[1.25, 1, 1.1])
+        plot_motion_slice(m, ax=a, points=points, zoom_ax=z)
+        plot_workspace(m, ax=w)
+        fig.savefig(ns.plot, dpi=150)
+    if ns.animate:
+        from .display.motion_plots import animate_motion
+        animate_motion(m, ns.animate)
+    return 0
+
+
 _ANALYZE_FAILED = "analyze failed: "
 
 
@@ -309,6 +354,7 @@ WORKERS_HELP = {
     "slice": workers_help("msolve threads of the slice solve", "1"),
     "counts": workers_help("msolve threads, also the slices solved at once"),
     "curve": workers_help("msolve threads of the DV solve", "1"),
+    "motion": workers_help("msolve threads of the slice solve", "1"),
 }
 
 
@@ -360,6 +406,23 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "cusps":
             p.add_argument("--rho1", metavar="Q", help="leg length rho1 > 0 (exact)")
         p.set_defaults(func=fn)
+    p = sub.add_parser("motion", help="a certified assembly-mode changing motion: a loop "
+                                      "around one cusp of the slice rho1, free of singularities")
+    _geometry_args(p)
+    p.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
+                   help="leg length rho1 > 0 (exact)")
+    p.add_argument("--cusp", required=True, type=positive_int, metavar="K",
+                   help="the K-th cusp of the slice, numbered as `cuspcore cusps` lists them")
+    p.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                   help=WORKERS_HELP["motion"])
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="seconds per msolve call")
+    p.add_argument("--format", choices=("table", "json"), default="table")
+    p.add_argument("--plot", metavar="FILE.png", type=plot_file,
+                   help="also save the slice with the loop and the robot at poses along it")
+    p.add_argument("--animate", metavar="FILE.gif", type=animation_file,
+                   help="also save an animation of the robot along the loop (GIF)")
+    p.set_defaults(func=_cmd_motion)
     _add_plot_command(sub)
     return parser
 

@@ -341,6 +341,7 @@ def test_format_vocabulary():
                 assert action.default == "table"
     assert seen == {("cuspcore", "analyze"): ("table", "json"),
                     ("cuspcore", "cusps"): ("table", "json"),
+                    ("cuspcore", "motion"): ("table", "json"),
                     ("explore", "records"): ("table", "json"),
                     ("explore", "top"): ("table", "csv", "json"),
                     ("explore", "summary"): ("table", "json")}
@@ -362,7 +363,7 @@ def test_summary_format_table(capsys, dataset):
 WORKERS = {("cuspcore", "analyze"), ("cuspcore", "cusps"), ("cuspcore", "verify"),
            ("cuspcore", "plot", "slice"), ("cuspcore", "plot", "counts"),
            ("cuspcore", "plot", "curve"), ("explore", "run"), ("explore", "search"),
-           ("explore", "map"),
+           ("explore", "map"), ("cuspcore", "motion"),
            ("explore", "verify"), ("explore", "report")}
 
 
@@ -385,6 +386,7 @@ def _argv(path, tmp_path):
              ("cuspcore", "plot", "curve"): ["-o", str(tmp_path / "x.png")],
              ("explore", "run"): ["spec.toml"], ("explore", "search"): ["spec.toml"],
              ("explore", "map"): ["spec.toml"],
+             ("cuspcore", "motion"): ["--rho1", "1", "--cusp", "1"],
              ("explore", "verify"): ["DIR"], ("explore", "report"): ["DIR"]}.get(path, [])
     return prog, [*sub, *extra]
 
