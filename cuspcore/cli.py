@@ -1,4 +1,4 @@
-"""`cuspcore` command line: analyze, cusps, verify, motion, plot.  Thin: parsing and printing
+"""`cuspcore` command line: analyze, cusps, verify, family, motion, plot.  Thin: parsing and printing
 only.
 
 Exit status (the same table as ``explore``'s; ``run_main`` maps what a command raises to it):
@@ -252,6 +252,37 @@ def animation_file(text: str) -> Path:
     return path
 
 
+def design_arg(text: str, mirror: bool) -> Geometry:
+    """A design given as ``A2x=Q,A3x=Q,A3y=Q,d1=Q,d2=Q,d3=Q`` (exact values) or a robot's name."""
+    if text.strip() in ROBOTS:
+        g = ROBOTS[text.strip()]
+        return g.platform_mirror() if mirror else g
+    fields = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in Geometry.FIELDS or name in fields:
+            raise GeometryError(f"{item.strip()!r}: expected each of "
+                                + ", ".join(f"{f}=Q" for f in Geometry.FIELDS) + " once, or "
+                                + " | ".join(sorted(ROBOTS)))
+        fields[name] = value.strip()
+    missing = [f for f in Geometry.FIELDS if f not in fields]
+    if missing:
+        raise GeometryError(f"{missing[0]}: missing (give all of {', '.join(Geometry.FIELDS)})")
+    return Geometry(**fields, sigma=-1 if mirror else 1)
+
+
+def _cmd_family(ns) -> int:
+    from .family import family, family_table
+    g0, g1 = (design_arg(ns.from_, ns.mirror), design_arg(ns.to_, ns.mirror))
+    fam = family(g0, g1, workers=ns.workers or 1)
+    print(json.dumps(fam.to_dict(), indent=2) if ns.format == "json" else family_table(fam))
+    if ns.plot:
+        from .display.family_plots import plot_family
+        plot_family(fam).figure.savefig(ns.plot, dpi=150)
+    return 0
+
+
 def _cmd_motion(ns) -> int:
     from .motion import motion
     g = geometry_from_args(ns)
@@ -355,6 +386,7 @@ WORKERS_HELP = {
     "counts": workers_help("msolve threads, also the slices solved at once"),
     "curve": workers_help("msolve threads of the DV solve", "1"),
     "motion": workers_help("msolve threads of the slice solve", "1"),
+    "family": workers_help("msolve threads of each exact analysis", "1"),
 }
 
 
@@ -406,6 +438,19 @@ def build_parser() -> argparse.ArgumentParser:
         if name == "cusps":
             p.add_argument("--rho1", metavar="Q", help="leg length rho1 > 0 (exact)")
         p.set_defaults(func=fn)
+    p = sub.add_parser("family", help="where the count ladder changes along the segment "
+                                      "between two designs: certified events, exact segments")
+    for end, t in (("from", 0), ("to", 1)):
+        p.add_argument(f"--{end}", dest=f"{end}_", required=True,
+                       metavar="A2x=Q,...,d3=Q|paper",
+                       help=f"the design at t = {t} (exact values), or a named robot")
+    p.add_argument("--mirror", action="store_true", help="both ends with sigma = -1")
+    p.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                   help=WORKERS_HELP["family"])
+    p.add_argument("--format", choices=("table", "json"), default="table")
+    p.add_argument("--plot", metavar="FILE.png", type=plot_file,
+                   help="also save the DV points against t, events numbered")
+    p.set_defaults(func=_cmd_family)
     p = sub.add_parser("motion", help="a certified assembly-mode changing motion: a loop "
                                       "around one cusp of the slice rho1, free of singularities")
     _geometry_args(p)

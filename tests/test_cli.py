@@ -342,6 +342,7 @@ def test_format_vocabulary():
     assert seen == {("cuspcore", "analyze"): ("table", "json"),
                     ("cuspcore", "cusps"): ("table", "json"),
                     ("cuspcore", "motion"): ("table", "json"),
+                    ("cuspcore", "family"): ("table", "json"),
                     ("explore", "records"): ("table", "json"),
                     ("explore", "top"): ("table", "csv", "json"),
                     ("explore", "summary"): ("table", "json")}
@@ -363,7 +364,7 @@ def test_summary_format_table(capsys, dataset):
 WORKERS = {("cuspcore", "analyze"), ("cuspcore", "cusps"), ("cuspcore", "verify"),
            ("cuspcore", "plot", "slice"), ("cuspcore", "plot", "counts"),
            ("cuspcore", "plot", "curve"), ("explore", "run"), ("explore", "search"),
-           ("explore", "map"), ("cuspcore", "motion"),
+           ("explore", "map"), ("cuspcore", "motion"), ("cuspcore", "family"),
            ("explore", "verify"), ("explore", "report")}
 
 
@@ -387,6 +388,7 @@ def _argv(path, tmp_path):
              ("explore", "run"): ["spec.toml"], ("explore", "search"): ["spec.toml"],
              ("explore", "map"): ["spec.toml"],
              ("cuspcore", "motion"): ["--rho1", "1", "--cusp", "1"],
+             ("cuspcore", "family"): ["--from", "paper", "--to", "paper"],
              ("explore", "verify"): ["DIR"], ("explore", "report"): ["DIR"]}.get(path, [])
     return prog, [*sub, *extra]
 
@@ -469,3 +471,14 @@ def test_pytest_markers_name_existing_options():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
     (slow,) = config["markers"]
     assert "--runslow" not in slow and "-m slow" in slow
+
+
+@pytest.mark.parametrize("end, message", [
+    ("A2x=24.5", "A3x: missing"),
+    ("A2x=24.5,A2x=3", "'A2x=3': expected each of"),
+    ("mars", "'mars': expected each of"),
+    ("A2x=24.5,A3x=17.4,A3y=21.7,d1=10.4,d2=4,d3=x", "d3: 'x' is not a number"),
+])
+def test_family_ends_are_exact_designs(capsys, end, message):
+    assert cuspcore.cli.main(["family", "--from", "paper", "--to", end]) == 2
+    assert message in one_line(capsys.readouterr().err, "cuspcore: error: ")
