@@ -45,18 +45,34 @@ def plot_family(fam: Family, ax=None):
                   for t in grid]
             if hi_l is not None:
                 ax.fill_between(grid, lo, hi, color="gold", alpha=0.35, lw=0)
-        ymax = max(float(np.max(p.rho)) for p in tr.points)
-        ax.text((float(s.t_lo) + float(s.t_hi)) / 2, ymax * 1.03, str(s.max_cusps),
-                ha="center", fontsize=8)
+    # each run of segments with one max_cusps gets its count once (narrow segments would
+    # overprint each other)
+    ymax = max(float(np.max(p.rho)) for p in tr.points)
+    runs = []
+    for s in fam.segments:
+        if runs and runs[-1][2] == s.max_cusps:
+            runs[-1][1] = s.t_hi
+        else:
+            runs.append([s.t_lo, s.t_hi, s.max_cusps])
+    for lo, hi, m in runs:
+        ax.text((float(lo) + float(hi)) / 2, ymax * 1.03, f"max {m}", ha="center", fontsize=8,
+                gid="segment-max")
     for n, e in enumerate(fam.events, 1):
         t = float((e.t_lo + e.t_hi) / 2)
-        ax.axvline(t, color="k" if e.certified else "grey", lw=0.6, ls="-" if e.certified else ":")
+        changes = e.max_cusps_before != e.max_cusps_after
+        ax.axvline(t, color="tab:orange" if changes else "k" if e.certified else "grey",
+                   lw=1.6 if changes else 0.5, ls="-" if e.certified else ":", gid="event")
+        if changes:
+            ax.annotate(f"{e.max_cusps_before} -> {e.max_cusps_after}", (t, 0.02),
+                        xycoords=("data", "axes fraction"), xytext=(-4, 0),
+                        textcoords="offset points", ha="right", fontsize=8, color="tab:orange")
         if e.rho1:
             ax.plot([t] * len(e.rho1), e.rho1, "ko", ms=3)
             ax.annotate(str(n), (t, e.rho1[0]), textcoords="offset points", xytext=(3, 3),
                         fontsize=7)
     ax.set_xlabel("t  (0: from, 1: to)")
     ax.set_ylabel("rho1 of the DV points")
-    ax.set_title("DV points along the family (solid: births, dashed: deaths; "
-                 "shaded: max count; numbers: max_cusps)", fontsize=9)
+    ax.set_title("DV points along the family (solid: births, dashed: deaths; shaded: the "
+                 "max-count intervals; vertical lines: certified events, orange where "
+                 "max_cusps changes)", fontsize=9)
     return ax
