@@ -73,6 +73,6 @@ def plot_family(fam: Family, ax=None):
     ax.set_xlabel("t  (0: from, 1: to)")
     ax.set_ylabel("rho1 of the DV points")
     ax.set_title("DV points along the family (solid: births, dashed: deaths; shaded: the "
-                 "max-count intervals; vertical lines: certified events, orange where "
-                 "max_cusps changes)", fontsize=9)
+                 "max-count intervals)\nvertical lines: certified events, orange where "
+                 "max_cusps changes", fontsize=9)
     return ax
