@@ -5,8 +5,7 @@ Intervals come as ``Analysis.intervals`` or as the dicts {lo, hi, cusps} of the 
 of stored rows, where the last interval's ``hi`` is None (JSON, pandas) or NaN (some readers):
 both mean +infinity, here and only here.  One meaning per word (docs/design.md section 14):
 
-* the *span* of an interval is hi - lo (+infinity for the last one);
-* its *width* is relative, (hi - lo) / hi, in [0, 1] (1 for the unbounded interval): counts do
+* the *width* of an interval is relative, (hi - lo) / hi, in [0, 1] (1 for the unbounded interval): counts do
   not change when every length is scaled, and neither does a width;
 * a *max-count interval* is one whose count is the ladder's maximum; the *widest* is the one of
   largest width (the lowest on ties), and a design's width is the width of its widest
@@ -18,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["upper", "ends", "max_count", "max_intervals", "span", "width", "widest",
+__all__ = ["upper", "ends", "max_count", "max_intervals", "width", "widest",
            "design_width"]
 
 
@@ -46,12 +45,6 @@ def max_intervals(ivs) -> list:
     """The max-count intervals, in increasing rho1."""
     top = max_count(ivs)
     return [iv for iv in ivs if ends(iv)[2] == top]
-
-
-def span(iv) -> float:
-    """hi - lo (+infinity for the unbounded interval)."""
-    lo, hi, _ = ends(iv)
-    return hi - lo
 
 
 def width(iv) -> float:
