@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from ..study.identity import spec_identity
-from ..study.spec import FIELDS, StudySpec, StudySpecError, load_spec
+from ..study.spec import FIELDS, StudySpec, StudySpecError, load_spec, table_integer
 
 __all__ = ["MapSpec", "parse_map", "load_map", "map_identity"]
 
@@ -61,9 +61,7 @@ class MapSpec:
 
 
 def _int(raw, key: str, lo: int, hi: int) -> int:
-    if isinstance(raw, bool) or not isinstance(raw, int) or not lo <= raw <= hi:
-        raise StudySpecError(f"map.{key}: an integer from {lo} to {hi}, got {raw!r}")
-    return raw
+    return table_integer(raw, f"map.{key}", lo, hi)
 
 
 def parse_map(study: StudySpec) -> MapSpec:

@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from ..study.identity import spec_identity
-from ..study.spec import FIELDS, StudySpec, StudySpecError, exact, load_spec
+from ..study.spec import FIELDS, StudySpec, StudySpecError, exact, load_spec, table_integer
 from .objective import TIEBREAKS
 
 __all__ = ["SearchSpec", "STRATEGIES", "parse_search", "load_search", "search_identity"]
@@ -55,10 +55,8 @@ class SearchSpec:
     storage: str | None = None
 
 
-def _int(raw, key, lo, hi):
-    if isinstance(raw, bool) or not isinstance(raw, int) or not lo <= raw <= hi:
-        raise StudySpecError(f"search.{key}: an integer from {lo} to {hi}, got {raw!r}")
-    return raw
+def _int(raw, key: str, lo: int, hi: int) -> int:
+    return table_integer(raw, f"search.{key}", lo, hi)
 
 
 def parse_search(study: StudySpec) -> SearchSpec:

@@ -44,7 +44,7 @@ from cuspcore import Geometry
 from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
 
 
-__all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec", "exact", "integer", "EXTENSIONS",
+__all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec", "exact", "integer", "table_integer", "EXTENSIONS",
            "FIELDS", "SAMPLERS", "BACKENDS"]
 
 FIELDS = Geometry.FIELDS
@@ -143,6 +143,14 @@ def integer(value, key: str, lo: int, hi: int | None = None) -> int:
         bound = f">= {lo}" if hi is None else f"between {lo} and {hi}"
         raise StudySpecError(f"{key}: must be {bound}, got {value}")
     return value
+
+
+def table_integer(raw, key: str, lo: int, hi: int) -> int:
+    """An integer of an extension table (``[search]``, ``[map]``) in [lo, hi], else
+    ``StudySpecError`` naming ``key``."""
+    if isinstance(raw, bool) or not isinstance(raw, int) or not lo <= raw <= hi:
+        raise StudySpecError(f"{key}: an integer from {lo} to {hi}, got {raw!r}")
+    return raw
 
 
 def _unknown(table: dict, allowed: set, where: str):
