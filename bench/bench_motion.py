@@ -3,6 +3,7 @@ one core).
 
     python3 bench/bench_motion.py                 # the paper's robot and the 14-cusp design
     python3 bench/bench_motion.py --only paper
+    python3 bench/bench_motion.py --graphs        # also the mode graphs (motion.mode_graph)
 
 For each cusp of the slice: seconds to certify the motion (``cuspcore.motion.motion`` with the
 slice's cusps given: the loop's design, msolve's assembly modes at its start, the certified
@@ -25,10 +26,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from cuspcore import PAPER_ROBOT, CertificationError, Geometry, cusps  # noqa: E402
-from cuspcore.motion import motion  # noqa: E402
+from cuspcore.motion import mode_graph, motion  # noqa: E402
 
 CASES = {
     "paper": (PAPER_ROBOT, "14.98"),
+    "paper28": (PAPER_ROBOT, "28.10"),
     "fourteen": (Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", 1), "95/3"),
 }
 
@@ -69,14 +71,31 @@ def run(name: str, g, rho1: str) -> list[tuple]:
     return rows
 
 
+def graph(name: str, g, rho1: str) -> None:
+    """The modes at one point of the slice and which the loops join: seconds, edges, components."""
+    points = cusps(g, rho1)
+    t = time.perf_counter()
+    mg = mode_graph(g, rho1, points=points)
+    dt = time.perf_counter() - t
+    changed = [e for e in mg.edges if e.start != e.end]
+    print(f"\n{name} graph at (rho2, rho3) = ({float(mg.at[0])}, {float(mg.at[1])}): "
+          f"{len(mg.modes)} modes (signs {[m.detJ_sign for m in mg.modes]}), {len(points)} cusps; "
+          f"{len(mg.edges)} certified motions ({len(changed)} change mode: "
+          f"{sorted({(e.start, e.end) for e in changed})}), {len(mg.failures)} not certified; "
+          f"components {mg.components()}; {dt:.1f} s", flush=True)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=sorted(CASES), action="append")
+    ap.add_argument("--graphs", action="store_true", help="also the mode graph of each slice")
     ns = ap.parse_args(argv)
     print(f"load average at start: {os.getloadavg()}")
     t = time.perf_counter()
     for name in ns.only or list(CASES):
         run(name, *CASES[name])
+        if ns.graphs:
+            graph(name, *CASES[name])
     print(f"\ntotal {time.perf_counter() - t:.1f} s; load average at end: {os.getloadavg()}")
     return 0
 

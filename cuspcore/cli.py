@@ -1,5 +1,5 @@
-"""`cuspcore` command line: analyze, cusps, verify, family, motion, plot.  Thin: parsing and printing
-only.
+"""`cuspcore` command line: analyze, cusps, verify, family, motion, modes, plot.  Thin: parsing
+and printing only.
 
 Exit status (the same table as ``explore``'s; ``run_main`` maps what a command raises to it):
 
@@ -310,6 +310,22 @@ def _cmd_motion(ns) -> int:
     return 0
 
 
+def _cmd_modes(ns) -> int:
+    from .motion import mode_graph
+    g = geometry_from_args(ns)
+    points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+    graph = mode_graph(g, ns.rho1, at=ns.at, points=points, cusps=ns.cusp, timeout=ns.timeout)
+    print(json.dumps(graph.to_dict()) if ns.format == "json" else graph.table())
+    return 0
+
+
+def _leg_lengths_arg(text: str) -> tuple[str, str]:
+    parts = text.split(",")
+    if len(parts) != 2 or not all(p.strip() for p in parts):
+        raise argparse.ArgumentTypeError(f"expected RHO2,RHO3 (two exact values), got {text!r}")
+    return parts[0].strip(), parts[1].strip()
+
+
 _ANALYZE_FAILED = "analyze failed: "
 
 
@@ -386,6 +402,7 @@ WORKERS_HELP = {
     "counts": workers_help("msolve threads, also the slices solved at once"),
     "curve": workers_help("msolve threads of the DV solve", "1"),
     "motion": workers_help("msolve threads of the slice solve", "1"),
+    "modes": workers_help("msolve threads of the slice solve", "1"),
     "family": workers_help("msolve threads of each exact analysis", "1"),
 }
 
@@ -468,6 +485,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--animate", metavar="FILE.gif", type=animation_file,
                    help="also save an animation of the robot along the loop (GIF)")
     p.set_defaults(func=_cmd_motion)
+    p = sub.add_parser("modes", help="the assembly modes at one leg-length point of the slice "
+                                     "rho1 and which of them the loops around its cusps join "
+                                     "(certified motions)")
+    _geometry_args(p)
+    p.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
+                   help="leg length rho1 > 0 (exact)")
+    p.add_argument("--at", type=_leg_lengths_arg, metavar="RHO2,RHO3",
+                   help="the leg lengths (exact) where the modes are compared (default: a "
+                        "point with the most modes near the cusps, chosen in floats)")
+    p.add_argument("--cusp", type=positive_int, action="append", metavar="K",
+                   help="use only the loop around cusp K (repeatable; default: every cusp)")
+    p.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                   help=WORKERS_HELP["modes"])
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="seconds per msolve call")
+    p.add_argument("--format", choices=("table", "json"), default="table")
+    p.set_defaults(func=_cmd_modes)
     _add_plot_command(sub)
     return parser
 

@@ -342,6 +342,7 @@ def test_format_vocabulary():
     assert seen == {("cuspcore", "analyze"): ("table", "json"),
                     ("cuspcore", "cusps"): ("table", "json"),
                     ("cuspcore", "motion"): ("table", "json"),
+                    ("cuspcore", "modes"): ("table", "json"),
                     ("cuspcore", "family"): ("table", "json"),
                     ("explore", "records"): ("table", "json"),
                     ("explore", "top"): ("table", "csv", "json"),
@@ -364,7 +365,8 @@ def test_summary_format_table(capsys, dataset):
 WORKERS = {("cuspcore", "analyze"), ("cuspcore", "cusps"), ("cuspcore", "verify"),
            ("cuspcore", "plot", "slice"), ("cuspcore", "plot", "counts"),
            ("cuspcore", "plot", "curve"), ("explore", "run"), ("explore", "search"),
-           ("explore", "map"), ("cuspcore", "motion"), ("cuspcore", "family"),
+           ("explore", "map"), ("cuspcore", "motion"), ("cuspcore", "modes"),
+           ("cuspcore", "family"),
            ("explore", "verify"), ("explore", "report")}
 
 
@@ -388,6 +390,7 @@ def _argv(path, tmp_path):
              ("explore", "run"): ["spec.toml"], ("explore", "search"): ["spec.toml"],
              ("explore", "map"): ["spec.toml"],
              ("cuspcore", "motion"): ["--rho1", "1", "--cusp", "1"],
+             ("cuspcore", "modes"): ["--rho1", "1"],
              ("cuspcore", "family"): ["--from", "paper", "--to", "paper"],
              ("explore", "verify"): ["DIR"], ("explore", "report"): ["DIR"]}.get(path, [])
     return prog, [*sub, *extra]

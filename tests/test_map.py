@@ -47,7 +47,7 @@ x = "A2x"
 y = "A3y"
 resolution = {resolution}
 finest = {finest}
-"""
+{extra}"""
 
 
 def disc_count(values) -> int:
@@ -71,16 +71,46 @@ def fake_work(degenerate: bool, values, sigmas, timeout):
                              {"lo": 1.0, "hi": None, "cusps": m}]}
 
 
-def map_file(tmp_path: Path, resolution=4, finest=32, name="disc.toml") -> Path:
+def map_file(tmp_path: Path, resolution=4, finest=32, name="disc.toml", extra="") -> Path:
     path = tmp_path / name
-    path.write_text(MAP.format(resolution=resolution, finest=finest))
+    path.write_text(MAP.format(resolution=resolution, finest=finest, extra=extra))
     return path
 
 
-def run(spec, results, degenerate=False, **kw):
+def _disc_g(x, y) -> Fraction:
+    return (x - Fraction(13, 2)) ** 2 + (y - 5) ** 2 - Fraction(49, 100)
+
+
+def fake_edge(uncertified_below, task):
+    """The stand-in family of a bracket edge: the disc's boundary on the segment, bracketed by
+    exact bisection to 2^-40 in t (certified unless the edge lies below ``uncertified_below``)."""
+    a, b = dict(task.a), dict(task.b)
+    pa_, pb_ = (Fraction(a["A2x"]), Fraction(a["A3y"])), (Fraction(b["A2x"]), Fraction(b["A3y"]))
+    at = lambda t: (pa_[0] + t * (pb_[0] - pa_[0]), pa_[1] + t * (pb_[1] - pa_[1]))  # noqa: E731
+    lo, hi = Fraction(0), Fraction(1)
+    inside_lo = _disc_g(*at(lo)) < 0
+    while hi - lo > Fraction(1, 2 ** 40):
+        mid = (lo + hi) / 2
+        if (_disc_g(*at(mid)) < 0) == inside_lo:
+            lo = mid
+        else:
+            hi = mid
+    before, after = disc_count(a), disc_count(b)
+    certified = uncertified_below is None or pa_[1] >= uncertified_below
+    return {"key": task.key, "status": "ok", "message": "", "elapsed_s": 0.0,
+            "events": [{"kind": "swap", "t_lo": str(lo), "t_hi": str(hi), "certified": certified,
+                        "before": before, "after": after, "t_before": "0", "t_after": "1"}]}
+
+
+def failing_edge(task):
+    raise AssertionError(f"edge {task.key} computed again")
+
+
+def run(spec, results, degenerate=False, edges=None, **kw):
     work = functools.partial(evaluate, work=functools.partial(fake_work, degenerate))
+    extra = {} if edges is None else {"_edge_work": edges}
     return run_map(spec, results=results, progress=False, _evaluate=work,
-                   echo=lambda line: None, **kw)
+                   echo=lambda line: None, **extra, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -221,11 +251,52 @@ def test_the_chart_reads_back(disc, tmp_path):
     # the others take the count of the quadtree cell around them (corners that agree)
     assert right / values.size > 0.99
     fig = map_figure(m, df, explore.load_boundaries(report.path))
-    drawn = next(a for a in fig.axes[0].lines if a.get_gid() == "boundary-points")
-    assert len(drawn.get_xdata()) == report.boundaries
+    drawn = [a for a in fig.axes[0].lines if a.get_gid() in ("boundary-points",
+                                                              "boundary-events")]
+    assert sum(len(a.get_xdata()) for a in drawn) == report.boundaries
     for ext in ("png", "svg"):
         fig.savefig(tmp_path / f"map.{ext}")
         assert (tmp_path / f"map.{ext}").stat().st_size > 5000
+
+
+# -- certified events on the bracket edges ([map] events = true) --------------------------------
+
+def test_events_replace_the_brackets_where_the_family_certifies_them(tmp_path, disc):
+    spec = map_file(tmp_path, extra="events = true\n")
+    report = run(spec, tmp_path / "r", edges=functools.partial(fake_edge, None))
+    b = explore.load_boundaries(report.path)
+    brackets = explore.load_boundaries(disc[1].path)
+    assert len(b) == len(brackets) == report.boundaries == report.events
+    assert (b["kind"] == "event").all()
+    for row in b.to_dict("records"):
+        lo = (Fraction(row["x_lo"]), Fraction(row["y_lo"]))
+        hi = (Fraction(row["x_hi"]), Fraction(row["y_hi"]))
+        # the disc's boundary lies in the enclosure (its function changes sign there), and the
+        # enclosure is a 2^-40 part of a finest edge (<= 0.094 long at 3 decimals)
+        assert (_disc_g(*lo) < 0) != (_disc_g(*hi) < 0)
+        assert max(hi[0] - lo[0], hi[1] - lo[1]) <= Fraction(1, 10 * 2 ** 40)
+        assert lo[0] == hi[0] or lo[1] == hi[1]                     # on a grid edge
+        # the two sides' counts are the certified counts there
+        assert row["max_cusps_a"] == disc_count({"A2x": lo[0], "A3y": lo[1]})
+        assert row["max_cusps_b"] == disc_count({"A2x": hi[0], "A3y": hi[1]})
+        assert "Krawczyk" in row["certified_by"]
+    # each edge's family is kept as it arrives: a second run recomputes none of them
+    cache = report.path / "boundaries" / "_families.jsonl"
+    assert len(cache.read_text().splitlines()) == report.boundaries
+    again = run(spec, tmp_path / "r", edges=failing_edge)
+    assert again.computed == 0
+    assert explore.load_boundaries(again.path).equals(b)
+
+
+def test_an_edge_the_family_cannot_certify_stays_a_bracket(tmp_path):
+    spec = map_file(tmp_path, extra="events = true\n")
+    report = run(spec, tmp_path / "r", edges=functools.partial(fake_edge, Fraction(5)))
+    b = explore.load_boundaries(report.path)
+    events, brackets = b[b["kind"] == "event"], b[b["kind"] == "bracket"]
+    assert len(events) and len(brackets) and report.events == len(events)
+    assert all(Fraction(y) >= 5 for y in events["y_lo"])
+    assert all(Fraction(y) < 5 for y in brackets["y_lo"])
+    assert all("uncertified event" in c for c in brackets["certified_by"])
 
 
 @pytest.mark.parametrize("table, key", [
@@ -234,9 +305,10 @@ def test_the_chart_reads_back(disc, tmp_path):
     ('x = "A2x"\ny = "A3y"\nresolution = 4\nfinest = 12', "map.finest"),
     ('x = "A2x"\ny = "A3y"\nfrobnicate = 1', "map.frobnicate"),
     ('x = "A2x"\ny = "A3y"\nresolution = 4\nfinest = 4096', "decimals"),
+    ('x = "A2x"\ny = "A3y"\nevents = 1', "map.events"),
 ])
 def test_a_bad_map_table_names_its_key(tmp_path, table, key):
-    text = MAP.format(resolution=4, finest=32)
+    text = MAP.format(resolution=4, finest=32, extra="")
     text = text[:text.index("[map]")] + "[map]\n" + table + "\n"
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -263,9 +335,57 @@ def test_map_rows_are_certified_analyses(tmp_path):
             [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps} for iv in a.intervals]
 
 
+REAL_EDGE = """
+name = "edge"
+decimals = 4
+sigma = 1
+timeout = 300
+workers = 2
+[params]
+A2x = "24.47"
+A3x = "17.26"
+A3y = "21.73"
+d1 = { range = [10.4, 10.425] }
+d2 = { range = [3.6562, 3.6563] }
+d3 = "8.02"
+[map]
+x = "d1"
+y = "d2"
+resolution = 1
+finest = 1
+events = true
+"""
+
+
+@pytest.mark.slow
+def test_real_events_on_the_edges_of_a_map(tmp_path):
+    """A real 1 x 1 map next to the 14-cusp design, where the 12 region ends (12 -> 10 across
+    d1 ~ 10.402): its bracket edges become certified events, and exact analyses just outside
+    each event's enclosure give the counts it states."""
+    path = tmp_path / "edge.toml"
+    path.write_text(REAL_EDGE)
+    report = run_map(path, results=tmp_path / "r", progress=False, echo=lambda line: None)
+    b = explore.load_boundaries(report.path)
+    events = b[b["kind"] == "event"]
+    assert len(events) >= 1 and report.events == len(events)
+    import math
+    unit = Fraction(1, 10 ** 7)       # short decimals just outside the enclosure (fast to analyse)
+    for row in events.to_dict("records"):
+        x_lo, x_hi = Fraction(row["x_lo"]), Fraction(row["x_hi"])
+        assert row["y_lo"] == row["y_hi"] and Fraction(10.4) < x_lo <= x_hi < Fraction(10.425)
+        assert x_hi - x_lo < Fraction(1, 10 ** 20)
+        d2 = row["y_lo"]
+        below = math.floor(x_lo / unit) * unit - unit
+        above = math.ceil(x_hi / unit) * unit + unit
+        for x, want in ((below, row["max_cusps_a"]), (above, row["max_cusps_b"])):
+            g = Geometry("24.47", "17.26", "21.73", x, d2, "8.02")
+            assert analyze(g, workers=1).max_cusps == want
+        assert {row["max_cusps_a"], row["max_cusps_b"]} == {12, 10}
+
+
 def test_explore_map_refuses_a_bad_table_in_one_line(tmp_path, capsys):
     import explore.cli
-    text = MAP.format(resolution=4, finest=12)
+    text = MAP.format(resolution=4, finest=12, extra="")
     path = tmp_path / "bad.toml"
     path.write_text(text)
     assert explore.cli.main(["map", str(path), "--no-progress"]) == 2

@@ -17,6 +17,7 @@ from cuspcore import PAPER_ROBOT, CertificationError, GeometryError, cusps
 from cuspcore import motion as motion_module
 from cuspcore.model import POSE, gradient
 from cuspcore.motion import assembly_modes, motion, pose_system, track
+from cuspcore.exact import to_str
 from cuspcore.verify import dk_polynomial
 
 RHO1 = "14.98"
@@ -252,11 +253,68 @@ def test_bad_input_is_refused(paper_cusps):
         track(PAPER_ROBOT, RHO1, [("1", "2"), ("1", "3")], 1)
 
 
-@pytest.mark.slow
-def test_mode_graph_of_the_paper_slice(paper_cusps):
-    g = motion_module.mode_graph(PAPER_ROBOT, RHO1, points=paper_cusps)
-    assert not g.failures and len(g.edges()) == 6
-    assert all(e["from"] != e["to"] for e in g.edges())
+@pytest.fixture(scope="module")
+def paper_graph(paper_cusps):
+    """Modes at one leg-length point, joined by the loops around cusps 3 and 4."""
+    return motion_module.mode_graph(PAPER_ROBOT, RHO1, points=paper_cusps, cusps=[3, 4])
+
+
+def test_mode_graph_at_one_point(paper_graph):
+    g = paper_graph
+    at = tuple(float(v) for v in g.at)
+    # the modes at the graph's point are the sextic's real solutions there (independent route)
+    sextic = _Sextic(PAPER_ROBOT, RHO1).poses(*at)
+    assert len(sextic) == len(g.modes) >= 4
+    for md in g.modes:
+        X = np.array(list(md.tight.pose.values()))
+        assert min(np.abs(S - X).max() for S in sextic) < 1e-8
+    # every (cusp, mode) pair ends as an edge or a failure with its reason: none dropped
+    pairs = {(e.cusp, e.start) for e in g.edges} | {(k, i) for k, i, _ in g.failures}
+    assert pairs == {(k, m.index) for k in (3, 4) for m in g.modes}
+    assert not {(e.cusp, e.start) for e in g.edges} & {(k, i) for k, i, _ in g.failures}
+    changed = [e for e in g.edges if e.start != e.end]
+    assert changed, "no mode-changing motion from the graph's point"
+    sign = {m.index: m.detJ_sign for m in g.modes}
+    for e in g.edges:
+        m = e.motion
+        assert m.certified and m.path[0] == m.path[-1] == g.at and m.modes == g.modes
+        # a motion free of singularities keeps the sign of det J
+        assert sign[e.start] == sign[e.end] == m.detJ_sign
+    for e in changed:
+        # the independent route: the DK sextic followed densely along the edge's whole path
+        end, signs, _ = independent_end(PAPER_ROBOT, RHO1, e.motion, per_edge=600)
+        assert signs == {sign[e.start]}
+        ends = [np.array(list(md.tight.pose.values())) for md in g.modes]
+        assert int(np.argmin([np.abs(x - end).max() for x in ends])) + 1 == e.end
+    # components: the classes of the mode-changing edges
+    comps = g.components()
+    assert sorted(i for c in comps for i in c) == [m.index for m in g.modes]
+    for e in changed:
+        assert any(e.start in c and e.end in c for c in comps)
+    d = g.to_dict()
+    assert d["at"] == [to_str(v) for v in g.at] and d["components"] == comps
+    assert len(d["edges"]) == len(g.edges) and d["certified"] is True
+    assert "joined by certified motions" in g.table()
+
+
+def test_modes_command(capsys):
+    import json
+
+    from cuspcore.cli import main
+    argv = ["modes", "--robot", "paper", "--rho1", RHO1, "--at", "18.4064,18.1414", "--cusp", "3"]
+    assert main([*argv, "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["at"] == ["18.4064", "18.1414"] and {e["cusp"] for e in d["edges"]} <= {3}
+    assert len(d["edges"]) + len(d["failures"]) == len(d["modes"])
+    with pytest.raises(SystemExit) as exit_:
+        main(["modes", "--robot", "paper", "--rho1", RHO1, "--at", "18.4"])
+    assert exit_.value.code == 2
+    assert "RHO2,RHO3" in capsys.readouterr().err
+
+
+def test_mode_graph_refuses_bad_cusps(paper_cusps):
+    with pytest.raises(GeometryError, match="cusps"):
+        motion_module.mode_graph(PAPER_ROBOT, RHO1, points=paper_cusps, cusps=[7])
 
 
 # -- figures ---------------------------------------------------------------------------------------

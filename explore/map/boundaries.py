@@ -5,7 +5,8 @@ whose certified max_cusps differ.  Contract (``results/README.md``): ``x_lo``, `
 ``y_lo``, ``y_hi`` (exact strings: the enclosure of the point in the two parameters; on a grid
 edge one pair is equal), ``max_cusps_a`` and ``max_cusps_b`` (the certified counts at the lower
 and the upper end), ``kind`` ("bracket": the boundary crosses the segment between two certified
-designs; "event": a certified event of a family, not produced yet), ``certified_by``,
+designs; "event": a certified event of the family along it, ``explore.map.events``),
+``certified_by``,
 ``geometry_id_a``, ``geometry_id_b``, and float views ``x``, ``y`` (the segment's midpoint, for
 drawing only).
 """

@@ -13,7 +13,9 @@ make a boundary.
 
 A boundary point is a pair of adjacent nodes at the finest step, both ok, whose max_cusps
 differ: the plane's boundary crosses the segment between them (``kind`` "bracket", certified
-by the exact analyses of its two ends).  They are written to ``results/NAME/boundaries/``.
+by the exact analyses of its two ends).  With ``[map] events = true`` the family of designs
+along each such edge replaces its bracket by the certified events that make the change
+(``kind`` "event", ``explore.map.events``).  They are written to ``results/NAME/boundaries/``.
 """
 from __future__ import annotations
 
@@ -31,6 +33,7 @@ from ..engine.run import invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.spec import FIELDS
 from .boundaries import boundary_points, write_boundaries
+from .events import edge_family, edge_tasks, event_points, run_edges
 from .spec import MapSpec, load_map, map_identity
 
 __all__ = ["run_map", "MapReport", "Lattice"]
@@ -46,6 +49,7 @@ class MapReport:
     levels: int = 0
     by_status: dict = field(default_factory=dict)
     boundaries: int = 0
+    events: int = 0             # boundary points that are certified events ([map] events)
     full_grid: int = 0          # nodes of the uniform grid at the finest resolution
     wall_s: float = 0.0
 
@@ -53,7 +57,8 @@ class MapReport:
         st = ", ".join(f"{v} {k}" for k, v in sorted(self.by_status.items()))
         saved = f"{self.full_grid / max(self.nodes, 1):.1f}x fewer than the uniform grid"
         return (f"{self.study}: {self.nodes} designs ({st}) on {self.levels} levels, "
-                f"{self.computed} computed now; {saved}; {self.boundaries} boundary points; "
+                f"{self.computed} computed now; {saved}; {self.boundaries} boundary points "
+                f"({self.events} certified events); "
                 f"{self.wall_s:.1f} s -> {self.path}")
 
 
@@ -99,7 +104,8 @@ def _children(cells: list[tuple[int, int]], step: int) -> tuple[list, list]:
 
 def run_map(spec, *, results: str | Path = "results", workers: int | None = None,
             backend: str | None = None, scheduler: str | None = None, progress: bool = True,
-            echo=echo_stderr, dask_options: dict | None = None, _evaluate=evaluate) -> MapReport:
+            echo=echo_stderr, dask_options: dict | None = None, _evaluate=evaluate,
+            _edge_work=edge_family) -> MapReport:
     """Run (or resume) the map of ``spec`` (a study file with a ``[map]`` table, its
     ``StudySpec`` or a ``MapSpec``); rows go to ``results/<name>/``, boundary points to
     ``results/<name>/boundaries/``.  Raises like ``run_study``."""
@@ -142,12 +148,20 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
             finally:
                 bar.close()
             points = boundary_points(lattice)
+            if m.events and points:
+                pools.append(make_backend(study.backend, study.workers, study.scheduler,
+                                          **options))
+                results = run_edges(path, edge_tasks(m, lattice, points), pools[-1],
+                                    echo if progress else None, work=_edge_work)
+                pools[-1].close()
+                points = event_points(m, points, results)
             write_boundaries(path, points)
     except BaseException:
         pools[-1].abort()
         raise
     report.nodes = len(lattice.rows)
     report.boundaries = len(points)
+    report.events = sum(p["kind"] == "event" for p in points)
     for row in lattice.rows.values():
         report.by_status[row["status"]] = report.by_status.get(row["status"], 0) + 1
     report.wall_s = time.monotonic() - t0

@@ -10,6 +10,7 @@ design parameters ``explore map`` charts, and how finely.  Example::
     y = "d2"                 # the parameter on the vertical axis
     resolution = 32          # the starting grid: resolution x resolution cells
     finest = 256             # boundaries refined down to 1/finest of each range
+    events = false           # true: the family on each bracket edge certifies its events
 
 The grid nodes are ``lo + k (hi - lo) / finest`` (k = 0 .. finest) rounded to the study's
 ``decimals`` (short decimals analyse faster); ``decimals`` must keep the nodes distinct.
@@ -24,7 +25,7 @@ from ..study.spec import FIELDS, StudySpec, StudySpecError, load_spec, table_int
 
 __all__ = ["MapSpec", "parse_map", "load_map", "map_identity"]
 
-_KEYS = {"x", "y", "resolution", "finest"}
+_KEYS = {"x", "y", "resolution", "finest", "events"}
 MAX_FINEST = 4096
 
 
@@ -37,6 +38,7 @@ class MapSpec:
     y: str
     resolution: int
     finest: int
+    events: bool = False
 
     @property
     def sigma(self) -> int:
@@ -99,7 +101,10 @@ def parse_map(study: StudySpec) -> MapSpec:
     if finest % resolution or levels & (levels - 1):
         raise StudySpecError(f"map.finest: resolution x a power of 2 (the quadtree halves the "
                              f"cells), got {finest} for resolution {resolution}")
-    spec = MapSpec(study, axes[0], axes[1], resolution, finest)
+    events = raw.get("events", False)
+    if not isinstance(events, bool):
+        raise StudySpecError(f"map.events: true or false, got {events!r}")
+    spec = MapSpec(study, axes[0], axes[1], resolution, finest, events)
     for axis in axes:
         lo, hi = study.params[axis].range
         if (hi - lo) / finest < Fraction(1, 10 ** study.decimals):

@@ -104,11 +104,16 @@ def map_figure(spec: MapSpec, rows: pd.DataFrame, boundaries: pd.DataFrame):
                    for c, col in zip(counts, colours)]
     else:
         handles = []
-    if len(boundaries):
-        ax.plot(boundaries["x"], boundaries["y"], linestyle="none", marker=".", ms=1.6,
-                color="black", gid="boundary-points")
-        handles.append(ax.lines[-1])
-        ax.lines[-1].set_label("boundary point (certified bracket)")
+    kinds = boundaries["kind"] if len(boundaries) else pd.Series([], dtype=str)
+    for kind, gid, style, label in (
+            ("bracket", "boundary-points", dict(marker=".", ms=1.6, color="black"),
+             "boundary point (certified bracket)"),
+            ("event", "boundary-events", dict(marker="D", ms=2.2, color="crimson", mec="none"),
+             "boundary point (certified event)")):
+        part = boundaries[kinds == kind] if len(boundaries) else boundaries
+        if len(part):
+            ax.plot(part["x"], part["y"], linestyle="none", gid=gid, label=label, **style)
+            handles.append(ax.lines[-1])
     fj, fi = np.nonzero(failed)
     if len(fi):
         ax.plot(xs[fi], ys[fj], linestyle="none", marker="x", ms=3, color="0.35",
