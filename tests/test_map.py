@@ -197,6 +197,29 @@ def test_a_killed_map_resumes_to_the_same_dataset(tmp_path, disc):
     assert again.computed < report.computed
 
 
+def test_a_map_on_a_dask_cluster_gives_the_same_dataset(tmp_path, disc):
+    """A local dask cluster (a scheduler and 2 worker processes): the same rows (every column
+    but the timing and the digest that covers it) and the same boundary points as the map run on
+    the default backend, events included."""
+    distributed = pytest.importorskip("dask.distributed")
+    spec = map_file(tmp_path, extra="events = true\n")
+    ref = run(spec, tmp_path / "loky", edges=functools.partial(fake_edge, None))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        report = run(spec, tmp_path / "dask", edges=functools.partial(fake_edge, None),
+                     scheduler=cluster.scheduler_address, workers=2)
+    assert report.nodes == ref.nodes and report.boundaries == ref.boundaries == ref.events
+
+    def rows(path):
+        df = explore.load(path).sort_values("geometry_id")
+        keep = [c for c in df.columns if c not in ("elapsed_s", "row_digest")]
+        return df[keep].reset_index(drop=True)
+    a, b = rows(ref.path), rows(report.path)
+    assert list(a.columns) == list(b.columns)
+    assert a.astype(str).equals(b.astype(str))
+    assert explore.load_boundaries(report.path).equals(explore.load_boundaries(ref.path))
+
+
 def test_a_degenerate_line_gives_failed_rows_and_no_invented_boundary(tmp_path):
     report = run(map_file(tmp_path), tmp_path / "results", degenerate=True)
     df = explore.load(report.path)
