@@ -155,8 +155,11 @@ def animate_motion(motion, path, *, frames: int = 60, fps: int = 12, dpi: int = 
     axj.set_xlabel("rho2")
     axj.set_ylabel("rho3")
     axj.tick_params(labelsize=7)
+    where = f"rho1 = {float(motion.rho1):g}"
     if motion.cusp is not None:
         axj.plot([motion.cusp.rho2], [motion.cusp.rho3], "o", mfc="none", mec="#c0392b", ms=8)
+        where = f"around cusp #{motion.cusp_index} (circled), {where}"
+    axj.set_title(f"leg lengths along the loop, {where}", fontsize=8)
     dot, = axj.plot([], [], "o", color=START_COLOR, ms=6)
     poses = motion.poses(frames)
     joints = motion.joints()
@@ -170,6 +173,8 @@ def animate_motion(motion, path, *, frames: int = 60, fps: int = 12, dpi: int = 
     axw.set_ylim(lo[1] - pad, hi[1] + pad)
     axw.set_aspect("equal", adjustable="box")
     axw.tick_params(labelsize=7)
+    axw.set_xlabel("x", fontsize=8)
+    axw.set_ylabel("y", fontsize=8)
     start = platform_points(g, poses[0])
     axw.add_patch(Polygon(start, closed=True, fill=False, ec=START_COLOR, ls="--", lw=1))
     tri = Polygon(start, closed=True, fc=PATH_COLOR, alpha=0.5, ec=PATH_COLOR, lw=1.5)
