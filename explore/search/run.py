@@ -270,8 +270,8 @@ class _Search:
         """Fail an interrupted trial and enqueue what it was to evaluate: the parameters it was
         enqueued with (a seed, a retry; never the partial set a kill inside ``ask`` left), or
         its parameters when the sampler had proposed all of them; a partial proposal of the
-        sampler's is simply failed (the sampler proposes again).  The new trial is enqueued before the old one fails, and only once: a
-        kill between the two leaves the old trial RUNNING, and the next recovery finds its
+        sampler's is simply failed (the sampler proposes again).  The new trial is enqueued
+        before the old one fails, and only once: a kill between the two leaves the old trial RUNNING, and the next recovery finds its
         successor (``requeued_from``) instead of losing it."""
         params = enqueued_params(t)
         if params is None and set(t.params) == set(self.space.distributions()):

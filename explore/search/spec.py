@@ -6,7 +6,7 @@ constraints, timeout, workers, backend); ``n``, ``sampler`` and ``seed`` of the 
 used by a search.  Example::
 
     [search]
-    strategy = "local"        # tpe | cmaes | local | random
+    strategy = "local"        # tpe | cmaes | local | climb | random
     budget = 300              # evaluations (designs) per run; `explore search --budget N`
     seed = 1
     tiebreak = "width+gap"    # width | gap | width+gap (see explore.search.objective)
@@ -14,7 +14,7 @@ used by a search.  Example::
     seed_from = ["results/many_cusps",                       # best rows of datasets ...
                  { A2x = "24.5", A3x = "17.4", A3y = "21.7", d1 = "10.4", d2 = "4", d3 = "8" }]
     seed_top = 5              # ... how many of each dataset's best designs
-    step = 0.02               # local: first step, as a fraction of each range
+    step = 0.02               # local (and climb's fallback): first step, a fraction of each range
     patience = 8              # local: evaluations without progress before the step halves
     storage = "sqlite:///results/NAME/_search.db"   # any SQLAlchemy URL (default shown)
 """
@@ -29,7 +29,7 @@ from .objective import TIEBREAKS
 
 __all__ = ["SearchSpec", "STRATEGIES", "parse_search", "load_search", "search_identity"]
 
-STRATEGIES = ("tpe", "cmaes", "local", "random")
+STRATEGIES = ("tpe", "cmaes", "local", "climb", "random")
 MAX_BUDGET = 1_000_000
 _KEYS = {"strategy", "budget", "seed", "tiebreak", "startup", "seed_from", "seed_top", "step",
          "patience", "storage"}

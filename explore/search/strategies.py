@@ -1,7 +1,9 @@
 """Search strategies: optuna samplers over the exact decimal grid of a study.
 
 ``tpe``, ``cmaes`` and ``random`` are optuna's own samplers (CMA-ES through the ``cmaes``
-package); ``local`` is ``LocalSampler``, a refinement around the best designs found so far.
+package); ``local`` is ``LocalSampler``, a refinement around the best designs found so far;
+``climb`` is ``explore.search.climb.ClimbSampler``, which steers the best design's near miss
+shut with the DV points' gradients and falls back to ``LocalSampler`` when it cannot.
 Every strategy keeps its state in the storage (optuna's trials and their system attributes),
 so a killed search resumes where it was, and several processes can share one search.
 """
@@ -30,8 +32,8 @@ class LocalSampler(BaseSampler):
     best one has stalled at the finest step) another of the ``top`` best.  The step is a
     fraction of each range: ``step`` for children of a seed or of a random trial, else the step
     that found the parent, doubled when the parent beat its own parent; it halves after every
-    ``patience`` children of the parent that did not beat it, down to one grid unit.  Each coordinate is rounded to a
-    multiple of the step's own decade of grid units, so large steps propose short decimals
+    ``patience`` children of the parent that did not beat it, down to one grid unit.  Each
+    coordinate is rounded to a multiple of the step's own decade of grid units, so large steps propose short decimals
     (cheap to analyse) and the finest grid is used only where coarse steps stall.  When all six
     parameters vary, the step is taken orthogonal to the design itself: scaling every length
     changes no count, so no evaluation is spent along that direction.
@@ -186,4 +188,8 @@ def make_sampler(search: SearchSpec, space: SearchSpace, seed: int) -> BaseSampl
         return RandomSampler(seed=seed)
     if s.strategy == "local":
         return LocalSampler(space, step=s.step, patience=s.patience, startup=s.startup, seed=seed)
+    if s.strategy == "climb":
+        from .climb import ClimbSampler       # climb builds on LocalSampler (no import cycle)
+        return ClimbSampler(space, step=s.step, patience=s.patience, startup=s.startup,
+                            tiebreak=s.tiebreak, seed=seed)
     raise ValueError(f"strategy: unknown {s.strategy!r}")
