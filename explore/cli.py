@@ -1,4 +1,5 @@
-"""The ``explore`` command: run | search | map | records | top | summary | verify | report.
+"""The ``explore`` command: run | search | map | families | records | top | summary | verify |
+report.
 
 Exit status (the same table as ``cuspcore``'s; ``cuspcore.cli.run_main`` maps what a command
 raises to it):
@@ -42,7 +43,7 @@ class BadInput(Exception):
 
 
 def _engine_options(r):
-    """The options of every command that evaluates designs (run, search, map)."""
+    """The options of every command that evaluates designs (run, search, map, families)."""
     r.add_argument("--workers", type=workers_count, metavar="N",
                    help=workers_help("designs analysed at once, each by one single-threaded "
                                      "msolve process; with --scheduler the cluster's own "
@@ -97,6 +98,12 @@ def _parser() -> argparse.ArgumentParser:
     mp.add_argument("--plot", type=plot_file, metavar="FILE",
                     help="also draw the chart (PNG or SVG, by the extension)")
     _engine_options(mp)
+    fa = sub.add_parser("families", help="follow the DV points along segments of designs and "
+                        "certify where the count changes (a study file with a [families] table)")
+    fa.add_argument("spec", help="study file with a [families] table, e.g. "
+                    "studies/families_record14.toml")
+    fa.add_argument("--format", choices=["table", "json"], default="table")
+    _engine_options(fa)
     rec = sub.add_parser("records", help="the best certified witness of each max_cusps value, "
                          "re-verified with an independent proof")
     rec.add_argument("results", nargs="+", help="one or more datasets")
@@ -237,6 +244,44 @@ def cmd_map(a) -> int:
     return 0
 
 
+def families_table(rows, start: dict) -> str:
+    """One line per family: the end (what differs from the start), its status, its events
+    (certified / found) and max_cusps at both ends and along it."""
+    from .study.spec import FIELDS
+    lines = [f"{'#':>3}  {'to':34s}  {'status':7s}  events  max_cusps from -> to  (min..max)"]
+    for n, r in enumerate(rows, 1):
+        moved = ", ".join(f"{f}={r['to_' + f]}" for f in FIELDS
+                          if r["to_" + f] != start[f]) or "(same)"
+        if r["status"] == "ok":
+            what = (f"{r['n_certified']:>2}/{r['n_events']:<3}  {r['max_cusps_from']:>4} -> "
+                    f"{r['max_cusps_to']:<4}  ({r['max_cusps_min']}..{r['max_cusps_max']})")
+        else:
+            what = (r["error"] or "")[:60]
+        lines.append(f"{n:3d}  {moved[:34]:34s}  {r['status']:7s}  {what}")
+    return "\n".join(lines)
+
+
+def cmd_families(a) -> int:
+    import json
+
+    from .family.run import run_families
+    from .family.spec import load_families_spec
+    from .study.design import exact_str
+    _sigterm_as_interrupt()
+    spec = load_families_spec(a.spec)
+    report = run_families(spec, results=a.results, workers=a.workers, backend=a.backend,
+                          scheduler=a.scheduler, progress=not a.no_progress,
+                          dask_options=_dask_options(a))
+    rows = report.rows
+    if a.format == "json":
+        print(json.dumps([{**r, "events": json.loads(r["events"] or "null"),
+                           "segments": json.loads(r["segments"] or "null")} for r in rows]))
+    else:
+        print(families_table(rows, {f: exact_str(v) for f, v in spec.start.items()}))
+        print(report.line())
+    return 0
+
+
 def cmd_records(a) -> int:
     from .reports.records import find_records, format_records
     for path in a.results:
@@ -313,7 +358,8 @@ def cmd_report(a) -> int:
     return 0
 
 
-RESUMABLE = ("run", "search", "map")     # their rows are stored as they come: an interrupted run resumes
+# their rows are stored as they come: an interrupted run resumes
+RESUMABLE = ("run", "search", "map", "families")
 
 
 def main(argv=None) -> int:
@@ -329,7 +375,8 @@ def main(argv=None) -> int:
         from .dataset.store import StoreBusy
         from .engine.backends import BackendError
         from .study.spec import StudySpecError
-        commands = {"run": cmd_run, "search": cmd_search, "map": cmd_map, "records": cmd_records,
+        commands = {"run": cmd_run, "search": cmd_search, "map": cmd_map,
+                    "families": cmd_families, "records": cmd_records,
                     "top": cmd_top, "summary": cmd_summary, "verify": cmd_verify,
                     "report": cmd_report}
         try:

@@ -344,6 +344,7 @@ def test_format_vocabulary():
                     ("cuspcore", "motion"): ("table", "json"),
                     ("cuspcore", "modes"): ("table", "json"),
                     ("cuspcore", "family"): ("table", "json"),
+                    ("explore", "families"): ("table", "json"),
                     ("explore", "records"): ("table", "json"),
                     ("explore", "top"): ("table", "csv", "json"),
                     ("explore", "summary"): ("table", "json")}
@@ -365,7 +366,8 @@ def test_summary_format_table(capsys, dataset):
 WORKERS = {("cuspcore", "analyze"), ("cuspcore", "cusps"), ("cuspcore", "verify"),
            ("cuspcore", "plot", "slice"), ("cuspcore", "plot", "counts"),
            ("cuspcore", "plot", "curve"), ("explore", "run"), ("explore", "search"),
-           ("explore", "map"), ("cuspcore", "motion"), ("cuspcore", "modes"),
+           ("explore", "map"), ("explore", "families"), ("cuspcore", "motion"),
+           ("cuspcore", "modes"),
            ("cuspcore", "family"),
            ("explore", "verify"), ("explore", "report")}
 
@@ -388,7 +390,7 @@ def _argv(path, tmp_path):
              ("cuspcore", "plot", "counts"): ["-o", str(tmp_path / "x.png")],
              ("cuspcore", "plot", "curve"): ["-o", str(tmp_path / "x.png")],
              ("explore", "run"): ["spec.toml"], ("explore", "search"): ["spec.toml"],
-             ("explore", "map"): ["spec.toml"],
+             ("explore", "map"): ["spec.toml"], ("explore", "families"): ["spec.toml"],
              ("cuspcore", "motion"): ["--rho1", "1", "--cusp", "1"],
              ("cuspcore", "modes"): ["--rho1", "1"],
              ("cuspcore", "family"): ["--from", "paper", "--to", "paper"],

@@ -84,7 +84,7 @@ def _disc_g(x, y) -> Fraction:
 def fake_edge(uncertified_below, task):
     """The stand-in family of a bracket edge: the disc's boundary on the segment, bracketed by
     exact bisection to 2^-40 in t (certified unless the edge lies below ``uncertified_below``)."""
-    a, b = dict(task.a), dict(task.b)
+    a, b = dict(task.start), dict(task.end)
     pa_, pb_ = (Fraction(a["A2x"]), Fraction(a["A3y"])), (Fraction(b["A2x"]), Fraction(b["A3y"]))
     at = lambda t: (pa_[0] + t * (pb_[0] - pa_[0]), pa_[1] + t * (pb_[1] - pa_[1]))  # noqa: E731
     lo, hi = Fraction(0), Fraction(1)
@@ -97,9 +97,13 @@ def fake_edge(uncertified_below, task):
             hi = mid
     before, after = disc_count(a), disc_count(b)
     certified = uncertified_below is None or pa_[1] >= uncertified_below
-    return {"key": task.key, "status": "ok", "message": "", "elapsed_s": 0.0,
-            "events": [{"kind": "swap", "t_lo": str(lo), "t_hi": str(hi), "certified": certified,
-                        "before": before, "after": after, "t_before": "0", "t_after": "1"}]}
+    event = {"kind": "swap", "t_lo": str(lo), "t_hi": str(hi), "certified": certified,
+             "max_cusps_before": before, "max_cusps_after": after, "t_before": "0",
+             "t_after": "1"}
+    return task.row("ok", None, {"events": [event], "segments": [], "n_events": 1,
+                                 "n_certified": int(certified), "max_cusps_from": before,
+                                 "max_cusps_to": after, "max_cusps_min": min(before, after),
+                                 "max_cusps_max": max(before, after)}, 0.0)
 
 
 def failing_edge(task):
@@ -303,9 +307,9 @@ def test_events_replace_the_brackets_where_the_family_certifies_them(tmp_path, d
         assert row["max_cusps_a"] == disc_count({"A2x": lo[0], "A3y": lo[1]})
         assert row["max_cusps_b"] == disc_count({"A2x": hi[0], "A3y": hi[1]})
         assert "Krawczyk" in row["certified_by"]
-    # each edge's family is kept as it arrives: a second run recomputes none of them
-    cache = report.path / "boundaries" / "_families.jsonl"
-    assert len(cache.read_text().splitlines()) == report.boundaries
+    # each edge's family is a row, kept as it arrives: a second run recomputes none of them
+    families = explore.load_families(report.path)
+    assert len(families) == report.boundaries and (families["status"] == "ok").all()
     again = run(spec, tmp_path / "r", edges=failing_edge)
     assert again.computed == 0
     assert explore.load_boundaries(again.path).equals(b)

@@ -41,7 +41,7 @@ import pyarrow.parquet as pq
 from .rows import FAILED, SCHEMA, row_digest, row_problem
 
 __all__ = ["ResultStore", "StoreBusy", "Problem", "Scan", "DatasetWarning", "scan",
-           "read_table", "part_files", "STAGING", "DAMAGED"]
+           "read_table", "part_files", "write_table_atomic", "STAGING", "DAMAGED"]
 
 _PART = re.compile(r"^part-(\d{6,})-[0-9a-f]{8}\.parquet$")
 STAGING, DAMAGED = "_staging", "_damaged"
@@ -201,7 +201,7 @@ def _fsync_dir(path: Path):
         os.close(fd)
 
 
-def _write_file(table: pa.Table, staging: Path, target: Path):
+def write_table_atomic(table: pa.Table, staging: Path, target: Path):
     """``table`` to ``target`` through a file in ``staging`` (same filesystem), atomically."""
     tmp = staging / f"{uuid.uuid4().hex}.parquet"
     try:
@@ -292,7 +292,7 @@ class ResultStore:
                          {x["row_digest"] for x in s.rows if x["geometry_id"] in ids}]
             if conflicts:
                 (self.path / DAMAGED).mkdir(exist_ok=True)
-                _write_file(_sealed_table(conflicts), self.path / STAGING,
+                write_table_atomic(_sealed_table(conflicts), self.path / STAGING,
                             self.path / DAMAGED / f"conflict-{p.name}")
             self._rewrite(p, [r for r in rows if r["geometry_id"] not in ids])
             self.repairs.append(f"{p}: {len(dropped) - len(conflicts)} duplicate rows removed"
@@ -320,14 +320,14 @@ class ResultStore:
 
     def _write_part(self, rows: list[dict]) -> Path:
         name = f"part-{self._seq:06d}-{uuid.uuid4().hex[:8]}.parquet"
-        _write_file(_sealed_table(rows), self.path / STAGING, self.path / name)
+        write_table_atomic(_sealed_table(rows), self.path / STAGING, self.path / name)
         self._seq += 1
         return self.path / name
 
     def _rewrite(self, part: Path, rows: list[dict]):
         """Replace ``part`` by a file holding only ``rows`` (or remove it), atomically."""
         if rows:
-            _write_file(_sealed_table(rows), self.path / STAGING, part)
+            write_table_atomic(_sealed_table(rows), self.path / STAGING, part)
         else:
             part.unlink()
             _fsync_dir(self.path)

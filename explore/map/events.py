@@ -12,154 +12,50 @@ event changes it; otherwise the bracket stays, and says why.  As in a family, th
 event lies on the edge rests on the float tracking and on the exact analyses at the samples,
 not on a proof.
 
-Each edge runs in a sandboxed child (``call_in_child``, with the study's timeout times
-``EDGE_TIMEOUT_FACTOR``) through the study's backend (``execute``), and its result is appended
-to ``boundaries/_families.jsonl`` as soon as it arrives (one JSON object per line, fsynced):
-a killed map resumes without recomputing the edges done.
+The families run as those of ``explore families`` do (``explore.family.run.run_segments``:
+sandboxed, through the study's backend, one row per edge in ``results/NAME/families/`` written
+as it arrives): a killed map resumes without recomputing the edges done, and
+``explore.load_families(DIR)`` reads them.
 """
 from __future__ import annotations
 
 import json
-import os
-from dataclasses import dataclass
 from fractions import Fraction
-from pathlib import Path
 
-from cuspcore import Geometry
-from cuspcore.exact import to_ratio
-
-from ..engine.backends import Lost, execute
-from ..engine.sandbox import call_in_child
+from ..family.run import FamilyTask
 from ..study.design import exact_str
 from ..study.spec import FIELDS
-from .boundaries import DIRECTORY
 
-__all__ = ["EdgeTask", "edge_family", "run_edges", "event_points", "CACHE"]
-
-CACHE = "_families.jsonl"
-EDGE_TIMEOUT_FACTOR = 8      # a family makes several exact analyses: its limit, in timeouts
+__all__ = ["edge_tasks", "event_points"]
 
 
-@dataclass(frozen=True)
-class EdgeTask:
-    """One bracket edge: the exact designs of its two ends (strings, as in the rows), their
-    geometry ids, sigma and the study's timeout per analysis."""
-    a: tuple[tuple[str, str], ...]
-    b: tuple[tuple[str, str], ...]
-    sigma: int
-    id_a: str
-    id_b: str
-    timeout: float | None
-
-    @property
-    def key(self) -> str:
-        return f"{self.id_a}>{self.id_b}"
-
-    @property
-    def limit(self) -> float | None:
-        return None if self.timeout is None else self.timeout * EDGE_TIMEOUT_FACTOR
-
-
-def _ratio(q: Fraction | None) -> str | None:
-    return None if q is None else to_ratio(q)
-
-
-def _events_of(values_a: dict, values_b: dict, sigma: int) -> dict:
-    from cuspcore.family import family
-    ga = Geometry(*(values_a[f] for f in FIELDS), sigma=sigma)
-    gb = Geometry(*(values_b[f] for f in FIELDS), sigma=sigma)
-    # outside="none": the counts on both sides are the samples of the sub-segments around the
-    # event (exact analyses); a tighter analysis within 2^-30 of t* costs ~4x more per edge
-    fam = family(ga, gb, outside="none")
-    return {"events": [{"kind": e.kind, "t_lo": to_ratio(e.t_lo), "t_hi": to_ratio(e.t_hi),
-                        "certified": e.certified, "before": e.max_cusps_before,
-                        "after": e.max_cusps_after, "t_before": _ratio(e.t_before),
-                        "t_after": _ratio(e.t_after)} for e in fam.events],
-            "segments": len(fam.segments), "seconds": fam.seconds}
-
-
-def edge_family(task: EdgeTask) -> dict:
-    """The family of one edge, run in a sandboxed child: {"key", "status" ("ok", "error" or
-    "timeout"), "message", "events" (kind, t_lo, t_hi as p/q, certified, before, after,
-    t_before, t_after), "elapsed_s"}.  Never raises for a failure of the family."""
-    out = call_in_child(_events_of, dict(task.a), dict(task.b), task.sigma, timeout=task.limit)
-    base = {"key": task.key, "elapsed_s": out.elapsed}
-    if out.kind == "ok":
-        return {**base, "status": "ok", "message": "", **out.value}
-    status = "timeout" if out.kind == "timeout" else "error"
-    message = (f"the family exceeded {task.limit:g} s" if out.kind == "timeout"
-               else str(out.value))
-    return {**base, "status": status, "message": message, "events": []}
-
-
-def _cache_path(path: Path) -> Path:
-    return Path(path) / DIRECTORY / CACHE
-
-
-def load_cache(path: Path) -> dict[str, dict]:
-    """The edges already done (key -> result); a torn last line (a kill mid-write) is ignored."""
-    target = _cache_path(path)
-    done = {}
-    if target.is_file():
-        for line in target.read_text().splitlines():
-            try:
-                item = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(item, dict) and "key" in item:
-                done[item["key"]] = item
-    return done
-
-
-def run_edges(path: Path, tasks: list[EdgeTask], backend, echo=None, work=edge_family
-              ) -> dict[str, dict]:
-    """The family of every edge of ``tasks`` not in the cache, on ``backend`` (``work(task)``
-    gives the result, ``edge_family`` unless replaced for tests); each result is appended to
-    the cache as it arrives.  Returns every edge's result (cached ones included)."""
-    done = load_cache(path)
-    todo = [t for t in tasks if t.key not in done]
-    target = _cache_path(path)
-    target.parent.mkdir(exist_ok=True)
-    with open(target, "a", encoding="utf-8") as fh:
-        for n, (task, result) in enumerate(execute(todo, work, backend), 1):
-            if isinstance(result, Lost):
-                result = {"key": task.key, "status": result.status, "message": result.message,
-                          "events": [], "elapsed_s": result.elapsed}
-            fh.write(json.dumps(result) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-            done[task.key] = result
-            if echo is not None:
-                echo(f"events: edge {n}/{len(todo)} {result['status']} "
-                     f"({sum(e['certified'] for e in result['events'])} certified events)")
-    return done
-
-
-def _changes(result: dict, a: int, b: int) -> tuple[list[dict] | None, str]:
-    """The certified events of ``result`` that change max_cusps, when they chain from ``a`` to
-    ``b``; else (None, why not)."""
-    if result.get("status") != "ok":
-        return None, f"family {result.get('status')}: {result.get('message', '')[:200]}"
-    moving = [e for e in result["events"] if e["before"] != e["after"]]
+def _changes(row: dict, a: int, b: int) -> tuple[list[dict] | None, str]:
+    """The certified events of the family ``row`` that change max_cusps, when they chain from
+    ``a`` to ``b``; else (None, why not)."""
+    if row.get("status") != "ok":
+        return None, f"family {row.get('status')}: {(row.get('error') or '')[:200]}"
+    events = json.loads(row["events"])
+    moving = [e for e in events if e["max_cusps_before"] != e["max_cusps_after"]]
     if any(not e["certified"] for e in moving):
         return None, "the family has an uncertified event that changes max_cusps"
-    chain = [a] + [x for e in moving for x in (e["before"], e["after"])] + [b]
+    chain = [a] + [x for e in moving for x in (e["max_cusps_before"], e["max_cusps_after"])] + [b]
     if not moving or any(chain[i] != chain[i + 1] for i in range(0, len(chain), 2)):
         return None, "the family's certified events do not account for the change"
     return moving, ""
 
 
-def event_points(spec, brackets: list[dict], results: dict[str, dict]) -> list[dict]:
-    """The boundary points with events where the family certified them: each bracket becomes
-    its edge's events (kind "event") or stays a bracket (``certified_by`` then says why the
-    family did not replace it)."""
+def event_points(brackets: list[dict], tasks: list[FamilyTask], rows: dict[str, dict]
+                 ) -> list[dict]:
+    """The boundary points with events where the family of the edge (``rows``: family_id ->
+    row, ``tasks`` in the order of ``brackets``) certified them: each bracket becomes its
+    edge's events (kind "event") or stays a bracket (``certified_by`` then says why)."""
     out = []
-    for br in brackets:
-        res = results.get(f"{br['geometry_id_a']}>{br['geometry_id_b']}")
-        if res is None:
+    for br, task in zip(brackets, tasks):
+        row = rows.get(task.key)
+        if row is None:
             out.append(br)
             continue
-        moving, why = _changes(res, br["max_cusps_a"], br["max_cusps_b"])
+        moving, why = _changes(row, br["max_cusps_a"], br["max_cusps_b"])
         if moving is None:
             out.append({**br, "certified_by": f"{br['certified_by']}; {why}"})
             continue
@@ -172,9 +68,10 @@ def event_points(spec, brackets: list[dict], results: dict[str, dict]) -> list[d
             out.append({
                 **br, "x_lo": exact_str(x_lo), "x_hi": exact_str(x_hi),
                 "y_lo": exact_str(y_lo), "y_hi": exact_str(y_hi),
-                "max_cusps_a": e["before"], "max_cusps_b": e["after"], "kind": "event",
+                "max_cusps_a": e["max_cusps_before"], "max_cusps_b": e["max_cusps_after"],
+                "kind": "event",
                 "certified_by": (f"Krawczyk certificate (arb) of the {e['kind']} system of the "
-                                 f"family between rows {br['geometry_id_a']} and "
+                                 f"family {task.key} between rows {br['geometry_id_a']} and "
                                  f"{br['geometry_id_b']}: t* in [{e['t_lo']}, {e['t_hi']}]; "
                                  f"counts: exact analyses at t = {e['t_before']} and "
                                  f"{e['t_after']}"),
@@ -182,13 +79,15 @@ def event_points(spec, brackets: list[dict], results: dict[str, dict]) -> list[d
     return out
 
 
-def edge_tasks(spec, lattice, brackets: list[dict]) -> list[EdgeTask]:
-    """One ``EdgeTask`` per bracket, from the lattice's rows."""
+def edge_tasks(spec, lattice, brackets: list[dict]) -> list[FamilyTask]:
+    """The family of each bracket edge, from its lower node to its upper one (``outside`` =
+    "none": the counts on each side of an event are the samples of the sub-segments around
+    it; analyses within 2^-30 of t* would cost ~4x more per edge)."""
     by_id = {r["geometry_id"]: r for r in lattice.rows.values()}
     tasks = []
     for br in brackets:
         ra, rb = by_id[br["geometry_id_a"]], by_id[br["geometry_id_b"]]
-        tasks.append(EdgeTask(tuple((f, ra[f]) for f in FIELDS), tuple((f, rb[f]) for f in FIELDS),
-                              spec.sigma, br["geometry_id_a"], br["geometry_id_b"],
-                              spec.study.timeout))
+        tasks.append(FamilyTask(tuple((f, ra[f]) for f in FIELDS),
+                                tuple((f, rb[f]) for f in FIELDS), spec.sigma, spec.study.name,
+                                spec.study.timeout, outside="none"))
     return tasks

@@ -33,7 +33,8 @@ from ..engine.run import invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.spec import FIELDS
 from .boundaries import boundary_points, write_boundaries
-from .events import edge_family, edge_tasks, event_points, run_edges
+from ..family.run import evaluate_family, run_segments
+from .events import edge_tasks, event_points
 from .spec import MapSpec, load_map, map_identity
 
 __all__ = ["run_map", "MapReport", "Lattice"]
@@ -105,7 +106,7 @@ def _children(cells: list[tuple[int, int]], step: int) -> tuple[list, list]:
 def run_map(spec, *, results: str | Path = "results", workers: int | None = None,
             backend: str | None = None, scheduler: str | None = None, progress: bool = True,
             echo=echo_stderr, dask_options: dict | None = None, _evaluate=evaluate,
-            _edge_work=edge_family) -> MapReport:
+            _edge_work=evaluate_family) -> MapReport:
     """Run (or resume) the map of ``spec`` (a study file with a ``[map]`` table, its
     ``StudySpec`` or a ``MapSpec``); rows go to ``results/<name>/``, boundary points to
     ``results/<name>/boundaries/``.  Raises like ``run_study``."""
@@ -151,10 +152,11 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
             if m.events and points:
                 pools.append(make_backend(study.backend, study.workers, study.scheduler,
                                           **options))
-                results = run_edges(path, edge_tasks(m, lattice, points), pools[-1],
-                                    echo if progress else None, work=_edge_work)
+                tasks = edge_tasks(m, lattice, points)
+                rows = run_segments(path, tasks, pools[-1], echo=echo if progress else None,
+                                    work=_edge_work)
                 pools[-1].close()
-                points = event_points(m, points, results)
+                points = event_points(points, tasks, rows)
             write_boundaries(path, points)
     except BaseException:
         pools[-1].abort()

@@ -44,8 +44,8 @@ from cuspcore import Geometry
 from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
 
 
-__all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec", "exact", "integer", "table_integer", "EXTENSIONS",
-           "FIELDS", "SAMPLERS", "BACKENDS"]
+__all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",
+           "exact", "integer", "table_integer", "EXTENSIONS", "FIELDS", "SAMPLERS", "BACKENDS"]
 
 FIELDS = Geometry.FIELDS
 LENGTHS = ("A2x", "d1", "d2", "d3")          # must be positive
@@ -58,9 +58,10 @@ MAX_SPEC_BYTES = 1 << 20      # a study file is a page of TOML, never megabytes
 
 _TOP_KEYS = {"name", "description", "sampler", "seed", "n", "decimals", "sigma", "timeout",
              "workers", "backend", "scheduler", "batch_size", "params", "constraints"}
-# tables of the commands built on a study (``explore search``, ``explore map``): kept raw in ``StudySpec.tables``
-# and parsed by their command, so that this module knows nothing of them
-EXTENSIONS = ("search", "map")
+# tables of the commands built on a study (``explore search``, ``explore map``, ``explore
+# families``): kept raw in ``StudySpec.tables`` and parsed by their command, so that this module
+# knows nothing of them
+EXTENSIONS = ("search", "map", "families")
 _PARAM_KEYS = {"value", "range", "values", "steps"}
 _CONSTRAINT_KEYS = {"platform_triangle", "min_base_area", "min_platform_area"}
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
