@@ -153,6 +153,19 @@ def test_the_reference_family_from_twelve_to_fourteen():
     for s in d["segments"]:
         assert {"t_lo", "t_hi", "max_cusps", "sample", "counts"} <= set(s)
         assert Fraction(s["t_lo"]) <= Fraction(s["sample"]) <= Fraction(s["t_hi"])
+    # the figure: both panels, every event numbered, the max-count regions shaded in the zoom
+    pytest.importorskip("matplotlib")
+    from cuspcore.display.family_plots import plot_family
+    ax = plot_family(fam)
+    top, zoom = ax.figure.axes
+    for a in (top, zoom):
+        numbers = [t.get_text() for t in a.texts if t.get_gid() == "event-number"]
+        assert numbers == [str(n) for n, ev in enumerate(fam.events, 1) if ev.rho1]
+        assert {t.get_text() for t in a.texts if t.get_gid() == "segment-max"} == \
+            {"max 12", "max 14"}
+    lo, hi = zoom.get_ylim()
+    assert lo < e.rho1[0] < hi and hi - lo < 0.1 * (top.get_ylim()[1] - top.get_ylim()[0])
+    assert any(c.get_gid() == "max-region" for c in zoom.collections)
 
 
 def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():

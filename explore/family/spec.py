@@ -21,7 +21,7 @@ from fractions import Fraction
 from cuspcore import Geometry, GeometryError
 
 from ..study.identity import spec_identity
-from ..study.spec import FIELDS, StudySpec, StudySpecError, exact, load_spec
+from ..study.spec import FIELDS, StudySpec, StudySpecError, exact, load_extension
 
 __all__ = ["FamiliesSpec", "parse_families", "load_families_spec", "families_identity"]
 
@@ -117,14 +117,7 @@ def parse_families(study: StudySpec) -> FamiliesSpec:
 
 def load_families_spec(source) -> FamiliesSpec:
     """The ``FamiliesSpec`` of a study file (a path), a ``StudySpec`` or a ``FamiliesSpec``."""
-    if isinstance(source, FamiliesSpec):
-        return source
-    study = source if isinstance(source, StudySpec) else load_spec(source)
-    try:
-        return parse_families(study)
-    except StudySpecError as exc:
-        raise StudySpecError(f"{exc} [in {study.source}]" if study.source else str(exc)) \
-            from None
+    return load_extension(source, FamiliesSpec, parse_families)
 
 
 def families_identity(spec: FamiliesSpec) -> dict[str, str]:

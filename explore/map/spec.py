@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from ..study.identity import spec_identity
-from ..study.spec import FIELDS, StudySpec, StudySpecError, load_spec, table_integer
+from ..study.spec import FIELDS, StudySpecError, load_extension, table_integer
+from ..study.spec import StudySpec
 
 __all__ = ["MapSpec", "parse_map", "load_map", "map_identity"]
 
@@ -116,14 +117,7 @@ def parse_map(study: StudySpec) -> MapSpec:
 
 def load_map(source) -> MapSpec:
     """The ``MapSpec`` of a study file (a path), a ``StudySpec`` or a ``MapSpec``."""
-    if isinstance(source, MapSpec):
-        return source
-    study = source if isinstance(source, StudySpec) else load_spec(source)
-    try:
-        return parse_map(study)
-    except StudySpecError as exc:
-        raise StudySpecError(f"{exc} [in {study.source}]" if study.source else str(exc)) \
-            from None
+    return load_extension(source, MapSpec, parse_map)
 
 
 def map_identity(spec: MapSpec) -> dict[str, str]:

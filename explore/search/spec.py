@@ -24,7 +24,8 @@ import math
 from dataclasses import dataclass
 
 from ..study.identity import spec_identity
-from ..study.spec import FIELDS, StudySpec, StudySpecError, exact, load_spec, table_integer
+from ..study.spec import (FIELDS, StudySpec, StudySpecError, exact, load_extension,
+                          table_integer)
 from .objective import TIEBREAKS
 
 __all__ = ["SearchSpec", "STRATEGIES", "parse_search", "load_search", "search_identity"]
@@ -124,15 +125,8 @@ def parse_search(study: StudySpec) -> SearchSpec:
 
 def load_search(source) -> SearchSpec:
     """The ``SearchSpec`` of a study file (a path), a ``StudySpec`` or a ``SearchSpec``."""
-    if isinstance(source, SearchSpec):
-        return source
-    study = source if isinstance(source, StudySpec) else load_spec(source)
-    try:
-        return parse_search(study)
-    except StudySpecError as exc:
-        where = f" [in {study.source}]" if study.source and not str(exc).startswith("search: ") \
-            else ""
-        raise StudySpecError(f"{exc}{where}") from None
+    return load_extension(source, SearchSpec, parse_search,
+                          named=lambda message: message.startswith("search: "))
 
 
 def search_identity(spec: StudySpec) -> dict[str, str]:

@@ -45,7 +45,8 @@ from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rati
 
 
 __all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",
-           "exact", "integer", "table_integer", "EXTENSIONS", "FIELDS", "SAMPLERS", "BACKENDS"]
+           "exact", "integer", "table_integer", "load_extension", "EXTENSIONS", "FIELDS",
+           "SAMPLERS", "BACKENDS"]
 
 FIELDS = Geometry.FIELDS
 LENGTHS = ("A2x", "d1", "d2", "d3")          # must be positive
@@ -152,6 +153,20 @@ def table_integer(raw, key: str, lo: int, hi: int) -> int:
     if isinstance(raw, bool) or not isinstance(raw, int) or not lo <= raw <= hi:
         raise StudySpecError(f"{key}: an integer from {lo} to {hi}, got {raw!r}")
     return raw
+
+
+def load_extension(source, kind: type, parse, *, named=lambda message: False):
+    """The spec of an extension table (``parse(study)``) for a study file (a path) or a
+    ``StudySpec``; ``source`` itself when it is already a ``kind``.  A ``StudySpecError`` says
+    the file it comes from, unless ``named(message)`` says the message already does."""
+    if isinstance(source, kind):
+        return source
+    study = source if isinstance(source, StudySpec) else load_spec(source)
+    try:
+        return parse(study)
+    except StudySpecError as exc:
+        where = f" [in {study.source}]" if study.source and not named(str(exc)) else ""
+        raise StudySpecError(f"{exc}{where}") from None
 
 
 def _unknown(table: dict, allowed: set, where: str):
