@@ -31,9 +31,9 @@ from ..engine.evaluate import Task, evaluate
 from ..engine.loop import Progress, echo_stderr, evaluate_tasks, with_overrides
 from ..engine.run import invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
+from ..family.run import evaluate_family, run_segments
 from ..study.spec import FIELDS
 from .boundaries import boundary_points, write_boundaries
-from ..family.run import evaluate_family, run_segments
 from .events import edge_tasks, event_points
 from .spec import MapSpec, load_map, map_identity
 

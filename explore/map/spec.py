@@ -21,8 +21,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from ..study.identity import spec_identity
-from ..study.spec import FIELDS, StudySpecError, load_extension, table_integer
-from ..study.spec import StudySpec
+from ..study.spec import FIELDS, StudySpec, StudySpecError, load_extension, table_integer
 
 __all__ = ["MapSpec", "parse_map", "load_map", "map_identity"]
 

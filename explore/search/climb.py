@@ -56,7 +56,7 @@ from .objective import FAILED_VALUE, tiebreak as tiebreak_of
 from .space import SearchSpace
 from .spec import SearchSpec
 from .storage import enqueued_params, set_system_attr
-from .strategies import LocalSampler
+from .local import LocalSampler
 from ..study.design import exact_str
 from ..study.spec import FIELDS
 
