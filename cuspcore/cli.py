@@ -319,6 +319,17 @@ def _cmd_modes(ns) -> int:
     return 0
 
 
+def _slice_args(p, command: str) -> None:
+    """The options of the commands on one slice of joint space (motion, modes)."""
+    p.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
+                   help="leg length rho1 > 0 (exact)")
+    p.add_argument("--workers", type=workers_count, default=None, metavar="N",
+                   help=WORKERS_HELP[command])
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="seconds per msolve call")
+    p.add_argument("--format", choices=("table", "json"), default="table")
+
+
 def _leg_lengths_arg(text: str) -> tuple[str, str]:
     parts = text.split(",")
     if len(parts) != 2 or not all(p.strip() for p in parts):
@@ -471,15 +482,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("motion", help="a certified assembly-mode changing motion: a loop "
                                       "around one cusp of the slice rho1, free of singularities")
     _geometry_args(p)
-    p.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
-                   help="leg length rho1 > 0 (exact)")
+    _slice_args(p, "motion")
     p.add_argument("--cusp", required=True, type=positive_int, metavar="K",
                    help="the K-th cusp of the slice, numbered as `cuspcore cusps` lists them")
-    p.add_argument("--workers", type=workers_count, default=None, metavar="N",
-                   help=WORKERS_HELP["motion"])
-    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
-                   help="seconds per msolve call")
-    p.add_argument("--format", choices=("table", "json"), default="table")
     p.add_argument("--plot", metavar="FILE.png", type=plot_file,
                    help="also save the slice with the loop and the robot at poses along it")
     p.add_argument("--animate", metavar="FILE.gif", type=animation_file,
@@ -489,18 +494,12 @@ def build_parser() -> argparse.ArgumentParser:
                                      "rho1 and which of them the loops around its cusps join "
                                      "(certified motions)")
     _geometry_args(p)
-    p.add_argument("--rho1", required=True, type=_rho1_arg, metavar="Q",
-                   help="leg length rho1 > 0 (exact)")
+    _slice_args(p, "modes")
     p.add_argument("--at", type=_leg_lengths_arg, metavar="RHO2,RHO3",
                    help="the leg lengths (exact) where the modes are compared (default: a "
                         "point with the most modes near the cusps, chosen in floats)")
     p.add_argument("--cusp", type=positive_int, action="append", metavar="K",
                    help="use only the loop around cusp K (repeatable; default: every cusp)")
-    p.add_argument("--workers", type=workers_count, default=None, metavar="N",
-                   help=WORKERS_HELP["modes"])
-    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
-                   help="seconds per msolve call")
-    p.add_argument("--format", choices=("table", "json"), default="table")
     p.set_defaults(func=_cmd_modes)
     _add_plot_command(sub)
     return parser

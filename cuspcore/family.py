@@ -60,39 +60,35 @@ def _converged(dz, z, prev, it, tol) -> bool:
 
 def _newton(fs, z, t, iters: int = 8, tol: float = 1e-9):
     """Newton on G_k(Z; t) = 0 in Z (6 floats) at fixed t: (Z, iterations, G_Z) or None."""
-    z = np.array(z, dtype=float)
-    prev = None
-    for it in range(1, iters + 1):
-        f, J = fs([*z, t])
-        A = J[:, :6]
-        try:
-            dz = np.linalg.solve(A, f)
-        except np.linalg.LinAlgError:
-            return None
-        z = z - dz
-        if not np.all(np.isfinite(z)):
-            return None
-        if _converged(dz, z, prev, it, tol):
-            f, J = fs([*z, t])
-            return z, it, J
-        prev = float(np.max(np.abs(dz) / (1 + np.abs(z))))
-    return None
+    return _iterate(fs, z, t, None, iters, tol)
 
 
 def _chord(fs, A, z, t, iters: int = 8, tol: float = 1e-9):
     """Chord Newton (the fixed matrix A ~ G_Z) on G_k(Z; t) = 0: (Z, iterations) or None."""
+    out = _iterate(fs, z, t, A, iters, tol)
+    return None if out is None else out[:2]
+
+
+def _iterate(fs, z, t, A, iters: int, tol: float):
+    """Newton (``A`` None: G_Z at every step) or chord (the fixed ``A``) iterations:
+    (Z, iterations, G_Z at Z or None) or None."""
     z = np.array(z, dtype=float)
     prev = None
     for it in range(1, iters + 1):
+        if A is None:
+            f, J = fs([*z, t])
+            M = J[:, :6]
+        else:
+            f, M = fs.values([*z, t]), A
         try:
-            dz = np.linalg.solve(A, fs.values([*z, t]))
+            dz = np.linalg.solve(M, f)
         except np.linalg.LinAlgError:
             return None
         z = z - dz
         if not np.all(np.isfinite(z)):
             return None
         if _converged(dz, z, prev, it, tol):
-            return z, it
+            return z, it, (fs([*z, t])[1] if A is None else None)
         prev = float(np.max(np.abs(dz) / (1 + np.abs(z))))
     return None
 
