@@ -71,7 +71,8 @@ def ratio(a, b) -> str:
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--budget", type=int, default=30)
     p.add_argument("--seeds", type=int, default=1)
     p.add_argument("--workers", type=int, default=1)

@@ -158,7 +158,8 @@ def pct(xs, q):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("-n", type=int, default=100)
     ap.add_argument("--only", help="comma-separated variant names (ref is always run)")
     ns = ap.parse_args()

@@ -93,7 +93,8 @@ def whole_family():
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--no-bisection", action="store_true")
     ap.add_argument("--no-family", action="store_true")
     args = ap.parse_args()

@@ -86,7 +86,8 @@ DEFAULT = ["decimal 2", "decimal 6", "decimal 10", "decimal 20", "decimal 28", "
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("cases", nargs="*", default=DEFAULT,
                     help="e.g. 'decimal 30' 'p/q 10' 'shared p/q 15' 'big platform' 'cusps 50'")
     ap.add_argument("--timeout", type=float, default=300.0, help="seconds per msolve call")

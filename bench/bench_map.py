@@ -27,7 +27,8 @@ from explore.map.run import run_map  # noqa: E402
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("study", nargs="?", default=str(ROOT / "studies" / "map_record14.toml"))
     ap.add_argument("--results", help="results directory (default: a fresh temporary one)")
     ap.add_argument("--workers", type=int, default=2)

@@ -86,7 +86,8 @@ def graph(name: str, g, rho1: str) -> None:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", choices=sorted(CASES), action="append")
     ap.add_argument("--graphs", action="store_true", help="also the mode graph of each slice")
     ns = ap.parse_args(argv)

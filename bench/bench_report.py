@@ -56,7 +56,8 @@ def synthesize(source: Path, target: Path, rows: int) -> int:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--source", type=Path, help="an existing results directory to replicate")
     p.add_argument("--rows", type=int, default=3000)
     p.add_argument("--figures", type=int, default=3)

@@ -80,7 +80,8 @@ HEADER = (f"{'arm':<24} {'evals':>5} {'best':>5} {'first>=12':>8} {'>=12':>9} {'
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--arms", default="random,tpe,cmaes,local-width,local")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--budget", type=int, default=300)

@@ -111,7 +111,8 @@ def bench_many(n: int, workers: int, results: Path):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-n", type=int, default=100, help="geometries of the small study (100)")
     p.add_argument("--seed", type=int, default=11)
     p.add_argument("--skip-small", action="store_true")

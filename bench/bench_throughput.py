@@ -244,7 +244,8 @@ def _norm(v):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("-n", type=int, default=100, help="designs for single/both (default 100)")
     ap.add_argument("--baseline", default="ce84714", help="commit of the old code path")
     ap.add_argument("--new", default=str(ROOT), metavar="TREE",

@@ -107,7 +107,8 @@ def seeds_missing(frames) -> list[str]:
 
 
 def main() -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--kills", type=int, default=30)
     p.add_argument("--budget", type=int, default=40)
     p.add_argument("--seed", type=int, default=1)

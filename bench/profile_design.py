@@ -135,7 +135,8 @@ def designs(n: int, sigma: int = 1):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("-n", type=int, default=30)
     ap.add_argument("--both", action="store_true", help="profile analyze_both")
     ns = ap.parse_args()

@@ -12,7 +12,8 @@ Exit status (the same table as ``explore``'s; ``run_main`` maps what a command r
       ``CertificationError`` (incl. ``DegenerateGeometry``) or an ``MsolveError`` (incl.
       ``MsolveTimeout``); for ``verify``: the analysis of the geometry itself failed so
       (the report is printed; its other checks could not be compared with anything)
-130   interrupted (Ctrl-C), one line on stderr
+130   interrupted (Ctrl-C or SIGTERM), one line on stderr; msolve is stopped and no
+      temporary file is left behind
 ====  =======================================================================================
 
 A reader that closes the output early (``cuspcore ... | head``) ends the command quietly, with
@@ -24,10 +25,14 @@ import argparse
 import json
 import math
 import os
+import re
 import select
+import signal
 import sys
+import threading
 from pathlib import Path
 
+from . import msolve
 from .counting import analyze, default_workers
 from .cusp import cusps, parse_rho1
 from .errors import CertificationError, GeometryError, MsolveError
@@ -55,10 +60,10 @@ def int_at_least(lo: int, at_most: int | None = None):
         what = "a positive integer" if lo == 1 else f"an integer >= {lo}"
 
     def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        # ASCII digits only, as every number of both CLIs: int() also takes '٢', '1_0', ' 2'
+        if not re.fullmatch(r"[+-]?[0-9]+", text):
+            raise argparse.ArgumentTypeError(f"expected {what} (ASCII digits), got {text!r}")
+        value = int(text)
         if value < lo or (at_most is not None and value > at_most):
             raise argparse.ArgumentTypeError(f"expected {what}, got {value}")
         return value
@@ -86,20 +91,44 @@ def workers_help(what: str, default: str = "the idle cores") -> str:
     return f"CPUs working at once: {what} (1 to {MAX_WORKERS}; default: {default})"
 
 
+_SECONDS = re.compile(r"\+?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
 def positive_seconds(text: str) -> float:
-    """argparse type: a finite number of seconds > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        value = None
+    """argparse type: a finite number of seconds > 0 (an ASCII decimal)."""
+    value = float(text) if _SECONDS.fullmatch(text) else None
     if value is None or not math.isfinite(value) or value <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
     return value
 
 
+def check_writable(path: Path, text: str) -> None:
+    """Raise ``argparse.ArgumentTypeError`` unless ``path`` can be written now: not a directory,
+    not a dangling symbolic link, in an existing directory, and a file this process can create
+    (or open for writing) there.  The test creates the file and removes it again (an existing
+    file is opened for appending and left as it was): permission bits are not enough (root,
+    /proc, read-only mounts)."""
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a directory")
+    if path.is_symlink() and not path.exists():
+        raise argparse.ArgumentTypeError(f"{text}: is a dangling symbolic link (to "
+                                         f"{os.readlink(path)!r})")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: no such directory {str(path.parent)!r}")
+    try:
+        if path.exists():
+            with open(path, "ab"):
+                pass
+        else:
+            os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+            os.unlink(path)
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{text}: not writable ({exc.strerror})") from None
+
+
 def plot_file(text: str) -> Path:
-    """argparse type: a file matplotlib can write, checked before anything is computed (its
-    directory exists and is writable, its extension is a format matplotlib knows)."""
+    """argparse type: a file matplotlib can write, checked before anything is computed
+    (``check_writable``, and an extension that names a format matplotlib knows)."""
     path = Path(text)
     try:
         from matplotlib.backend_bases import FigureCanvasBase
@@ -112,13 +141,7 @@ def plot_file(text: str) -> Path:
     if ext not in formats:
         raise argparse.ArgumentTypeError(f"{text}: the extension must name an image format "
                                          f"({', '.join('.' + f for f in sorted(formats))})")
-    folder = path.parent
-    if not folder.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: no such directory {str(folder)!r}")
-    if path.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: is a directory")
-    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise argparse.ArgumentTypeError(f"{text}: not writable")
+    check_writable(path, text)
     return path
 
 
@@ -239,12 +262,8 @@ def animation_file(text: str) -> Path:
     """argparse type of ``--animate``: a .gif in a writable directory (checked first)."""
     path = Path(text)
     if path.suffix.lower() != ".gif":
-        raise argparse.ArgumentTypeError(f"{text}: the animation is a GIF (give a .gif file)")
-    if not path.parent.is_dir():
-        raise argparse.ArgumentTypeError(f"{text}: no such directory {str(path.parent)!r}")
-    if path.is_dir() or not os.access(path.parent, os.W_OK | os.X_OK) or (
-            path.exists() and not os.access(path, os.W_OK)):
-        raise argparse.ArgumentTypeError(f"{text}: not writable")
+        raise argparse.ArgumentTypeError(f"{text}: the extension must be .gif (the animation is a GIF)")
+    check_writable(path, text)
     try:
         import PIL  # noqa: F401  (matplotlib's PillowWriter; Pillow is a matplotlib dependency)
     except ImportError:
@@ -275,7 +294,7 @@ def design_arg(text: str, mirror: bool) -> Geometry:
 def _cmd_family(ns) -> int:
     from .family import family, family_table
     g0, g1 = (design_arg(ns.from_, ns.mirror), design_arg(ns.to_, ns.mirror))
-    fam = family(g0, g1, workers=ns.workers or 1)
+    fam = family(g0, g1, workers=ns.workers or 1, timeout=ns.timeout)
     print(json.dumps(fam.to_dict(), indent=2) if ns.format == "json" else family_table(fam))
     if ns.plot:
         from .display.family_plots import plot_family
@@ -287,9 +306,6 @@ def _cmd_motion(ns) -> int:
     from .motion import motion
     g = geometry_from_args(ns)
     points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
-    if not 1 <= ns.cusp <= len(points):
-        raise GeometryError(f"cusp: expected 1 to {len(points)} (the cusps of the slice "
-                            f"rho1={ns.rho1}), got {ns.cusp}")
     m = motion(g, ns.rho1, ns.cusp, points=points, timeout=ns.timeout)   # CertificationError: 3
     if ns.format == "json":
         print(json.dumps(m.to_dict()))
@@ -475,6 +491,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mirror", action="store_true", help="both ends with sigma = -1")
     p.add_argument("--workers", type=workers_count, default=None, metavar="N",
                    help=WORKERS_HELP["family"])
+    p.add_argument("--timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="seconds for the whole family (exit 3 when they run out; default: no "
+                        "limit)")
     p.add_argument("--format", choices=("table", "json"), default="table")
     p.add_argument("--plot", metavar="FILE.png", type=plot_file,
                    help="also save the DV points against t, events numbered")
@@ -537,13 +556,30 @@ def _silence_stdout() -> None:
     os.close(devnull)
 
 
+def _sigterm_as_interrupt() -> None:
+    """SIGTERM raises KeyboardInterrupt in the main thread, after killing msolve (threads
+    waiting for it then stop at once): ``finally`` blocks and ``with`` blocks run, rows already
+    computed are written, temporary directories are removed.  Only from the main thread (where
+    Python allows signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+
+    def handler(signum, frame):
+        msolve.kill_running()
+        raise KeyboardInterrupt
+    signal.signal(signal.SIGTERM, handler)
+
+
 def run_main(prog: str, command, *, bad_input: tuple = (), interrupted="interrupted") -> int:
     """``command()`` (parses the arguments and runs; returns 0 or 1) with what it raises mapped
     to the exit status of both CLIs: ``bad_input`` exceptions and OSError -> 2 (one line
     ``PROG: error: ...``), CertificationError and MsolveError -> 3 (one line
     ``PROG: cannot certify: ...``), KeyboardInterrupt -> 130 (one line ``PROG: INTERRUPTED``;
     ``interrupted`` is a text or a function returning it).  A closed stdout (``| head``) ends
-    quietly with 0, as the Python docs advise for SIGPIPE: the reader chose to stop."""
+    quietly with 0, as the Python docs advise for SIGPIPE: the reader chose to stop.  SIGTERM
+    (a batch system, ``timeout``) is an interrupt too: the running msolve processes are killed
+    and every temporary directory is removed on the way out."""
+    _sigterm_as_interrupt()
     try:
         try:
             return command()

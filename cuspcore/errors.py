@@ -3,13 +3,13 @@
 * ``GeometryError`` (a ``ValueError``): bad input; the message names the field and the reason.
 * ``CertificationError`` (an ``ArithmeticError``): an exact step could not be certified, so no
   result is given; ``DegenerateGeometry`` is the case where the design itself breaks an
-  assumption of the method.
+  assumption of the method, ``TimeLimit`` the case where the time given ran out.
 * ``MsolveError`` (a ``RuntimeError``): msolve is missing, crashed or printed something that
   cannot be parsed; ``MsolveTimeout`` and ``PositiveDimensional`` are its two expected kinds.
 """
 
-__all__ = ["GeometryError", "CertificationError", "DegenerateGeometry", "MsolveError",
-           "MsolveTimeout", "PositiveDimensional"]
+__all__ = ["GeometryError", "CertificationError", "DegenerateGeometry", "TimeLimit",
+           "MsolveError", "MsolveTimeout", "PositiveDimensional"]
 
 
 class GeometryError(ValueError):
@@ -24,6 +24,11 @@ class CertificationError(ArithmeticError):
 class DegenerateGeometry(CertificationError):
     """The design breaks an assumption of the method (the cusp set is not a curve with finitely
     many critical points, or cusps are not simple); counts would not be meaningful."""
+
+
+class TimeLimit(CertificationError):
+    """A computation with a time limit of its own (a family's ``timeout``) did not finish
+    within it; nothing uncertified is returned instead."""
 
 
 class MsolveError(RuntimeError):

@@ -34,7 +34,8 @@ import numpy as np
 from .counting import Analysis, _Family
 from .discriminant import DVSolutions
 from .events import PARAMS, EventCertificate, SegmentSystem, certify_fold, certify_swap
-from .exact import simplest_between, to_str
+from .errors import DegenerateGeometry, MsolveTimeout, TimeLimit
+from .exact import check_timeout, simplest_between, to_str
 from .model import Geometry
 
 __all__ = ["analysis_with_dv", "Sensitivity", "sensitivities", "TrackedPoint", "Tracking",
@@ -256,8 +257,20 @@ def _pairwise_min_distance(Z) -> float:
     return float(d.min())
 
 
+def _time_left(deadline: float | None) -> float | None:
+    """Seconds until ``deadline`` (``time.monotonic``), None without one; ``TimeLimit`` when it
+    has passed."""
+    if deadline is None:
+        return None
+    left = deadline - time.monotonic()
+    if left <= 0:
+        raise TimeLimit("the family exceeded its time limit (in the tracking)")
+    return left
+
+
 def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
-          hmax: float = 1 / 32, hmin: float = 1e-9, max_steps: int = 5000) -> Tracking:
+          hmax: float = 1 / 32, hmin: float = 1e-9, max_steps: int = 5000,
+          deadline: float | None = None) -> Tracking:
     """Continue every start (k, Z at t0) from t0 to t1 (either direction) with one common step:
     Euler predictor along the tangent, Newton corrector, the step halved when a corrector fails,
     corrects the predictor by more than a fifth of the distance between two tracked points
@@ -275,6 +288,7 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
     t, h, steps = t0, hmax / 4, 0
     attempts = 0
     while direction * (t1 - t) > 1e-15:
+        _time_left(deadline)
         attempts += 1
         if attempts > max_steps:
             for p in pts:
@@ -480,7 +494,7 @@ def _short(lo: Fraction, hi: Fraction) -> Fraction:
 
 def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32,
            outside: str = "changes", window: Fraction = Fraction(1, 2 ** 30),
-           certify: bool = True) -> Family:
+           certify: bool = True, timeout: float | None = None) -> Family:
     """The family p(t) = (1 - t) g0 + t g1, t in [0, 1] (exact, same sigma).
 
     1. exact analyses (with DV boxes) at t = 0 and t = 1;
@@ -498,19 +512,37 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     Births (DV points that appear between t = 0 and 1) are detected by the number of DV points
     of the exact analyses (t = 1 and the samples): when it differs from the number of tracked
     points, an event of kind "fold" is reported uncertified on the sub-segment where it does.
+
+    Both ends are analysed first: a degenerate end (or a degenerate design at a sample) raises
+    ``DegenerateGeometry`` naming its t at once.  ``timeout`` (seconds) bounds the whole family:
+    every msolve call gets the time left, the tracking stops at the deadline, and
+    ``TimeLimit`` is raised when it passes.
     """
     seconds = {}
     clock = time.perf_counter()
+    deadline = None if timeout is None else time.monotonic() + check_timeout(timeout)
     seg = SegmentSystem.between(g0, g1)
     analyses = {}
 
     def analysis(t: Fraction):
         if t not in analyses:
             g = g0 if t == 0 else g1 if t == 1 else seg.geometry(t)
-            analyses[t] = analysis_with_dv(g, workers=workers)
+            left = _time_left(deadline)
+            try:
+                analyses[t] = analysis_with_dv(g, workers=workers, timeout=left)
+            except MsolveTimeout:
+                if deadline is None:
+                    raise
+                raise TimeLimit(f"the family exceeded its time limit of {timeout:g} s (in the "
+                                f"exact analysis at t = {to_str(t)})") from None
+            except DegenerateGeometry as exc:
+                where = {0: "the start design (t = 0)", 1: "the end design (t = 1)"}.get(
+                    t, f"the design at t = {to_str(t)} of the segment")
+                raise DegenerateGeometry(f"{where} is degenerate: {exc}") from None
         return analyses[t][0]
 
     analysis(Fraction(0))
+    analysis(Fraction(1))
     dv0 = analyses[Fraction(0)][1]
     starts = []
     for n, z0 in _box_points(g0, dv0):
@@ -519,7 +551,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
             starts.append(chosen)
     seconds["analyses_ends"] = time.perf_counter() - clock
     clock = time.perf_counter()
-    tr = track(seg, starts, 0.0, 1.0, hmax=hmax)
+    tr = track(seg, starts, 0.0, 1.0, hmax=hmax, deadline=deadline)
     seconds["tracking"] = tr.seconds
     clock = time.perf_counter()
     events = []

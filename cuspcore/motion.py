@@ -809,6 +809,9 @@ def motion(g: Geometry, rho1, cusp_index: int, *, points=None, timeout: float | 
     v = parse_rho1(rho1)
     if points is None:
         points = slice_cusps(g, v, timeout=timeout)
+    if not points:
+        raise GeometryError(f"rho1: the slice rho1={to_str(v)} has no cusps (a motion goes "
+                            "around one of the slice's cusps)")
     if isinstance(cusp_index, bool) or not isinstance(cusp_index, int) \
             or not 1 <= cusp_index <= len(points):
         raise GeometryError(f"cusp: expected 1 to {len(points)} (the cusps of the slice "
@@ -981,7 +984,7 @@ def mode_graph(g: Geometry, rho1, *, at=None, points=None, cusps=None,
     if points is None:
         points = slice_cusps(g, v, timeout=timeout)
     if not points:
-        raise GeometryError(f"the slice rho1={to_str(v)} has no cusps")
+        raise GeometryError(f"rho1: the slice rho1={to_str(v)} has no cusps")
     which = list(range(1, len(points) + 1)) if cusps is None else list(cusps)
     for k in which:
         if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= len(points):

@@ -13,7 +13,7 @@ raises to it):
 3     could not be certified, one line ``explore: cannot certify: ...``: a
       ``CertificationError`` (incl. ``DegenerateGeometry``) or an ``MsolveError`` (incl.
       ``MsolveTimeout``) that escaped a command (study rows record theirs instead)
-130   interrupted (Ctrl-C, or SIGTERM during run/search), one line on stderr; the rows
+130   interrupted (Ctrl-C or SIGTERM, any command), one line on stderr; the rows
       already computed are stored: run again to resume
 ====  =======================================================================================
 
@@ -24,8 +24,10 @@ plus ``csv`` for ``top``.  ``--workers`` is always how many CPUs work at once (1
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
+import warnings
 from pathlib import Path
 
 from cuspcore.cli import (OneLineParser, int_at_least, plot_file, positive_int, positive_seconds,
@@ -150,10 +152,25 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+@contextlib.contextmanager
+def _warnings_as_lines():
+    """DatasetWarnings raised inside the block printed as ``explore: warning: ...`` lines (the
+    message names the file and what was left out), not as Python's two-line warnings."""
+    from .dataset.store import DatasetWarning
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", DatasetWarning)
+        try:
+            yield
+        finally:
+            for w in caught:
+                if issubclass(w.category, DatasetWarning):
+                    print(f"explore: warning: {w.message}", file=sys.stderr)
+                else:
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+
+
 def _load(path: str):
     """The dataset's verified rows; what cannot be used is one warning line each on stderr."""
-    import warnings
-
     from .dataset.frames import load
     from .dataset.store import DatasetWarning
     if not Path(path).is_dir():
@@ -178,16 +195,6 @@ def _format_top(df) -> str:
         return shown.to_string(index=False, float_format=lambda x: f"{x:.3f}", formatters=width)
 
 
-def _sigterm_as_interrupt():
-    """SIGTERM (e.g. from a batch system) stops the run like Ctrl-C: the rows already computed
-    are written before exiting."""
-    import signal
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-    signal.signal(signal.SIGTERM, handler)
-
-
 def _dask_options(a) -> dict:
     """--worker-wait and --connect-timeout (checked by their type, positive_seconds)."""
     out = {"quiet": True}
@@ -210,7 +217,6 @@ def _print_run(report, a) -> int:
 
 def cmd_run(a) -> int:
     from .engine.run import run_study
-    _sigterm_as_interrupt()
     return _print_run(run_study(a.spec, results=a.results, workers=a.workers,
                                 backend=a.backend, scheduler=a.scheduler,
                                 progress=not a.no_progress, retry=a.retry,
@@ -219,7 +225,6 @@ def cmd_run(a) -> int:
 
 def cmd_search(a) -> int:
     from .search.run import run_search
-    _sigterm_as_interrupt()
     return _print_run(run_search(a.spec, results=a.results, storage=a.storage,
                                  budget=a.budget, workers=a.workers, backend=a.backend,
                                  scheduler=a.scheduler, progress=not a.no_progress,
@@ -228,7 +233,6 @@ def cmd_search(a) -> int:
 
 def cmd_map(a) -> int:
     from .map.run import run_map
-    _sigterm_as_interrupt()
     report = run_map(a.spec, results=a.results, workers=a.workers, backend=a.backend,
                      scheduler=a.scheduler, progress=not a.no_progress,
                      dask_options=_dask_options(a))
@@ -238,8 +242,9 @@ def cmd_map(a) -> int:
         from .map.boundaries import load_boundaries
         from .map.spec import load_map
         spec = load_map(a.spec)
-        map_figure(spec, _load(str(report.path)), load_boundaries(report.path)).savefig(
-            a.plot, dpi=200)
+        with _warnings_as_lines():
+            boundaries = load_boundaries(report.path)
+        map_figure(spec, _load(str(report.path)), boundaries).savefig(a.plot, dpi=200)
         print(a.plot)
     return 0
 
@@ -267,7 +272,6 @@ def cmd_families(a) -> int:
     from .family.run import run_families
     from .family.spec import load_families_spec
     from .study.design import exact_str
-    _sigterm_as_interrupt()
     spec = load_families_spec(a.spec)
     report = run_families(spec, results=a.results, workers=a.workers, backend=a.backend,
                           scheduler=a.scheduler, progress=not a.no_progress,
@@ -344,16 +348,43 @@ def cmd_verify(a) -> int:
         summary += (f"; {len(invalid) - len(wrong)} of {len(invalid)} invalid rows refused "
                     f"again; {unproven} error/timeout rows claim no result (not re-run)")
     print(summary)
+    failures += _verify_boundaries(a.results, df)
     return 1 if failures else 0
 
 
+def _verify_boundaries(results: str, df) -> int:
+    """A map's boundary points checked against its verified rows and families (printed; the
+    number of failures).  Nothing for a dataset without boundaries."""
+    from .family.store import load_families
+    from .map.boundaries import DIRECTORY, load_boundaries
+    from .reports.reverify import check_boundaries
+    if not (Path(results) / DIRECTORY).is_dir():
+        return 0
+    meta = json.loads((Path(results) / "_study.json").read_text())
+    axes = (meta["identity"]["map.x"], meta["identity"]["map.y"])
+    with _warnings_as_lines():
+        points, fams = load_boundaries(results), load_families(results)
+    wrong = check_boundaries(df, points, fams, axes)
+    for line in wrong:
+        print(f"== boundaries: FAILED\n{line}")
+    print(f"boundaries: {len(points)} points checked against the rows and families: "
+          f"{len(points) - len(wrong)} ok, {len(wrong)} failed")
+    return len(wrong)
+
+
 def cmd_report(a) -> int:
+    from .family.store import scan_families
     from .reports.report import write_report
-    _load(a.results)                 # bad input is reported before any figure is drawn
+    try:                             # bad input is reported before any figure is drawn
+        _load(a.results)
+    except BadInput:
+        if not scan_families(a.results)[0]:        # a families dataset has no study rows
+            raise
     if a.output is not None and Path(a.output).exists() and not Path(a.output).is_dir():
         raise BadInput(f"-o: {a.output} exists and is not a directory")
-    path = write_report(a.results, a.output, n_top=a.top, n_figures=a.figures,
-                        workers=a.workers)
+    with _warnings_as_lines():
+        path = write_report(a.results, a.output, n_top=a.top, n_figures=a.figures,
+                            workers=a.workers)
     print(path)
     return 0
 

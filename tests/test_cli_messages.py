@@ -1,8 +1,7 @@
 """Usage errors of the two command lines: one parser class, one line ``prog: error: ...`` ending
 with the command's ``--help``, exit status 2, checked before anything is computed (--timeout,
---workers, --plot); and cuspcore verify passing its options through to the verifier."""
-import time
-
+--workers, --plot, --animate); and cuspcore verify passing its options through to the
+verifier."""
 import pytest
 
 from cuspcore import PAPER_ROBOT
@@ -27,20 +26,59 @@ def test_workers_must_be_positive(cli, one_line_error, value, why):
     assert why in line
 
 
-def test_plot_path_is_checked_before_computing(cli, one_line_error, tmp_path):
+def _bad_paths(tmp_path):
+    """Paths no figure can be written to, and the reason the command must give."""
     (tmp_path / "adir.png").mkdir()
-    cases = [("/no/such/dir/x.png", "no such directory"),
-             (str(tmp_path / "x.foo"), "extension"),
-             (str(tmp_path / "plot"), "extension"),
-             (str(tmp_path / "adir.png"), "is a directory")]
-    for path, why in cases:
-        start = time.perf_counter()
-        line = one_line_error(cli("cuspcore", "analyze", "--robot", "paper", "--plot", path),
-                              "cuspcore: error: argument --plot: ")
-        assert why in line and time.perf_counter() - start < 10
-    line = one_line_error(cli("cuspcore", "cusps", "--robot", "paper", "--rho1", "14.98",
-                              "--plot", "/no/such/dir/x.png"), "cuspcore: error: argument --plot: ")
-    assert "no such directory" in line
+    (tmp_path / "adir.gif").mkdir()
+    (tmp_path / "dangling.png").symlink_to(tmp_path / "gone" / "x.png")
+    (tmp_path / "dangling.gif").symlink_to(tmp_path / "gone" / "x.gif")
+    return [("/no/such/dir/x.{ext}", "no such directory"),
+            ("/proc/x.{ext}", "not writable"),
+            (str(tmp_path / "adir.{ext}"), "is a directory"),
+            (str(tmp_path / "dangling.{ext}"), "dangling symbolic link")]
+
+
+def _computing(*_, **__):
+    raise AssertionError("computed before the output path was checked")
+
+
+@pytest.fixture
+def nothing_computed(monkeypatch):
+    """Every entry point the commands compute with replaced by one that fails the test."""
+    import cuspcore.cli
+    import cuspcore.family
+    import cuspcore.motion
+    import explore.map.run
+    for target, name in ((cuspcore.cli, "analyze"), (cuspcore.cli, "cusps"),
+                         (cuspcore.family, "family"), (cuspcore.motion, "motion"),
+                         (explore.map.run, "run_map")):
+        monkeypatch.setattr(target, name, _computing)
+
+
+def test_plot_path_is_checked_before_computing(nothing_computed, tmp_path, capsys):
+    from cuspcore.cli import main as cuspcore_main
+    from explore.cli import main as explore_main
+    cases = _bad_paths(tmp_path) + [(str(tmp_path / "x.foo"), "extension"),
+                                    (str(tmp_path / "plot"), "extension")]
+    family = ["family", "--from", "paper", "--to", "paper"]
+    motion = ["motion", "--robot", "paper", "--rho1", "14.98", "--cusp", "1"]
+    commands = [(cuspcore_main, ["analyze", "--robot", "paper", "--plot"], "--plot"),
+                (cuspcore_main, ["cusps", "--robot", "paper", "--rho1", "14.98", "--plot"],
+                 "--plot"),
+                (cuspcore_main, [*family, "--plot"], "--plot"),
+                (cuspcore_main, [*motion, "--plot"], "--plot"),
+                (cuspcore_main, [*motion, "--animate"], "--animate"),
+                (explore_main, ["map", "studies/map_paper.toml", "--plot"], "--plot")]
+    for main, args, flag in commands:
+        ext = "gif" if flag == "--animate" else "png"
+        for path, why in cases:
+            path = path.format(ext=ext)
+            with pytest.raises(SystemExit) as stop:       # argparse's usage error
+                main([*args, path])
+            assert stop.value.code == 2, (args, path)
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and f"argument {flag}: " in err[0] and why in err[0], \
+                (args, path, err)
 
 
 def test_verify_timeout_is_passed_through(monkeypatch, capsys):

@@ -50,7 +50,11 @@ def fake_family(task: FamilyTask) -> dict:
     events = [{"kind": "swap", "t_lo": "1/2", "t_hi": "1/2", "certified": True,
                "max_cusps_before": 14, "max_cusps_after": 12}] if moved else []
     to = 12 if moved else 14
-    return task.row("ok", None, {"events": events, "segments": [], "n_events": len(events),
+    segments = ([{"t_lo": "0", "t_hi": "1/2", "max_cusps": 14},
+                 {"t_lo": "1/2", "t_hi": "1", "max_cusps": 12}] if moved
+                else [{"t_lo": "0", "t_hi": "1", "max_cusps": 14}])
+    return task.row("ok", None, {"events": events, "segments": segments,
+                                 "n_events": len(events),
                                  "n_certified": len(events), "max_cusps_from": 14,
                                  "max_cusps_to": to, "max_cusps_min": to,
                                  "max_cusps_max": 14}, 0.0)
@@ -61,8 +65,8 @@ def failing(task):
 
 
 def run(spec, results, work=fake_family, **kw):
-    return run_families(spec, results=results, progress=False, echo=lambda line: None,
-                        _work=work, **kw)
+    kw.setdefault("echo", lambda line: None)
+    return run_families(spec, results=results, progress=False, _work=work, **kw)
 
 
 # -- the [families] table ----------------------------------------------------------------------
@@ -130,18 +134,52 @@ def test_one_row_per_family_and_a_resumed_run_computes_none(tmp_path):
     assert explore.load_families(again.path).equals(df)
 
 
-def test_a_damaged_row_is_left_out_and_computed_again(tmp_path):
+def _edit_value(p: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    t = pq.read_table(p)
+    i = t.schema.get_field_index("max_cusps_to")
+    pq.write_table(t.set_column(i, t.schema.field(i), pa.array([16], pa.int32())), p)
+
+
+@pytest.mark.parametrize("damage", ["truncate", "edit", "garbage"])
+def test_a_damaged_row_is_said_moved_aside_and_computed_again(tmp_path, damage):
     path = spec_file(tmp_path)
     report = run(path, tmp_path / "r")
-    files = sorted((report.path / "families").glob("family-*.parquet"))
-    files[3].write_bytes(files[3].read_bytes()[:100])             # torn
-    with pytest.warns(DatasetWarning, match=files[3].name):
-        assert len(explore.load_families(report.path)) == 11
-    again = run(path, tmp_path / "r")
-    assert again.computed == 1
+    folder = report.path / "families"
+    files = sorted(folder.glob("family-*.parquet"))
+    if damage == "truncate":
+        files[3].write_bytes(files[3].read_bytes()[:100])
+        bad, redo = files[3], 1
+    elif damage == "edit":
+        _edit_value(files[3])
+        bad, redo = files[3], 1
+    else:      # a file no family of the spec writes
+        bad, redo = folder / "family-0000000000000000.parquet", 0
+        bad.write_bytes(b"garbage" * 50)
+    with pytest.warns(DatasetWarning, match=bad.name):
+        assert len(explore.load_families(report.path)) == 12 - redo
+    lines = []
+    again = run(path, tmp_path / "r", echo=lines.append)
+    assert again.computed == redo
+    said = [line for line in lines if bad.name in line]
+    assert len(said) == 1 and "moved to _damaged/" in said[0], lines
+    assert (folder / "_damaged" / bad.name).is_file()
+    assert bad.exists() == bool(redo)                     # recomputed, or gone for good
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert len(explore.load_families(again.path)) == 12
+        df = explore.load_families(again.path)
+    assert len(df) == 12 and set(df["max_cusps_to"]) == {12, 14}
+
+
+def test_explore_report_of_a_families_dataset(tmp_path, capsys):
+    import explore.cli
+    report = run(spec_file(tmp_path), tmp_path / "r")
+    assert explore.cli.main(["report", str(report.path)]) == 0
+    html = (report.path / "fam-report.html").read_text()
+    assert "<h1>Families fam</h1>" in html and "<h2>Families</h2>" in html
+    assert html.count("<tr>") == 1 + 12                       # the header and one per family
+    assert html.count("14 -&gt; 12") == 2 and "data:image/png;base64," in html
 
 
 def test_another_study_in_the_directory_is_refused(tmp_path):

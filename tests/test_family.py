@@ -168,6 +168,23 @@ def test_the_reference_family_from_twelve_to_fourteen():
     assert any(c.get_gid() == "max-region" for c in zoom.collections)
 
 
+def test_the_family_figure_zooms_only_on_a_thin_band():
+    """The zoom panel is drawn when the max-count regions are a thin band of the view, and not
+    when it would show (most of) the whole view again, nor when there is no bounded region."""
+    from types import SimpleNamespace
+
+    import numpy as np
+    from cuspcore.display.family_plots import _zoom_band
+    fam = SimpleNamespace(tracking=SimpleNamespace(points=[
+        SimpleNamespace(rho=np.array([1.0, 1.5])), SimpleNamespace(rho=np.array([30.0, 31.0]))]))
+    grid = np.linspace(0, 1, 3)
+    thin = [(grid, np.full(3, 20.0), np.full(3, 20.5))]
+    lo, hi = _zoom_band(fam, thin)
+    assert lo < 20.0 < 20.5 < hi and hi - lo <= 0.5 * 30
+    wide = [(grid, np.full(3, 2.0), np.full(3, 29.0))]
+    assert _zoom_band(fam, wide) is None and _zoom_band(fam, []) is None
+
+
 def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():
     """On the segment PAPER_ROBOT -> TWELVE a pair of DV points merges and vanishes: the fold
     system is certified, and exact analyses just outside its enclosure have 22 and 20 DV

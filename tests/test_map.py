@@ -113,8 +113,8 @@ def failing_edge(task):
 def run(spec, results, degenerate=False, edges=None, **kw):
     work = functools.partial(evaluate, work=functools.partial(fake_work, degenerate))
     extra = {} if edges is None else {"_edge_work": edges}
-    return run_map(spec, results=results, progress=False, _evaluate=work,
-                   echo=lambda line: None, **extra, **kw)
+    kw.setdefault("echo", lambda line: None)
+    return run_map(spec, results=results, progress=False, _evaluate=work, **extra, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -343,6 +343,95 @@ def test_a_bad_map_table_names_its_key(tmp_path, table, key):
         load_map(path)
 
 
+def test_range_bounds_off_the_decimals_grid_are_refused(tmp_path):
+    """decimals = 1 and a range [17.05, 17.45]: the nodes would round onto each other and out of
+    the range (17.15 and 17.25 are both 17.2, a node 17.0): refused, naming the bound."""
+    text = MAP.format(resolution=4, finest=4, extra="").replace("decimals = 3", "decimals = 1")
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace("A2x = { range = [5, 8] }", "A2x = { range = [17.05, 17.45] }"))
+    with pytest.raises(StudySpecError, match=r"^params\.A2x\.range: 17\.05 has more decimals "
+                                             r"than decimals = 1"):
+        load_map(path)
+    path.write_text(text.replace("A2x = { range = [5, 8] }", "A2x = { range = [17.1, 17.45] }"))
+    with pytest.raises(StudySpecError, match=r"^params\.A2x\.range: 17\.45 has"):
+        load_map(path)
+
+
+def test_map_nodes_are_distinct_designs_inside_the_range(disc):
+    spec, report = disc
+    m = load_map(spec)
+    for axis in (m.x, m.y):
+        lo, hi = m.study.params[axis].range
+        values = [m.value(axis, k) for k in range(m.finest + 1)]
+        assert values[0] == lo and values[-1] == hi
+        assert all(a < b for a, b in zip(values, values[1:]))
+    assert report.nodes == len(explore.load(report.path))        # the summary counts rows
+
+
+@pytest.mark.parametrize("damage", ["truncate", "edit", "garbage"])
+def test_a_damaged_boundaries_file_is_left_out_then_written_again(tmp_path, damage):
+    import pyarrow as pa
+    from explore.dataset.store import DatasetWarning
+    from explore.map.boundaries import BOUNDARY_SCHEMA
+    spec = map_file(tmp_path)
+    report = run(spec, tmp_path / "r")
+    target = report.path / "boundaries" / "part-0.parquet"
+    good = explore.load_boundaries(report.path)
+    if damage == "truncate":
+        target.write_bytes(target.read_bytes()[:200])
+    elif damage == "garbage":
+        target.write_bytes(b"not a parquet file at all" * 40)
+    else:   # a forged file: every count 16, with the schema and the old digests
+        t = pq.read_table(target)
+        t = t.set_column(t.schema.get_field_index("max_cusps_a"), BOUNDARY_SCHEMA.field(
+            "max_cusps_a"), pa.array([16] * len(t), pa.int32()))
+        pq.write_table(t, target)
+    with pytest.warns(DatasetWarning, match="boundaries/part-0.parquet: left out"):
+        assert explore.load_boundaries(report.path).empty
+    lines = []
+    run(spec, tmp_path / "r", echo=lines.append)
+    assert any("boundaries/part-0.parquet" in line and "moved to _damaged/" in line
+               for line in lines), lines
+    assert (report.path / "boundaries" / "_damaged" / "part-0.parquet").is_file()
+    again = explore.load_boundaries(report.path)
+    assert again.drop(columns="row_digest").equals(good.drop(columns="row_digest"))
+
+
+def test_verify_checks_the_boundary_points_against_rows_and_families(tmp_path):
+    from explore.map.boundaries import write_boundaries
+    from explore.reports.reverify import check_boundaries
+    spec = map_file(tmp_path, extra="events = true")
+    report = run(spec, tmp_path / "r", edges=functools.partial(fake_edge, Fraction(5)))
+    rows, points = explore.load(report.path), explore.load_boundaries(report.path)
+    fams = explore.load_families(report.path)
+    assert set(points["kind"]) == {"bracket", "event"}
+    assert check_boundaries(rows, points, fams, ("A2x", "A3y")) == []
+    records = points.drop(columns="row_digest").to_dict("records")
+    bracket = next(i for i, p in enumerate(records) if p["kind"] == "bracket")
+    event = next(i for i, p in enumerate(records) if p["kind"] == "event")
+    forged = [dict(p) for p in records]
+    forged[bracket]["max_cusps_a"], forged[bracket]["max_cusps_b"] = 14, 16
+    forged[event]["x_lo"] = forged[event]["x_hi"] = "7.99"       # off its edge
+    write_boundaries(report.path, forged)                       # sealed again: digests agree
+    wrong = check_boundaries(rows, explore.load_boundaries(report.path), fams, ("A2x", "A3y"))
+    assert len(wrong) == 2
+    assert f"boundary point {bracket + 1}: counts 14 / 16" in wrong[0 if bracket < event else 1]
+    assert any(f"boundary point {event + 1}: its enclosure is not on the edge" in w
+               for w in wrong)
+
+
+def test_explore_report_on_a_damaged_boundaries_file_is_one_warning(tmp_path, cli):
+    spec = map_file(tmp_path)
+    report = run(spec, tmp_path / "r")
+    target = report.path / "boundaries" / "part-0.parquet"
+    target.write_bytes(target.read_bytes()[:200])
+    done = cli("explore", "report", report.path, "--figures", "0")
+    assert done.returncode == 0, done.stderr
+    warn = [line for line in done.stderr.splitlines() if "boundaries" in line]
+    assert len(warn) == 1 and warn[0].startswith("explore: warning: ") and "left out" in warn[0]
+    assert "Traceback" not in done.stderr
+
+
 def test_a_map_file_given_to_run_is_one_line(tmp_path):
     with pytest.raises(StudySpecError, match="run it with `explore map`"):
         explore.run_study(map_file(tmp_path), progress=False)
@@ -419,3 +508,12 @@ def test_explore_map_refuses_a_bad_table_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("explore: error: map.finest:")
     assert not (tmp_path / "results").exists()
+
+
+def test_the_map_progress_counts_designs_without_a_percentage(capsys):
+    from explore.engine.loop import Progress
+    bar = Progress(None, 0, None, True, "disc (map)", unit="design")
+    bar.update([{"max_cusps": 8}] * 3)
+    bar.close()
+    err = capsys.readouterr().err
+    assert "disc (map): 3 designs done" in err and "0/?" not in err and "%" not in err

@@ -26,8 +26,9 @@ FLUSH_SECONDS = 30.0        # also write a batch at least this often (a slow stu
 
 
 class Progress:
-    """tqdm bar: done/total, rate, ETA, and the best max_cusps so far.  ``per_task`` counts
-    tasks (a search's designs) instead of rows."""
+    """tqdm bar: done/total, rate, ETA, and the best max_cusps so far (``total`` None: the
+    number done, without a percentage).  ``per_task`` counts tasks (a search's designs) instead
+    of rows."""
 
     def __init__(self, total: int | None, initial: int, best, enabled: bool, name: str,
                  unit: str = "geom", per_task: bool = False):
@@ -35,10 +36,12 @@ class Progress:
         self.bar = None
         if enabled:
             from tqdm import tqdm
+            # an unknown total (a map refines where it must): designs done, no percentage
+            fmt = ("{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                   "[{elapsed}<{remaining}, {rate_fmt}{postfix}]") if total is not None else \
+                "{desc}: {n_fmt} {unit}s done [{elapsed}, {rate_fmt}{postfix}]"
             self.bar = tqdm(total=total, initial=initial, desc=name, unit=unit,
-                            dynamic_ncols=True, smoothing=0.1,
-                            bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                                       "[{elapsed}<{remaining}, {rate_fmt}{postfix}]")
+                            dynamic_ncols=True, smoothing=0.1, bar_format=fmt)
             self._postfix()
 
     def _postfix(self):

@@ -26,7 +26,7 @@ from ..engine.sandbox import call_in_child
 from ..study.design import exact_str, geometry_id
 from ..study.spec import FIELDS
 from .spec import families_identity, load_families_spec
-from .store import family_id, scan_families, write_family
+from .store import family_id, repair_families, scan_families, write_family
 
 __all__ = ["FamilyTask", "evaluate_family", "run_segments", "run_families", "FamiliesReport",
            "TIMEOUT_FACTOR"]
@@ -168,6 +168,8 @@ def run_families(spec, *, results: str | Path = "results", workers: int | None =
             for line in store.repairs:
                 echo(line)
             check_identity(store, families_identity(fs), study_meta(study), echo)
+            for line in repair_families(path):
+                echo(line)
             before = {r["family_id"] for r in scan_families(path)[0]}
             rows = run_segments(path, tasks, pool, echo=echo if progress else None,
                                 work=_work or evaluate_family)

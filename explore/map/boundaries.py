@@ -7,29 +7,36 @@ edge one pair is equal), ``max_cusps_a`` and ``max_cusps_b`` (the certified coun
 and the upper end), ``kind`` ("bracket": the boundary crosses the segment between two certified
 designs; "event": a certified event of the family along it, ``explore.map.events``),
 ``certified_by``,
-``geometry_id_a``, ``geometry_id_b``, and float views ``x``, ``y`` (the segment's midpoint, for
-drawing only).
+``geometry_id_a``, ``geometry_id_b``, float views ``x``, ``y`` (the segment's midpoint, for
+drawing only) and ``row_digest``.  The file is a sealed table (``explore.dataset.sealed``:
+atomic, every row digested): a file that cannot be read or was edited is left out with a
+``DatasetWarning``, moved into ``boundaries/_damaged/`` by the next map run
+(``repair_boundaries``), which writes it again.
 """
 from __future__ import annotations
 
-import os
-import tempfile
+import warnings
 from pathlib import Path
 
 import pandas as pd
 import pyarrow as pa
-import pyarrow.parquet as pq
 
+from ..dataset.sealed import Damaged, move_aside, read_sealed, write_sealed
+from ..dataset.store import DatasetWarning
 from ..study.design import exact_str
 
-__all__ = ["BOUNDARY_SCHEMA", "boundary_points", "write_boundaries", "load_boundaries"]
+__all__ = ["BOUNDARY_SCHEMA", "boundary_points", "write_boundaries", "load_boundaries",
+           "read_boundaries", "repair_boundaries"]
 
 DIRECTORY = "boundaries"
+FILE = "part-0.parquet"
+KINDS = ("bracket", "event")
 BOUNDARY_SCHEMA = pa.schema([
     ("x_lo", pa.string()), ("x_hi", pa.string()), ("y_lo", pa.string()), ("y_hi", pa.string()),
     ("max_cusps_a", pa.int32()), ("max_cusps_b", pa.int32()), ("kind", pa.string()),
     ("certified_by", pa.string()), ("geometry_id_a", pa.string()),
-    ("geometry_id_b", pa.string()), ("x", pa.float64()), ("y", pa.float64())])
+    ("geometry_id_b", pa.string()), ("x", pa.float64()), ("y", pa.float64()),
+    ("row_digest", pa.string())], metadata={b"explore.boundaries_schema": b"1"})
 
 
 def boundary_points(lattice) -> list[dict]:
@@ -58,29 +65,47 @@ def boundary_points(lattice) -> list[dict]:
 
 
 def write_boundaries(path: Path, points: list[dict]) -> Path:
-    """``path/boundaries/part-0.parquet``, replaced atomically (readers see the old file or the
-    new one, never a part of one)."""
-    folder = Path(path) / DIRECTORY
-    folder.mkdir(exist_ok=True)
-    target = folder / "part-0.parquet"
-    table = pa.Table.from_pylist(points, schema=BOUNDARY_SCHEMA)
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".part-", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            pq.write_table(table, fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return target
+    """``path/boundaries/part-0.parquet`` (sealed: digests, atomic replacement)."""
+    return write_sealed(Path(path) / DIRECTORY / FILE, points, BOUNDARY_SCHEMA)
+
+
+def read_boundaries(path) -> list[dict]:
+    """The verified boundary rows of the map dataset ``path`` ([] when there is no file yet);
+    ``Damaged`` when the file cannot be used (also for a row whose kind is unknown or whose
+    counts are not two different even numbers: no certified map writes one)."""
+    target = Path(path) / DIRECTORY / FILE
+    if not target.is_file():
+        return []
+    rows = read_sealed(target, BOUNDARY_SCHEMA)
+    for r in rows:
+        a, b = r["max_cusps_a"], r["max_cusps_b"]
+        if r["kind"] not in KINDS or a is None or b is None or a == b or a % 2 or b % 2 \
+                or min(a, b) < 0:
+            raise Damaged(f"a row no map writes (kind {r['kind']!r}, max_cusps {a} / {b})")
+    return rows
 
 
 def load_boundaries(path) -> pd.DataFrame:
     """The boundary points of the map dataset ``path`` as a DataFrame (columns of
-    ``BOUNDARY_SCHEMA``); empty when the map has none or was not run to its end."""
-    target = Path(path) / DIRECTORY / "part-0.parquet"
-    if not target.is_file():
-        return BOUNDARY_SCHEMA.empty_table().to_pandas()
-    return pq.read_table(target, schema=BOUNDARY_SCHEMA).to_pandas()
+    ``BOUNDARY_SCHEMA``); empty when the map has none, was not run to its end, or its file
+    cannot be used (then with a ``DatasetWarning`` naming it)."""
+    try:
+        rows = read_boundaries(path)
+    except Damaged as exc:
+        warnings.warn(f"{Path(path) / DIRECTORY / FILE}: left out: {exc} (the next `explore "
+                      "map` run writes it again)", DatasetWarning, stacklevel=2)
+        rows = []
+    return pa.Table.from_pylist(rows, schema=BOUNDARY_SCHEMA).to_pandas()
+
+
+def repair_boundaries(path) -> list[str]:
+    """For the writer: a boundaries file that cannot be used moved into
+    ``boundaries/_damaged/``; one line saying so (none when the file is sound or absent)."""
+    try:
+        read_boundaries(path)
+    except Damaged as exc:
+        target = Path(path) / DIRECTORY / FILE
+        moved = move_aside(target)
+        return [f"{target}: {exc}; moved to {moved.parent.name}/, the boundary points are "
+                "written again at the end of this run"]
+    return []

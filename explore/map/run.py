@@ -32,8 +32,9 @@ from ..engine.loop import Progress, echo_stderr, evaluate_tasks, with_overrides
 from ..engine.run import invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
 from ..family.run import evaluate_family, run_segments
+from ..family.store import repair_families
 from ..study.spec import FIELDS
-from .boundaries import boundary_points, write_boundaries
+from .boundaries import boundary_points, repair_boundaries, write_boundaries
 from .events import edge_tasks, event_points
 from .spec import MapSpec, load_map, map_identity
 
@@ -125,6 +126,8 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
             for line in store.repairs:
                 echo(line)
             check_identity(store, map_identity(m), study_meta(study), echo)
+            for line in repair_boundaries(path) + repair_families(path):
+                echo(line)
             stored = {r["geometry_id"]: r for r in scan(path).rows}
             step, cells = m.coarse, None
             wanted = _grid(m.finest, step)
@@ -161,10 +164,11 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
     except BaseException:
         pools[-1].abort()
         raise
-    report.nodes = len(lattice.rows)
+    # what is stored: distinct designs (the spec keeps nodes distinct; this counts rows anyway)
+    report.nodes = len({row["geometry_id"] for row in lattice.rows.values()})
     report.boundaries = len(points)
     report.events = sum(p["kind"] == "event" for p in points)
-    for row in lattice.rows.values():
+    for row in {r["geometry_id"]: r for r in lattice.rows.values()}.values():
         report.by_status[row["status"]] = report.by_status.get(row["status"], 0) + 1
     report.wall_s = time.monotonic() - t0
     return report

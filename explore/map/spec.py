@@ -13,13 +13,16 @@ design parameters ``explore map`` charts, and how finely.  Example::
     events = false           # true: the family on each bracket edge certifies its events
 
 The grid nodes are ``lo + k (hi - lo) / finest`` (k = 0 .. finest) rounded to the study's
-``decimals`` (short decimals analyse faster); ``decimals`` must keep the nodes distinct.
+``decimals`` (short decimals analyse faster): the range bounds must be written with at most
+``decimals`` decimals and the step ``(hi - lo) / finest`` be at least ``10^-decimals``, so that
+the nodes are distinct and inside the range.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
 
+from ..study.design import exact_str
 from ..study.identity import spec_identity
 from ..study.spec import FIELDS, StudySpec, StudySpecError, load_extension, table_integer
 
@@ -105,8 +108,17 @@ def parse_map(study: StudySpec) -> MapSpec:
     if not isinstance(events, bool):
         raise StudySpecError(f"map.events: true or false, got {events!r}")
     spec = MapSpec(study, axes[0], axes[1], resolution, finest, events)
+    unit = Fraction(1, 10 ** study.decimals)
     for axis in axes:
         lo, hi = study.params[axis].range
+        for end, value in (("lo", lo), ("hi", hi)):
+            # off the grid of decimals, the nodes near that end would round outside the range
+            # or onto each other (two nodes, one design)
+            if (value / unit).denominator != 1:
+                raise StudySpecError(
+                    f"params.{axis}.range: {exact_str(value)} has more decimals than decimals = "
+                    f"{study.decimals} (the map's nodes are written with {study.decimals} "
+                    "decimals: give range bounds on that grid, or raise decimals)")
         if (hi - lo) / finest < Fraction(1, 10 ** study.decimals):
             raise StudySpecError(f"decimals: 1/{finest} of params.{axis}.range is "
                                  f"{float((hi - lo) / finest):g}, finer than decimals = "

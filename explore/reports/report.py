@@ -18,6 +18,7 @@ import math
 import os
 import tempfile
 import time
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +32,7 @@ from cuspcore.display.plots import counts_figure, plot_slice
 from ..dataset.frames import load, summary, top
 from ..study.spec import FIELDS
 
-__all__ = ["report_html", "write_report", "is_search", "search_figure",
+__all__ = ["report_html", "write_report", "families_section", "families_figure", "is_search", "search_figure",
            "search_evaluations", "best_so_far", "max_cusps_figure", "parallel_figure"]
 
 MAX_FAILURES = 200          # rows of the failures table (the rest is counted)
@@ -384,30 +385,33 @@ def _search_section(df: pd.DataFrame) -> str:
 
 def report_html(df: pd.DataFrame, *, name: str | None = None, n_top: int = 10,
                 n_figures: int = 3, workers: int | None = None,
-                timeout: float | None = 300, chart: str = "") -> str:
+                timeout: float | None = 300, chart: str = "", kind: str | None = None) -> str:
     """The report of the study rows ``df`` (as from ``explore.load``) as one HTML document.
 
     The first ``n_figures`` of the ``n_top`` best designs are re-analysed with
     ``cuspcore.analyze`` (``workers``, ``timeout``) and drawn.  Search columns ``trial`` and
     ``strategy`` are optional (their section appears only when they are present); ``chart``
-    is the HTML of a map's chart (``map_section``), placed first."""
+    is the HTML of a map's chart (``map_section``) or of a dataset's families
+    (``families_section``), placed first; ``kind`` titles the report (default: Search or
+    Study).  Without rows (a families dataset) only ``chart`` is shown."""
     name = name or ", ".join(sorted(df["study"].dropna().unique())) or "study"
     ok = df[df["status"] == "ok"]
     stamp = time.strftime("%Y-%m-%d %H:%M:%S %Z")
-    kind = "Map" if chart else "Search" if is_search(df) else "Study"
+    kind = kind or ("Search" if is_search(df) else "Study")
     parts = [f"<h1>{kind} {_esc(name)}</h1>",
              f'<p class="meta">{len(df)} geometries, {len(ok)} ok; report written {stamp} by '
              f"cuspcore {_esc(cuspcore.__version__)}. Every count is certified (exact "
              "arithmetic and certified root isolation); figures are drawn in floats, for "
-             "display only.</p>",
-             chart, _status_section(df)]
-    if len(ok):
-        parts += ["<h2>max_cusps</h2>", _figure(max_cusps_figure(ok)),
-                  "<h2>Parameters against max_cusps</h2>", _figure(parallel_figure(ok))]
-    parts.append(_top_section(df, n_top, n_figures, workers, timeout))
-    if is_search(df):
-        parts.append(_search_section(df))
-    parts.append(_failures_section(df))
+             "display only.</p>", chart]
+    if not df.empty:
+        parts.append(_status_section(df))
+        if len(ok):
+            parts += ["<h2>max_cusps</h2>", _figure(max_cusps_figure(ok)),
+                      "<h2>Parameters against max_cusps</h2>", _figure(parallel_figure(ok))]
+        parts.append(_top_section(df, n_top, n_figures, workers, timeout))
+        if is_search(df):
+            parts.append(_search_section(df))
+        parts.append(_failures_section(df))
     body = "\n".join(parts)
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             f"<title>{_esc(name)}: cusp-explorer report</title>\n<style>{CSS}</style>\n"
@@ -436,19 +440,82 @@ def map_section(results: Path, df: pd.DataFrame) -> str:
             "(brackets between two certified designs of different counts)", dpi=150))
 
 
+def families_figure(fams: pd.DataFrame):
+    """max_cusps along each ok family (one step line per family over t in [0, 1], from its
+    segments' exact analyses; gid ``families``), certified events that change it marked."""
+    fig = _new_figure(9, 3.8)
+    ax = fig.add_subplot()
+    ok = fams[fams["status"] == "ok"]
+    for n, (_, r) in enumerate(ok.iterrows()):
+        segs = json.loads(r["segments"])
+        ts = [float(Fraction(s["t_lo"])) for s in segs] + [1.0]
+        ys = [s["max_cusps"] for s in segs]
+        offset = 0.12 * (n - (len(ok) - 1) / 2) / max(len(ok), 1)     # overlapping lines apart
+        ax.stairs([y + offset for y in ys], ts, color=PALETTE[n % len(PALETTE)], lw=1.4,
+                  label=f"family {n + 1}", gid="families", baseline=None)
+        for e in json.loads(r["events"]):
+            if e["certified"] and e["max_cusps_before"] != e["max_cusps_after"]:
+                t = float((Fraction(e["t_lo"]) + Fraction(e["t_hi"])) / 2)
+                ax.plot([t], [max(e["max_cusps_before"], e["max_cusps_after"]) + offset],
+                        "D", ms=4, color="crimson", gid="events")
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("t along the family (0: the start design, 1: the end design)")
+    ax.set_ylabel("max_cusps (exact analyses)")
+    ax.set_title("max_cusps along each family; diamonds: certified events that change it",
+                 fontsize=10)
+    if 0 < len(ok) <= 14:
+        ax.legend(fontsize=7, frameon=False, ncols=2, loc="best")
+    return fig
+
+
+def families_section(fams: pd.DataFrame) -> str:
+    """The families of a dataset (``explore.load_families``): one table row per family (its end
+    as the parameters that differ from its start, status, events certified / found, max_cusps
+    at both ends and along it) and the figure ``families_figure``; "" without families."""
+    if fams.empty:
+        return ""
+    rows = []
+    for n, (_, r) in enumerate(fams.iterrows(), 1):
+        moved = ", ".join(f"{f}={r['to_' + f]}" for f in FIELDS
+                          if r["to_" + f] != r["from_" + f]) or "(same)"
+        if r["status"] == "ok":
+            rows.append([n, moved, r["status"], f"{r['n_certified']}/{r['n_events']}",
+                         f"{r['max_cusps_from']} -> {r['max_cusps_to']}",
+                         f"{r['max_cusps_min']}..{r['max_cusps_max']}", _fmt(r["elapsed_s"], 1)])
+        else:
+            rows.append([n, moved, r["status"], "-", "-", (r["error"] or "")[:80],
+                         _fmt(r["elapsed_s"], 1)])
+    start = fams.iloc[0]
+    begin = ", ".join(f"{f}={start['from_' + f]}" for f in FIELDS)
+    out = ["<h2>Families</h2>",
+           f'<p class="note">{len(fams)} families from {_esc(begin)}, sigma '
+           f"{int(start['sigma']):+d}. Counts are exact analyses; events marked certified are "
+           "Krawczyk proofs (see the guarantee in each family's JSON).</p>",
+           _table(rows, ["#", "to", "status", "events certified/found", "max_cusps from -> to",
+                         "along (min..max)", "elapsed (s)"], text_cols=(1, 2), err_cols=(5,))]
+    if (fams["status"] == "ok").any():
+        out.append(_figure(families_figure(fams)))
+    return "\n".join(out)
+
+
 def write_report(results, out_dir=None, **options) -> Path:
     """Writes ``<out_dir>/<NAME>-report.html`` for the dataset ``results`` (a study's directory,
-    read with ``explore.load``; ``out_dir`` defaults to it) and returns its path.  ``options``
-    go to ``report_html``."""
+    read with ``explore.load``, and its families, read with ``explore.load_families``;
+    ``out_dir`` defaults to it) and returns its path.  ``options`` go to ``report_html``."""
+    from ..family.store import load_families
     results = Path(results)
     df = load(results)
-    if df.empty:
+    fams = load_families(results)
+    if df.empty and fams.empty:
         raise ValueError(f"{results}: no rows stored yet")
     out_dir = Path(out_dir) if out_dir is not None else results
     out_dir.mkdir(parents=True, exist_ok=True)
     name = results.resolve().name
     target = out_dir / f"{name}-report.html"
-    text = report_html(df, name=name, chart=map_section(results, df), **options)
+    chart = map_section(results, df)
+    kind = "Map" if chart else "Families" if df.empty else None
+    text = report_html(df, name=name, chart=chart + families_section(fams), kind=kind,
+                       **options)
     # an unpredictable name created exclusively in the target directory: a planted symlink is
     # never followed, and nothing is left behind when the rename fails
     fd, tmp = tempfile.mkstemp(dir=out_dir, prefix=f".{name}-report.", suffix=".tmp")

@@ -4,14 +4,16 @@ DV points to 1e-9).
 """
 from __future__ import annotations
 
+import json
 import math
+from fractions import Fraction
 
 import cuspcore.verify
 from cuspcore import Geometry, GeometryError, analyze, ladder
 
 from ..study.spec import FIELDS
 
-__all__ = ["verify_rows", "compare_row", "refused_again"]
+__all__ = ["verify_rows", "compare_row", "refused_again", "check_boundaries"]
 
 
 def compare_row(row: dict, analysis) -> list[str]:
@@ -87,3 +89,60 @@ def verify_rows(df, workers: int = 2, compare: bool = True):
     from joblib import Parallel, delayed
     yield from Parallel(n_jobs=workers, backend="loky", return_as="generator")(
         delayed(_check)(r, compare) for r in rows)
+
+
+def _on_segment(point, a: dict, b: dict, axes) -> bool:
+    """The exact box ``point`` (x_lo..y_hi) lies on the segment from design a to design b."""
+    (x, y) = axes
+    ax, ay, bx, by = (Fraction(v) for v in (a[x], a[y], b[x], b[y]))
+    lo = [Fraction(point[k]) for k in ("x_lo", "y_lo")]
+    hi = [Fraction(point[k]) for k in ("x_hi", "y_hi")]
+    ts = []
+    for (p, q), l, h in zip(((ax, bx), (ay, by)), lo, hi):
+        if p == q:
+            if not l == h == p:
+                return False
+            continue
+        ts += [(l - p) / (q - p), (h - p) / (q - p)]
+    return all(0 <= t <= 1 for t in ts)
+
+
+def check_boundaries(rows, boundaries, families, axes) -> list[str]:
+    """What is wrong with a map's boundary points (``explore.load_boundaries``) against its
+    verified rows and families (empty: every point holds): both designs are ok rows of the
+    dataset; a bracket's counts are theirs and its ends are their exact designs; an event lies
+    on the segment between them, with counts of opposite sides, and its family (a verified row of
+    ``families/``) holds a certified event with that enclosure."""
+    by_id = {r["geometry_id"]: r for r in rows.to_dict("records")}
+    fams = {(r["from_" + axes[0]], r["from_" + axes[1]], r["to_" + axes[0]],
+             r["to_" + axes[1]]): r for r in families.to_dict("records")} if len(families) else {}
+    out = []
+    for n, p in enumerate(boundaries.to_dict("records"), 1):
+        a, b = by_id.get(p["geometry_id_a"]), by_id.get(p["geometry_id_b"])
+        if a is None or b is None or a["status"] != "ok" or b["status"] != "ok":
+            out.append(f"boundary point {n}: its designs are not ok rows of the dataset")
+            continue
+        if p["kind"] == "bracket":
+            if (a["max_cusps"], b["max_cusps"]) != (p["max_cusps_a"], p["max_cusps_b"]):
+                out.append(f"boundary point {n}: counts {p['max_cusps_a']} / {p['max_cusps_b']} "
+                           f"!= the rows' {a['max_cusps']} / {b['max_cusps']}")
+            ends = [Fraction(p[k]) for k in ("x_lo", "y_lo", "x_hi", "y_hi")]
+            if ends != [Fraction(v) for v in (a[axes[0]], a[axes[1]], b[axes[0]], b[axes[1]])]:
+                out.append(f"boundary point {n}: its ends are not the designs of its rows")
+            continue
+        if not _on_segment(p, a, b, axes):
+            out.append(f"boundary point {n}: its enclosure is not on the edge of its rows")
+            continue
+        fam = fams.get((a[axes[0]], a[axes[1]], b[axes[0]], b[axes[1]]))
+        events = json.loads(fam["events"]) if fam is not None and fam["status"] == "ok" else []
+        span = [Fraction(v) for v in (a[axes[0]], b[axes[0]], a[axes[1]], b[axes[1]])]
+        k = 0 if span[0] != span[1] else 2
+        t_of = lambda v: (Fraction(v) - span[k]) / (span[k + 1] - span[k])  # noqa: E731
+        key = "x" if k == 0 else "y"
+        want = (t_of(p[f"{key}_lo"]), t_of(p[f"{key}_hi"]))
+        if not any(e["certified"] and (Fraction(e["t_lo"]), Fraction(e["t_hi"])) == want
+                   and (e["max_cusps_before"], e["max_cusps_after"])
+                   == (p["max_cusps_a"], p["max_cusps_b"]) for e in events):
+            out.append(f"boundary point {n}: no certified event of the family of its edge has "
+                       "this enclosure and these counts")
+    return out
