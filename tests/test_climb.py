@@ -16,7 +16,7 @@ import pytest
 import explore
 from cuspcore import Geometry, analyze
 from explore.engine.evaluate import evaluate
-from explore.search import climb
+from explore.search import climb, gradients
 from explore.search.climb import ClimbSampler, climb_step, near_miss_pair
 from explore.search.objective import near_miss
 from explore.search.run import default_storage, run_search
@@ -74,12 +74,12 @@ def rel_gap_gradient(v_small, g_small, v_large, g_large):
 def counted(monkeypatch):
     """climb's calls of cuspcore.family.sensitivities, counted (the real function runs)."""
     calls = []
-    real = climb.sensitivities
+    real = gradients.sensitivities
 
     def counting(*args, **kw):
         calls.append(args[0])
         return real(*args, **kw)
-    monkeypatch.setattr(climb, "sensitivities", counting)
+    monkeypatch.setattr(gradients, "sensitivities", counting)
     return calls
 
 
@@ -210,7 +210,7 @@ def test_no_near_miss_and_unknown_gradients_give_no_step():
     ({"error": "MsolveError: stand-in"}, "no gradient table: MsolveError: stand-in"),
 ])
 def test_climb_falls_back_to_local(tmp_path, monkeypatch, table, why):
-    monkeypatch.setattr(climb, "gradient_table", lambda *a, **kw: table)
+    monkeypatch.setattr(gradients, "gradient_table", lambda *a, **kw: table)
     _, space = near_space(tmp_path)
     study = seeded_study(space, ClimbSampler(space, startup=0, seed=1))
     study.tell(study.ask(space.distributions()), 12.5)
@@ -232,7 +232,7 @@ def tiny_gap_table(dv0_dA2x: float) -> dict:
 
 
 def test_a_step_below_one_grid_unit_is_stretched_when_the_guard_allows(tmp_path, monkeypatch):
-    monkeypatch.setattr(climb, "gradient_table", lambda *a, **kw: tiny_gap_table(0.0))
+    monkeypatch.setattr(gradients, "gradient_table", lambda *a, **kw: tiny_gap_table(0.0))
     _, space = near_space(tmp_path)
     study = seeded_study(space, ClimbSampler(space, startup=0, seed=1))
     seed = study.ask(space.distributions())
@@ -251,7 +251,7 @@ def test_a_step_below_one_grid_unit_is_stretched_when_the_guard_allows(tmp_path,
 
 def test_a_stretched_step_that_would_swap_a_guarded_pair_falls_back(tmp_path, monkeypatch):
     # one unit (0.01) of A2x moves the DV point at 10 by 1000 * 0.01 = 10: onto the one at 20
-    monkeypatch.setattr(climb, "gradient_table", lambda *a, **kw: tiny_gap_table(1000.0))
+    monkeypatch.setattr(gradients, "gradient_table", lambda *a, **kw: tiny_gap_table(1000.0))
     assert climb.predicted_swaps(tiny_gap_table(1000.0)["points"], {"A2x": 0.01}, 2, 1) \
         == [(0, 1)]
     assert climb.predicted_swaps(tiny_gap_table(1000.0)["points"], {"A2x": 0.0099}, 2, 1) == []

@@ -42,23 +42,16 @@ else: every proposal is an ordinary trial, whose rows are certified by the norma
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from optuna.distributions import IntDistribution
-from optuna.samplers import BaseSampler
 from optuna.trial import TrialState
 
-from cuspcore import Geometry
-from cuspcore.family import analysis_with_dv, sensitivities
-from .objective import FAILED_VALUE, tiebreak as tiebreak_of
+from .gradients import TableSampler, gradient_table  # noqa: F401  (gradient_table: re-exported)
 from .space import SearchSpace
 from .spec import SearchSpec
 from .storage import enqueued_params, set_system_attr
-from .local import LocalSampler
-from ..study.design import exact_str
-from ..study.spec import FIELDS
 
 __all__ = ["ClimbSampler", "Step", "climb_step", "near_miss_pair", "predicted_swaps",
            "gradient_table", "FRACTION", "MIN_FRACTION", "MARGIN"]
@@ -66,7 +59,6 @@ __all__ = ["ClimbSampler", "Step", "climb_step", "near_miss_pair", "predicted_sw
 FRACTION = 0.5          # the first fraction of the gap a step aims to close
 MIN_FRACTION = 1 / 32   # below this, climb gives the parent up to the local strategy
 MARGIN = 0.5            # a guarded pair of DV points may shrink by at most this much of its size
-_FAILURES = (ArithmeticError, RuntimeError, ValueError)   # cuspcore's and numpy's refusals
 
 
 # -- the pure step -----------------------------------------------------------------------------
@@ -200,73 +192,21 @@ def predicted_swaps(points, delta: dict, moving: int, end: int) -> list[tuple[in
     return [(a, b) for a, b in _guards(len(v), moving, end) if v[a] >= v[b]]
 
 
-# -- the gradient table of a design ------------------------------------------------------------
-
-def gradient_table(values: dict, sigmas, *, value: float | None = None,
-                   tiebreak: str = SearchSpec.tiebreak, timeout: float | None = None) -> dict:
-    """The JSON table climb steers with, for the design ``values`` (field -> exact): its best
-    orientation among ``sigmas`` (by the search objective; the first whose objective is
-    ``value``, the trial's, is taken without analysing the others) as ``{"sigma": s, "points":
-    [[rho1, step, {param: d rho1/dp} or None], ...]}``, ``step`` the change of count at the DV
-    point (from the certified intervals).  A boundary holding several DV solutions has no
-    gradient (None).  ``{"error": message}`` when no orientation could be analysed."""
-    best, errors = None, []
-    for sigma in sigmas:
-        try:
-            g = Geometry(*(exact_str(values[f]) for f in FIELDS), sigma=sigma)
-            a, dv = analysis_with_dv(g, timeout=timeout)
-        except _FAILURES as exc:
-            errors.append(f"sigma {sigma:+d}: {type(exc).__name__}: {exc}")
-            continue
-        ivs = [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps} for iv in a.intervals]
-        score = a.max_cusps + tiebreak_of(ivs, tiebreak)
-        if best is None or score > best[0]:
-            best = (score, g, a, dv)
-        if value is not None and math.isclose(score, value, rel_tol=0, abs_tol=1e-9):
-            break
-    if best is None:
-        return {"error": "; ".join(errors)}
-    _, g, a, dv = best
-    try:
-        sens = sensitivities(g, a, dv)
-    except _FAILURES as exc:
-        return {"error": f"sensitivities: {type(exc).__name__}: {exc}"}
-    per = {}
-    for s in sens:
-        per.setdefault(s.index, []).append(s.gradient)
-    points = []
-    for i, b in enumerate(a.boundaries):
-        grads = per.get(i, [])
-        grad = grads[0] if len(grads) == 1 and None not in grads[0].values() else None
-        step = a.intervals[i + 1].cusps - a.intervals[i].cusps
-        points.append([b.value, step, None if grad is None else
-                       {f: float(grad[f]) for f in FIELDS}])
-    return {"sigma": g.sigma, "points": points}
-
-
 # -- the sampler -------------------------------------------------------------------------------
 
-class ClimbSampler(BaseSampler):
+class ClimbSampler(TableSampler):
     """Steps from the best design that close its near miss (see the module docstring), on the
     exact grid; ``LocalSampler``'s proposal when there is no such step."""
+
+    PREFIX = "climb"
 
     def __init__(self, space: SearchSpace, *, step: float = SearchSpec.step,
                  patience: int = SearchSpec.patience, startup: int = SearchSpec.startup,
                  tiebreak: str = SearchSpec.tiebreak, margin: float = MARGIN,
                  seed: int | None = None):
-        self._space, self._tiebreak, self._margin = space, tiebreak, margin
-        self._local = LocalSampler(space, step=step, patience=patience, startup=startup,
-                                   seed=seed)
-        self._startup = startup
-
-    def reseed_rng(self) -> None:
-        self._local.reseed_rng()
-
-    def infer_relative_search_space(self, study, trial):
-        return self._space.distributions()
-
-    def sample_independent(self, study, trial, param_name, param_distribution):
-        return self._local.sample_independent(study, trial, param_name, param_distribution)
+        super().__init__(space, step=step, patience=patience, startup=startup,
+                         tiebreak=tiebreak, seed=seed)
+        self._margin = margin
 
     # -- ask -----------------------------------------------------------------------------
     def sample_relative(self, study, trial, search_space):
@@ -302,7 +242,7 @@ class ClimbSampler(BaseSampler):
             return None, ("no near miss" if near_miss_pair(table["points"]) is None
                           else "no gradient for the near miss and its guards")
         space = self._space
-        base = space.params(space.canonical(space.values(parent.params))) or dict(parent.params)
+        base = self._base_params(parent)
         stretch = 1.0
         out = self._rounded(base, step.delta, varying)
         if out == base:
@@ -320,9 +260,7 @@ class ClimbSampler(BaseSampler):
         if swapped:
             return None, (f"the step rounds to zero grid units, and one unit would swap the DV "
                           f"points {swapped[0][0]} and {swapped[0][1]}")
-        key = self._design(out)
-        if any(self._design(t.params) == key for t in trials
-               if t.number != trial.number and set(search_space) <= set(t.params)):
+        if self._tried(trials, trial, search_space, out):
             return None, "the step was already tried"
         v = table["points"]
         for name, value in (("climb:parent", parent.number), ("climb:fraction", fraction),
@@ -335,61 +273,7 @@ class ClimbSampler(BaseSampler):
             set_system_attr(study, trial, name, value)
         return out, ""
 
-    def _rounded(self, base: dict, delta: dict, varying) -> dict:
-        """``base`` moved by ``delta`` (lengths) on the grid: rounded, clamped to the bounds."""
-        out = dict(base)
-        for n in varying:
-            k0, k1 = self._space.bounds(n)
-            out[n] = min(max(int(round(base[n] + delta[n] * self._space.scale)), k0), k1)
-        return out
-
-    # -- tell: the gradient table, computed outside ask -------------------------------------
-    def after_trial(self, study, trial, state, values):
-        """Compute the gradient table of the design that is now the best (this trial, or the
-        best so far when no table of it is stored) and store it on this trial, still running.
-        Failures are stored as the table's ``error``; nothing here fails the trial."""
-        self._local.after_trial(study, trial, state, values)
-        if state != TrialState.COMPLETE or not values:
-            return
-        space = self._space.distributions()
-        if not set(space) <= set(trial.params):
-            return
-        trials = study.get_trials(deepcopy=False)
-        done = self._done(trials, space)
-        ranked = self._local._ranked(done)
-        best = ranked[0] if ranked else None
-        if best is None or values[0] > best.value:
-            best, value = trial, values[0]
-        else:
-            value = best.value
-        if value <= FAILED_VALUE or self._table(best, trials + [trial]) is not None:
-            return                  # nothing to climb from a failed design; or already known
-        values_ = self._space.canonical(self._space.values(best.params))
-        table = gradient_table(values_, self._space.spec.sigmas, value=value,
-                               tiebreak=self._tiebreak, timeout=self._space.spec.timeout)
-        set_system_attr(study, trial, "climb:grad", table)
-        set_system_attr(study, trial, "climb:grad_of", best.number)
-
     # -- state, recomputed from the stored trials --------------------------------------------
-    def _design(self, params) -> tuple:
-        """The design of trial parameters in canonical form (a robot and its mirror are one)."""
-        values = self._space.canonical(self._space.values(params))
-        return tuple(values[f] for f in FIELDS)
-
-    @staticmethod
-    def _done(trials, space):
-        return [t for t in trials if t.state == TrialState.COMPLETE and t.value is not None
-                and set(space) <= set(t.params)]
-
-    @staticmethod
-    def _table(parent, trials) -> dict | None:
-        """The stored gradient table of ``parent``'s design (on itself, usually)."""
-        for t in [parent, *trials]:
-            if t.system_attrs.get("climb:grad_of") == parent.number and \
-                    "climb:grad" in t.system_attrs:
-                return t.system_attrs["climb:grad"]
-        return None
-
     @staticmethod
     def _fraction(parent, trials) -> float:
         """The fraction of the gap the next child of ``parent`` aims to close: ``FRACTION``,

@@ -6,10 +6,10 @@ constraints, timeout, workers, backend); ``n``, ``sampler`` and ``seed`` of the 
 used by a search.  Example::
 
     [search]
-    strategy = "local"        # tpe | cmaes | local | climb | random
+    strategy = "local"        # tpe | cmaes | local | climb | ladder | random
     budget = 300              # evaluations (designs) per run; `explore search --budget N`
     seed = 1
-    tiebreak = "width+gap"    # width | gap | width+gap (see explore.search.objective)
+    tiebreak = "width+gap"    # width | gap | width+gap (explore.search.objective; ladder: gap)
     startup = 20              # random evaluations before the strategy's model takes over
     seed_from = ["results/many_cusps",                       # best rows of datasets ...
                  { A2x = "24.5", A3x = "17.4", A3y = "21.7", d1 = "10.4", d2 = "4", d3 = "8" }]
@@ -30,7 +30,7 @@ from .objective import TIEBREAKS
 
 __all__ = ["SearchSpec", "STRATEGIES", "parse_search", "load_search", "search_identity"]
 
-STRATEGIES = ("tpe", "cmaes", "local", "climb", "random")
+STRATEGIES = ("tpe", "cmaes", "local", "climb", "ladder", "random")
 MAX_BUDGET = 1_000_000
 _KEYS = {"strategy", "budget", "seed", "tiebreak", "startup", "seed_from", "seed_top", "step",
          "patience", "storage"}
@@ -75,7 +75,8 @@ def parse_search(study: StudySpec) -> SearchSpec:
     strategy = raw.get("strategy", "local")
     if strategy not in STRATEGIES:
         raise StudySpecError(f"search.strategy: one of {', '.join(STRATEGIES)}, got {strategy!r}")
-    tiebreak = raw.get("tiebreak", "width+gap")
+    # ladder aims at the next count: its default tie-break rewards closing the near miss
+    tiebreak = raw.get("tiebreak", "gap" if strategy == "ladder" else "width+gap")
     if tiebreak not in TIEBREAKS:
         raise StudySpecError(f"search.tiebreak: one of {', '.join(TIEBREAKS)}, got {tiebreak!r}")
     step = raw.get("step", 0.02)
