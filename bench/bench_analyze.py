@@ -24,8 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cuspcore import PAPER_ROBOT, analyze, count_cusps, cusps  # noqa: E402
 from cuspcore import msolve  # noqa: E402
-from cuspcore.cusp import own_boxes  # noqa: E402
-from cuspcore.verify import FULL_VARIABLES, full_cusp_system  # noqa: E402
+from cuspcore.analysis.cusp import own_boxes  # noqa: E402
+from cuspcore.checks.verify import FULL_VARIABLES, full_cusp_system  # noqa: E402
 
 
 def wall(fn, repeat: int) -> list[float]:
@@ -54,7 +54,7 @@ def main() -> None:
     mem_children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
 
     def baseline9():
-        for v in vs:  # the paper's system, built independently by cuspcore.verify
+        for v in vs:  # the paper's system, built independently by cuspcore.checks.verify
             own_boxes(g, msolve.real_solutions(FULL_VARIABLES, full_cusp_system(g, v)))
 
     def baseline7():

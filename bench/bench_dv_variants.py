@@ -33,7 +33,7 @@ import flint  # noqa: E402
 
 import explore  # noqa: E402
 from cuspcore import msolve  # noqa: E402
-from cuspcore.discriminant import _clusters, _rho1_interval, dv_polynomials, dv_system  # noqa: E402
+from cuspcore.analysis.discriminant import _clusters, _rho1_interval, dv_polynomials, dv_system  # noqa: E402
 from cuspcore.model import VARIABLES, lift, remainder  # noqa: E402
 
 SPEC = Path(__file__).resolve().parents[1] / "studies" / "many_cusps.toml"

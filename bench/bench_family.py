@@ -21,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from cuspcore import Geometry, analyze  # noqa: E402
-from cuspcore.events import SegmentSystem, certify_swap  # noqa: E402
+from cuspcore.family.events import SegmentSystem, certify_swap  # noqa: E402
 from cuspcore.family import (_box_points, _choose_minor, _swap_guess,  # noqa: E402
                              analysis_with_dv, family, track)
 

@@ -10,10 +10,10 @@ call:
     base / its base 10^-26 times smaller (extreme ratios at the limit);
   * ``cusps N``: the slice solve ``cusps(PAPER_ROBOT, rho1)`` with rho1 = 14.98 perturbed.
 "height" is the digits of the design written as integers over one common denominator
-(``cuspcore.exact.common_heights``), which ``cuspcore.exact.LIMIT`` bounds.  Cases beyond the
+(``cuspcore.arith.exact.common_heights``), which ``cuspcore.arith.exact.LIMIT`` bounds.  Cases beyond the
 limit are refused unless ``--beyond`` (which raises the limit for this process only).
 Prints seconds, the ratio against the paper's robot (the baseline, measured in the same run)
-and ``os.getloadavg()`` at start and end.  These figures chose ``cuspcore.exact.MAX_DIGITS``.
+and ``os.getloadavg()`` at start and end.  These figures chose ``cuspcore.arith.exact.MAX_DIGITS``.
 
     .venv/bin/python bench/bench_input_size.py [--beyond] [--timeout 300] [CASE ...]
 """
@@ -29,10 +29,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import cuspcore.exact  # noqa: E402
+import cuspcore.arith.exact  # noqa: E402
 from cuspcore import Geometry, PAPER_ROBOT, analyze, cusps  # noqa: E402
 from cuspcore.errors import CertificationError, MsolveError  # noqa: E402
-from cuspcore.exact import common_heights, digits  # noqa: E402
+from cuspcore.arith.exact import common_heights, digits  # noqa: E402
 from cuspcore.errors import GeometryError  # noqa: E402
 
 PAPER = dict(A2x="15.91", A3x="0.1", A3y="10", d1="17.04", d2="16.54", d3="20.84")
@@ -94,7 +94,7 @@ def main() -> None:
     ap.add_argument("--beyond", action="store_true", help="raise the input size limit to 10^200")
     ns = ap.parse_args()
     if ns.beyond:
-        cuspcore.exact.LIMIT = 10 ** 200
+        cuspcore.arith.exact.LIMIT = 10 ** 200
     print(f"loadavg at start: {os.getloadavg()}", flush=True)
     base, _, _ = timed(lambda: analyze(PAPER_ROBOT, workers=1, timeout=ns.timeout))
     print(f"baseline: analyze(PAPER_ROBOT, workers=1): {base:.2f} s\n", flush=True)
@@ -116,7 +116,7 @@ def main() -> None:
                       flush=True)
                 continue
             t, a, status = timed(lambda: analyze(g, workers=1, timeout=ns.timeout))
-            extra = f", max_cusps {a.max_cusps}, {len(a.boundaries)} DV points" if a else ""
+            extra = f", max_cusps {a.max_cusps}, {len(a.dv_points)} DV points" if a else ""
         print(f"{case:>16} {size:>7} {t:9.2f} {t / base:6.1f}  {status}{extra}  "
               f"(load {os.getloadavg()[0]:.1f})", flush=True)
     print(f"\nloadavg at end: {os.getloadavg()}")

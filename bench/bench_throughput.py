@@ -51,7 +51,7 @@ def _cpu() -> float:
 
 def _table(a) -> dict:
     return {"sigma": a.geometry.sigma,
-            "boundaries": [[_ratio(p.lo), _ratio(p.hi), p.solutions] for p in a.boundaries],
+            "boundaries": [[_ratio(p.lo), _ratio(p.hi), p.solutions] for p in a.dv_points],
             "counts": [iv.cusps for iv in a.intervals]}
 
 

@@ -106,19 +106,19 @@ def install() -> list[str]:
     points = [("cuspcore.msolve", None, "_integer_lines", "{phase}.write"),
               ("cuspcore.msolve", None, "_parse_real", "{phase}.parse"),
               ("cuspcore.model", "PoseEquations", "of", "polynomials (E, J, M)"),
-              ("cuspcore.discriminant", None, "dv_polynomials", "polynomials (D_k)"),
-              ("cuspcore.discriminant", None, "_dv_boxes", "dv.other", "dv"),
-              ("cuspcore.cusp", None, "slice_boxes", "slice.other", "slice"),
-              ("cuspcore.cusp", None, "slice_solutions", "slice.other", "slice"),
-              ("cuspcore.crossing", "CrossingAnalyzer", "_polys", "crossing: majorants"),
-              ("cuspcore.crossing", "CrossingAnalyzer", "change", "crossing: enclosures")]
+              ("cuspcore.analysis.discriminant", None, "dv_polynomials", "polynomials (D_k)"),
+              ("cuspcore.analysis.discriminant", None, "_dv_boxes", "dv.other", "dv"),
+              ("cuspcore.analysis.cusp", None, "slice_boxes", "slice.other", "slice"),
+              ("cuspcore.analysis.cusp", None, "slice_solutions", "slice.other", "slice"),
+              ("cuspcore.analysis.crossing", "CrossingAnalyzer", "_polys", "crossing: majorants"),
+              ("cuspcore.analysis.crossing", "CrossingAnalyzer", "change", "crossing: enclosures")]
     missing = []
     for modname, owner, attr, cat, *phase in points:
         if not _patch(modname, owner, attr, cat, *(phase or [None])):
             missing.append(f"{modname}.{owner + '.' if owner else ''}{attr}")
     # names imported by value into other modules
-    import cuspcore.counting as counting
-    import cuspcore.discriminant as discriminant
+    import cuspcore.analysis.counting as counting
+    import cuspcore.analysis.discriminant as discriminant
     from cuspcore import cusp
     for mod, name, src in ((discriminant, "dv_polynomials", discriminant),
                            (counting, "slice_boxes", cusp), (counting, "slice_solutions", cusp),

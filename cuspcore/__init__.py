@@ -8,19 +8,19 @@ certified real root isolation by msolve.  Public API::
     a.max_cusps, a.count_at("14.98"), cusps(PAPER_ROBOT, "14.98")
     a, m = analyze_both(PAPER_ROBOT)   # the robot and its mirror platform from one DV call
 """
-from .counting import (Analysis, Interval, analyze, analyze_both, analyze_orientations,
-                       count_cusps)
-from .cusp import CuspPoint, cusps
-from .discriminant import DVPoint, discriminant_variety, dv_solutions
+from .analysis.counting import (Analysis, Interval, analyze, analyze_both,
+                                analyze_orientations, count_cusps)
+from .analysis.cusp import CuspPoint, cusps
+from .analysis.discriminant import DVPoint, discriminant_variety, dv_solutions
 from .errors import (CertificationError, DegenerateGeometry, GeometryError, MsolveError,
-                     MsolveTimeout)
+                     MsolveTimeout, TimeLimit)
 from .model import PAPER_ROBOT, Geometry
-from . import ladder
+from .analysis import ladder
 
 __version__ = "0.1.0"
 
 __all__ = ["Geometry", "PAPER_ROBOT", "analyze", "analyze_both", "analyze_orientations",
            "Analysis", "Interval", "DVPoint", "cusps", "CuspPoint", "count_cusps",
            "discriminant_variety", "dv_solutions", "ladder", "GeometryError",
-           "CertificationError", "DegenerateGeometry", "MsolveError", "MsolveTimeout",
-           "__version__"]
+           "CertificationError", "DegenerateGeometry", "TimeLimit", "MsolveError",
+           "MsolveTimeout", "__version__"]

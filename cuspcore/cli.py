@@ -33,10 +33,10 @@ import threading
 from pathlib import Path
 
 from . import msolve
-from .counting import analyze, default_workers
-from .cusp import cusps, parse_rho1
+from .analysis.counting import analyze, default_workers
+from .analysis.cusp import cusps, parse_rho1
+from .arith.exact import to_str
 from .errors import CertificationError, GeometryError, MsolveError
-from .exact import to_str
 from .model import PAPER_ROBOT, Geometry
 
 ROBOTS = {"paper": PAPER_ROBOT}
@@ -174,14 +174,14 @@ def _fmt(v: float | None) -> str:
 def analysis_table(a, details=None) -> str:
     g = a.geometry
     lines = [f"Robot {g}", "",
-             f"Discriminant variety w.r.t. rho1: {len(a.boundaries)} points rho1 > 0 "
+             f"Discriminant variety w.r.t. rho1: {len(a.dv_points)} points rho1 > 0 "
              "(isolating interval width in brackets)", ""]
     lines.append(f"  {'rho1 interval':>39}  {'sample':>16}  cusps")
     for iv in a.intervals:
         span = f"]{_fmt(iv.lo_float)}, {_fmt(iv.hi_float)}["
         lines.append(f"  {span:>39}  {to_str(iv.sample):>16}  {iv.cusps:5d}")
     lines += ["", "  DV points:"]
-    for i, p in enumerate(a.boundaries, 1):
+    for i, p in enumerate(a.dv_points, 1):
         note = (f"  ({p.solutions} DV solutions with rho1 equal to 2^-512)"
                 if p.solutions > 1 else "")
         lines.append(f"  {i:3d}. {p.value:.12f}   [width {float(p.hi - p.lo):.1e}]{note}")
@@ -189,7 +189,7 @@ def analysis_table(a, details=None) -> str:
     if details:
         ps, q = details
         lines += ["", "Structural facts (elimination modulo primes " +
-                  ", ".join(map(str, ps.primes)) + "; Monte-Carlo, see cuspcore.facts):",
+                  ", ".join(map(str, ps.primes)) + "; Monte-Carlo, see cuspcore.checks.facts):",
                   f"  singular surface P_sing(rho1,rho2,rho3): total degree {ps.degree_rho} "
                   f"(degree {ps.degree_R} in R_i = rho_i^2, {ps.terms} terms)",
                   f"  cusp eliminant Q(rho1,t1): degree {q.degree_t1} in t1, {q.degree_rho1} in "
@@ -220,9 +220,9 @@ def _cmd_analyze(ns) -> int:
     a = analyze(g, workers=ns.workers, timeout=ns.timeout)
     details = None
     if ns.details:
-        from .facts import cusp_eliminant, singular_surface
-        threads = ns.workers or default_workers()
-        details = (singular_surface(g, threads=threads), cusp_eliminant(g, threads=threads))
+        from .checks.facts import cusp_eliminant, singular_surface
+        workers = ns.workers or default_workers()
+        details = (singular_surface(g, workers=workers), cusp_eliminant(g, workers=workers))
     if ns.format == "json":
         out = a.to_dict()
         if details:
@@ -244,7 +244,7 @@ def _cmd_cusps(ns) -> int:
     g = geometry_from_args(ns)
     if ns.rho1 is None:
         raise GeometryError("rho1: missing (give --rho1 VALUE)")
-    points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+    points = cusps(g, ns.rho1, workers=ns.workers or 1, timeout=ns.timeout)
     if ns.format == "json":
         out = {"rho1": ns.rho1, "cusps": [p.to_dict() for p in points]}
         if len(points) % 2:
@@ -305,7 +305,7 @@ def _cmd_family(ns) -> int:
 def _cmd_motion(ns) -> int:
     from .motion import motion
     g = geometry_from_args(ns)
-    points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+    points = cusps(g, ns.rho1, workers=ns.workers or 1, timeout=ns.timeout)
     m = motion(g, ns.rho1, ns.cusp, points=points, timeout=ns.timeout)   # CertificationError: 3
     if ns.format == "json":
         print(json.dumps(m.to_dict()))
@@ -329,7 +329,7 @@ def _cmd_motion(ns) -> int:
 def _cmd_modes(ns) -> int:
     from .motion import mode_graph
     g = geometry_from_args(ns)
-    points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+    points = cusps(g, ns.rho1, workers=ns.workers or 1, timeout=ns.timeout)
     graph = mode_graph(g, ns.rho1, at=ns.at, points=points, cusps=ns.cusp, timeout=ns.timeout)
     print(json.dumps(graph.to_dict()) if ns.format == "json" else graph.table())
     return 0
@@ -369,7 +369,7 @@ def _uncertified_kinds() -> set[str]:
 def uncertified(report) -> str | None:
     """Why the analysis of the verified geometry itself could not be certified, or None.
 
-    ``cuspcore.verify`` turns every failure into a failed check: the analysis of the geometry
+    ``cuspcore.checks.verify`` turns every failure into a failed check: the analysis of the geometry
     is the first parity check, ``parity sigma=S`` (the platform mirror's says so in its name),
     whose detail is then ``analyze failed: TYPE: message``.  A TYPE among CertificationError,
     MsolveError and their subclasses means that nothing could be checked: exit status 3."""
@@ -385,7 +385,7 @@ def uncertified(report) -> str | None:
 
 
 def _cmd_verify(ns) -> int:
-    from .verify import verify
+    from .checks.verify import verify
     report = verify(geometry_from_args(ns), workers=ns.workers or 1, timeout=ns.timeout)
     print(report.table())
     if report.ok:
@@ -409,7 +409,7 @@ def _cmd_plot(ns) -> int:
     from .display import plots
     g = geometry_from_args(ns)
     if ns.figure == "slice":
-        points = cusps(g, ns.rho1, threads=ns.workers or 1, timeout=ns.timeout)
+        points = cusps(g, ns.rho1, workers=ns.workers or 1, timeout=ns.timeout)
         fig = plots.plot_slice(g, ns.rho1, points=points).figure
     elif ns.figure == "counts":
         fig = plots.counts_figure(analyze(g, workers=ns.workers, timeout=ns.timeout))

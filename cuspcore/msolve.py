@@ -20,7 +20,7 @@ from functools import lru_cache
 from math import lcm
 
 from .errors import MsolveError, MsolveTimeout, PositiveDimensional
-from .exact import check_timeout
+from .arith.exact import check_timeout
 
 __all__ = ["Box", "msolve_path", "real_solutions", "modular_basis", "kill_running"]
 

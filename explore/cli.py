@@ -123,14 +123,14 @@ def _parser() -> argparse.ArgumentParser:
     s = sub.add_parser("summary", help="counts by status, max_cusps distribution, timings")
     s.add_argument("results")
     s.add_argument("--format", choices=["table", "json"], default="table")
-    v = sub.add_parser("verify", help="re-verify a random sample of ok rows with cuspcore.verify")
+    v = sub.add_parser("verify", help="re-verify a random sample of ok rows with cuspcore.checks.verify")
     v.add_argument("results")
     which = v.add_mutually_exclusive_group()
     which.add_argument("--sample", type=positive_int, default=20, metavar="N",
                        help="ok rows to check, drawn at random (default 20)")
     which.add_argument("--all", action="store_true",
                        help="re-establish every row: each ok row by a fresh analysis and "
-                            "cuspcore.verify, each invalid row by cuspcore refusing it again")
+                            "cuspcore.checks.verify, each invalid row by cuspcore refusing it again")
     v.add_argument("--seed", type=int_at_least(0, MAX_SEED), default=0, metavar="S",
                    help=f"seed of the sample (0 to {MAX_SEED}; default 0)")
     v.add_argument("--workers", type=workers_count, default=2, metavar="N",

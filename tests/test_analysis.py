@@ -35,7 +35,7 @@ def test_cli_top_summary_and_verify(small_study, monkeypatch, capsys):
     assert main(["top", str(report.path / "nope")]) == 2
     assert capsys.readouterr().err.startswith("explore: error:")
 
-    # a stand-in for cuspcore.verify.verify: the command reports what the verifier says
+    # a stand-in for cuspcore.checks.verify.verify: the command reports what the verifier says
     class Result:
         def __init__(self, ok):
             self.ok = ok
@@ -43,12 +43,12 @@ def test_cli_top_summary_and_verify(small_study, monkeypatch, capsys):
         def table(self):
             return "all checks passed" if self.ok else "parity check FAILED"
 
-    import cuspcore.verify
-    monkeypatch.setattr(cuspcore.verify, "verify", lambda g, **kw: Result(True))
+    import cuspcore.checks.verify
+    monkeypatch.setattr(cuspcore.checks.verify, "verify", lambda g, **kw: Result(True))
     assert main(["verify", str(report.path), "--sample", "2", "--workers", "1"]) == 0
     out = capsys.readouterr().out
     assert "verified 2 of" in out and "stored row equals a fresh analysis" in out
-    monkeypatch.setattr(cuspcore.verify, "verify", lambda g, **kw: Result(False))
+    monkeypatch.setattr(cuspcore.checks.verify, "verify", lambda g, **kw: Result(False))
     assert main(["verify", str(report.path), "--sample", "1", "--workers", "1",
                  "--no-compare"]) == 1
     assert "FAILED" in capsys.readouterr().out

@@ -6,8 +6,8 @@ import pytest
 
 from cuspcore import (PAPER_ROBOT, Analysis, DegenerateGeometry, Geometry, MsolveTimeout, analyze,
                       analyze_both, analyze_orientations, msolve)
-from cuspcore import discriminant
-from cuspcore.discriminant import SharedDV, dv_solutions, dv_system
+from cuspcore.analysis import discriminant
+from cuspcore.analysis.discriminant import SharedDV, dv_solutions, dv_system
 
 # docs/design.md section 6, Table 3: the counts of the paper's robot, interval by interval
 PAPER_COUNTS = [0, 2, 4, 2, 4, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 10, 8, 6, 8, 6, 4]
@@ -24,7 +24,7 @@ RATIONAL = Geometry(8, 0, 6, 4, 5, 3, 1)
 
 
 def _table(a: Analysis):
-    return ([(p.lo, p.hi, p.solutions) for p in a.boundaries], [iv.cusps for iv in a.intervals])
+    return ([(p.lo, p.hi, p.solutions) for p in a.dv_points], [iv.cusps for iv in a.intervals])
 
 
 def _dv_calls(monkeypatch, g):

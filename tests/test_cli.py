@@ -16,16 +16,16 @@ from pathlib import Path
 import pytest
 
 import cuspcore.cli
-import cuspcore.counting
-import cuspcore.verify
+import cuspcore.analysis.counting
+import cuspcore.checks.verify
 import explore
 import explore.cli
 from cuspcore import PAPER_ROBOT
 from cuspcore.cli import MAX_WORKERS, build_parser, plot_file, workers_count
-from cuspcore.counting import Analysis, Interval, default_workers
-from cuspcore.discriminant import DVPoint
+from cuspcore.analysis.counting import Analysis, Interval, default_workers
+from cuspcore.analysis.discriminant import DVPoint
 from cuspcore.errors import CertificationError, DegenerateGeometry, MsolveError, MsolveTimeout
-from cuspcore.verify import Check, VerifyReport
+from cuspcore.checks.verify import Check, VerifyReport
 from explore.dataset.rows import build_row, failure, ok_result
 from explore.dataset.store import ResultStore
 
@@ -221,7 +221,7 @@ def _report(*checks):
     ([("parity sigma=+1", False, "analyze failed: CertificationError: not separated")], 3),
 ])
 def test_cuspcore_verify_status(monkeypatch, capsys, checks, status):
-    monkeypatch.setattr(cuspcore.verify, "verify", lambda g, **kw: _report(*checks))
+    monkeypatch.setattr(cuspcore.checks.verify, "verify", lambda g, **kw: _report(*checks))
     assert cuspcore.cli.main(["verify", "--robot", "paper"]) == status
     err = capsys.readouterr().err
     if status == 3:
@@ -457,8 +457,8 @@ def test_default_workers_are_the_idle_cores(monkeypatch):
         raise OSError("no load average")
     monkeypatch.setattr(os, "getloadavg", unavailable)
     assert 1 <= default_workers() <= 8
-    assert "idle cores" in cuspcore.counting.default_workers.__doc__
-    assert "getloadavg" in cuspcore.counting.default_workers.__doc__
+    assert "idle cores" in cuspcore.analysis.counting.default_workers.__doc__
+    assert "getloadavg" in cuspcore.analysis.counting.default_workers.__doc__
 
 
 # -- no hints to things that do not exist -----------------------------------------------------

@@ -82,7 +82,7 @@ def test_plot_path_is_checked_before_computing(nothing_computed, tmp_path, capsy
 
 
 def test_verify_timeout_is_passed_through(monkeypatch, capsys):
-    import cuspcore.verify
+    import cuspcore.checks.verify
     from cuspcore.cli import main
     seen = {}
 
@@ -96,7 +96,7 @@ def test_verify_timeout_is_passed_through(monkeypatch, capsys):
         seen.update(kwargs, geometry=g)
         return Report()
 
-    monkeypatch.setattr(cuspcore.verify, "verify", fake_verify)
+    monkeypatch.setattr(cuspcore.checks.verify, "verify", fake_verify)
     assert main(["verify", "--robot", "paper", "--timeout", "7.5", "--workers", "2"]) == 0
     assert seen == {"geometry": PAPER_ROBOT, "workers": 2, "timeout": 7.5}
     assert main(["verify", "--robot", "paper"]) == 0 and seen["timeout"] is None

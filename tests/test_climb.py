@@ -100,11 +100,11 @@ def test_climb_closes_the_near_miss_of_the_12_cusp_design(tmp_path, counted):
     # the table is the design's ladder: an independent analysis gives the same DV points and
     # counts, and the same near miss as the search objective's
     a = analyze(Geometry(*(TWELVE[f] for f in FIELDS), sigma=1), workers=1)
-    assert [p[0] for p in points] == [b.value for b in a.boundaries]
+    assert [p[0] for p in points] == [b.value for b in a.dv_points]
     assert [p[1] for p in points] == [a.intervals[i + 1].cusps - a.intervals[i].cusps
-                                      for i in range(len(a.boundaries))]
+                                      for i in range(len(a.dv_points))]
     ivs = [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps} for iv in a.intervals]
-    v = [b.value for b in a.boundaries]
+    v = [b.value for b in a.dv_points]
     lo = v.index(min(x for x in v if x > 31.09))       # the 12-interval ]31.0905, 31.1192[
     death = max(i for i in range(lo) if points[i][1] < 0)
     assert abs(v[death] - 28.5208) < 1e-4

@@ -2,7 +2,7 @@
 import pytest
 
 from cuspcore import DegenerateGeometry, Geometry, analyze
-from cuspcore.counting import _plan
+from cuspcore.analysis.counting import _plan
 
 GEOMETRIES = [Geometry("10", "3", "8", "9", "7", "6", 1),
               Geometry("10", "3", "8", "9", "7", "6", -1),
@@ -13,7 +13,7 @@ GEOMETRIES = [Geometry("10", "3", "8", "9", "7", "6", 1),
 @pytest.mark.parametrize("g", GEOMETRIES, ids=str)
 def test_local_crossings_agree_with_solving_every_interval(g):
     auto, sample = analyze(g), analyze(g, method="sample")
-    assert auto.boundaries == sample.boundaries
+    assert auto.dv_points == sample.dv_points
     assert [iv.cusps for iv in auto.intervals] == [iv.cusps for iv in sample.intervals]
     assert all(iv.cusps % 2 == 0 for iv in auto.intervals)
     assert auto.intervals[0].counted in ("solved", "empty") and auto.intervals[-1].solved
@@ -43,7 +43,7 @@ def test_symmetric_design_with_coinciding_dv_values():
     interval (found by the hypothesis property tests)."""
     g = Geometry("5", "0", "5", "5", "5", "5", 1)
     auto, sample = analyze(g), analyze(g, method="sample")
-    assert any(p.solutions == 2 for p in auto.boundaries)
+    assert any(p.solutions == 2 for p in auto.dv_points)
     assert [iv.cusps for iv in auto.intervals] == [iv.cusps for iv in sample.intervals]
     assert all(iv.cusps % 2 == 0 for iv in auto.intervals)
 
@@ -51,7 +51,7 @@ def test_symmetric_design_with_coinciding_dv_values():
 def test_a_wrong_crossing_is_caught_by_the_solved_counts(monkeypatch):
     """Safety net: if a local decision were wrong, the solved last interval disagrees and every
     interval is solved instead (with a warning), so the table stays right."""
-    from cuspcore import crossing
+    from cuspcore.analysis import crossing
     g = GEOMETRIES[0]
     expected = [iv.cusps for iv in analyze(g, method="sample").intervals]
     monkeypatch.setattr(crossing.CrossingAnalyzer, "change", lambda self, box: 2)
@@ -74,7 +74,8 @@ def test_first_interval_is_empty_when_the_cusp_curve_misses_rho1_zero():
 
 def test_first_interval_is_solved_when_the_curve_may_reach_rho1_zero(monkeypatch):
     from dataclasses import replace
-    from cuspcore import PAPER_ROBOT, discriminant
+    from cuspcore import PAPER_ROBOT
+    from cuspcore.analysis import discriminant
     real = discriminant.SharedDV.solutions
     monkeypatch.setattr(discriminant.SharedDV, "solutions",
                         lambda self, sigma: replace(real(self, sigma), origin=1))

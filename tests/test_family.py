@@ -11,11 +11,12 @@ import flint
 import pytest
 
 from cuspcore import PAPER_ROBOT, Geometry, analyze
-from cuspcore.discriminant import dv_polynomials
-from cuspcore.events import (SegmentSystem, _FoldSystem, _krawczyk, _refine, _SwapSystem,
-                             certify_fold, certify_swap)
-from cuspcore.exact import simplest_between
-from cuspcore.family import analysis_with_dv, family, sensitivities
+from cuspcore.analysis.discriminant import dv_polynomials
+from cuspcore.family.events import (_FoldSystem, _krawczyk, _refine, _SwapSystem, certify_fold,
+                                    certify_swap)
+from cuspcore.family.system import SegmentSystem
+from cuspcore.arith.exact import simplest_between
+from cuspcore.family import family, sensitivities
 
 TWELVE = Geometry("24.5", "17.4", "21.7", "10.4", "4", "8", 1)
 FOURTEEN = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", 1)
@@ -62,8 +63,8 @@ def test_segment_polynomials_are_those_of_the_design(t):
 
 @pytest.fixture(scope="module")
 def paper():
-    a, dv = analysis_with_dv(PAPER_ROBOT)
-    return a, dv, sensitivities(PAPER_ROBOT, a, dv)
+    a = analyze(PAPER_ROBOT, workers=1, keep_dv=True)
+    return a, a.dv, sensitivities(PAPER_ROBOT, a)
 
 
 # A2x in the default run (~15 s), d3 and d2 with the slow ones (~15 s each)
@@ -74,15 +75,15 @@ def test_sensitivities_agree_with_finite_differences_of_exact_analyses(paper, p)
     against central differences of exact analyses at p +- h, h = 1e-6 p (exact rationals):
     relative agreement 1e-4 (measured: ~1e-11)."""
     a, _, S = paper
-    assert len(S) == len(a.boundaries) == 22
+    assert len(S) == len(a.dv_points) == 22
     assert all(s.minor is not None for s in S)
     v = getattr(PAPER_ROBOT, p)
     h = v / 10 ** 6
     up = analyze(replace(PAPER_ROBOT, **{p: v + h}), workers=1)
     down = analyze(replace(PAPER_ROBOT, **{p: v - h}), workers=1)
-    assert len(up.boundaries) == len(down.boundaries) == 22
+    assert len(up.dv_points) == len(down.dv_points) == 22
     for s in S:
-        hi, lo = up.boundaries[s.index], down.boundaries[s.index]
+        hi, lo = up.dv_points[s.index], down.dv_points[s.index]
         fd = float(((hi.lo + hi.hi) - (lo.lo + lo.hi)) / (4 * h))
         assert abs(s.gradient[p] - fd) <= 1e-4 * abs(fd), (p, s.index, s.gradient[p], fd)
 

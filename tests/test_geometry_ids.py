@@ -24,6 +24,9 @@ FIRST_IDS = {
                         "807cdd1b3d1e93e3", "eb76d5e60a3c0e4e", "6e4dce53a243e3d0"],
 }
 SEED_IDS = [("4097c28457dd523d", "676709de65194421"), ("72b5dbf00fa5cb53", "17671969eba83b81")]
+# the hunt's seeds: the two 14-cusp designs, then the two 12-cusp designs of SEED_IDS again
+HUNT_SEED_IDS = [("76aff3f2f238da9d", "f6aa9f542066ec86"), ("4f461eff342d7447", "d3d2a12100a05449"),
+                 *SEED_IDS]
 
 
 MAP_IDS = {"map_paper.toml": ["91b15b62f3a62508", "105f4879fa8004ee", "598648af9f032d19"],
@@ -33,7 +36,8 @@ MAP_IDS = {"map_paper.toml": ["91b15b62f3a62508", "105f4879fa8004ee", "598648af9
 def test_every_study_file_is_pinned():
     tables = {p.name: set(load_spec(p).tables) for p in STUDIES.glob("*.toml")}
     assert {n for n, t in tables.items() if not t} == set(FIRST_IDS)
-    assert {n for n, t in tables.items() if "search" in t} == {"search_many_cusps.toml"}
+    assert {n for n, t in tables.items() if "search" in t} == {"search_many_cusps.toml",
+                                                                "hunt16.toml"}
     assert {n for n, t in tables.items() if "map" in t} == set(MAP_IDS)
 
 
@@ -54,9 +58,11 @@ def test_first_design_ids_of_the_study_files(name):
     assert got == FIRST_IDS[name]
 
 
-def test_seed_ids_of_the_search_file():
-    search = load_search(STUDIES / "search_many_cusps.toml")
-    assert [(geometry_id(s, 1), geometry_id(s, -1)) for s in search.seeds] == SEED_IDS
+@pytest.mark.parametrize("name, ids", [("search_many_cusps.toml", SEED_IDS),
+                                       ("hunt16.toml", HUNT_SEED_IDS)])
+def test_seed_ids_of_the_search_files(name, ids):
+    search = load_search(STUDIES / name)
+    assert [(geometry_id(s, 1), geometry_id(s, -1)) for s in search.seeds] == ids
 
 
 def test_long_decimals_keep_their_decimal_text():

@@ -1,6 +1,6 @@
 """Bad input and the input size limit: one line naming the field and the reason, exit status 2,
 before anything is computed (ValueError in the API); the size limit of the certified pipeline is
-one rule (cuspcore.exact) for geometries, rho1 and scaled designs, exact to the last digit."""
+one rule (cuspcore.arith.exact) for geometries, rho1 and scaled designs, exact to the last digit."""
 import time
 from decimal import Decimal
 from fractions import Fraction
@@ -8,7 +8,7 @@ from fractions import Fraction
 import pytest
 
 from cuspcore import Geometry, GeometryError, PAPER_ROBOT, cusps
-from cuspcore.exact import LIMIT, check_common_size, common_heights, parse_rational, to_str
+from cuspcore.arith.exact import LIMIT, check_common_size, common_heights, parse_rational, to_str
 
 GOOD = dict(A2x="15.91", A3x="0", A3y="10", d1="17.04", d2="16.54", d3="20.84")
 GEOMETRY_ARGS = [f"--{k}={v}" for k, v in GOOD.items()]
@@ -136,7 +136,7 @@ def test_common_denominator_limit():
 def test_msolve_input_stays_far_below_the_int_limit():
     """At the limit msolve's input keeps integers far below Python's 4300-digit str() limit
     (writing it would raise otherwise): about 12 x the inputs' digits."""
-    from cuspcore.discriminant import dv_polynomials
+    from cuspcore.analysis.discriminant import dv_polynomials
     from cuspcore.model import VARIABLES
     from cuspcore.msolve import _integer_lines
     g = Geometry(A2x="15." + "9" * 28, A3x="0.1" + "3" * 27, A3y="10." + "7" * 28,

@@ -2,7 +2,7 @@
 docs/design.md section 10).
 
 The independent reference: along the certified path, sampled densely, the direct kinematics is
-solved with the degree-6 polynomial of ``cuspcore.verify`` (t = tan(a/2), Cramer's rule for
+solved with the degree-6 polynomial of ``cuspcore.checks.verify`` (t = tan(a/2), Cramer's rule for
 x, y: a route that shares nothing with the Krawczyk boxes), the solution nearest the previous
 one is followed, and it must end at the certified end mode, with det J keeping its sign.
 """
@@ -16,9 +16,12 @@ import pytest
 from cuspcore import PAPER_ROBOT, CertificationError, GeometryError, cusps
 from cuspcore import motion as motion_module
 from cuspcore.model import POSE, gradient
-from cuspcore.motion import assembly_modes, motion, pose_system, track
-from cuspcore.exact import to_str
-from cuspcore.verify import dk_polynomial
+from cuspcore.model import Coefficients, leg_jacobian, legs
+from cuspcore.motion import assembly_modes, follow_path, motion
+from cuspcore.motion import loops as motion_loops
+from cuspcore.motion import results as motion_results
+from cuspcore.arith.exact import to_str
+from cuspcore.checks.verify import dk_polynomial
 
 RHO1 = "14.98"
 
@@ -79,9 +82,8 @@ class _Sextic:
 
 
 def _detJ(g, X):
-    k = motion_module._consts(g, float)
-    b = g.sigma * math.sqrt(float(g.beta))
-    return float(np.linalg.det(np.array(pose_system(X, b, k)[1], dtype=float)))
+    return float(np.linalg.det(np.array(leg_jacobian(X, Coefficients.of(g, float)),
+                                        dtype=float)))
 
 
 def independent_end(g, rho1, m, per_edge=250):
@@ -128,9 +130,9 @@ def test_six_cusps_each_give_a_certified_mode_change(paper_motions):
         assert all((p.detJ[0] > 0) == (m.detJ_sign > 0) and p.detJ[0] * p.detJ[1] > 0
                    for p in m.pieces)
         # the end box is disjoint from the start box, both inside the first / last piece's box
-        assert motion_module._disjoint(m.start.box, m.end.box)
-        assert motion_module._inside(m.start.box, m.pieces[0].box)
-        assert motion_module._inside(m.end.box, m.pieces[-1].box)
+        assert motion_results.boxes_disjoint(m.start.box, m.end.box)
+        assert motion_results.box_inside(m.start.box, m.pieces[0].box)
+        assert motion_results.box_inside(m.end.box, m.pieces[-1].box)
 
 
 def test_the_sextic_along_the_path_finds_the_same_end_mode(paper_motions):
@@ -199,11 +201,11 @@ def test_a_loop_not_around_a_cusp_returns_to_its_mode(paper_motions):
     centre = (c.rho2 + 3 * m.radius * ux / n, c.rho3 + 3 * m.radius * uy / n)
     path = _circle(centre, m.radius)
     counts = motion_module.real_mode_count(PAPER_ROBOT, RHO1,
-                                           motion_module._sample_path(path, 60))
+                                           motion_loops._sample_path(path, 60))
     assert len(set(counts)) == 1          # the loop meets no singular curve (floats)
     modes = assembly_modes(PAPER_ROBOT, RHO1, *path[0])
     for md in modes:
-        t = track(PAPER_ROBOT, RHO1, path, md.index, modes=modes)
+        t = follow_path(PAPER_ROBOT, RHO1, path, md.index, modes=modes)
         assert t.certified and not t.mode_changed and t.end_mode == t.start_mode == md.index
         end, signs, _ = independent_end(PAPER_ROBOT, RHO1, t, per_edge=100)
         assert len(signs) == 1 and np.abs(end - np.array(list(md.tight.pose.values()))).max() < 1e-6
@@ -220,23 +222,24 @@ def test_a_path_through_the_singular_curve_is_refused(paper_motions):
     middle = [md for md in local if [x.detJ_sign for x in local].count(md.detJ_sign) == 1]
     assert len(middle) == 1
     with pytest.raises(CertificationError, match=r"piece \d+ \(edge 1, .*cannot be certified"):
-        track(PAPER_ROBOT, RHO1, m.path, middle[0].index, modes=m.modes)
+        follow_path(PAPER_ROBOT, RHO1, m.path, middle[0].index, modes=m.modes)
     # the other outer mode, in the same direction, also meets a fold
     other = [md for md in local if md is not middle[0] and md.index != m.start_mode]
     with pytest.raises(CertificationError, match="cannot be certified"):
-        track(PAPER_ROBOT, RHO1, m.path, other[0].index, modes=m.modes)
+        follow_path(PAPER_ROBOT, RHO1, m.path, other[0].index, modes=m.modes)
 
 
 def test_the_written_out_equations_are_the_models(paper_cusps):
-    """pose_system (used in the Krawczyk tests) equals PoseEquations.E and its gradient,
-    exactly, at rational points."""
+    """The equations written once (``model.legs``, ``leg_jacobian``) evaluated on rationals, as
+    the motions evaluate them on balls, equal the exact polynomials PoseEquations.E and their
+    gradients at rational points."""
     g = PAPER_ROBOT
     eq = g.equations
-    k = motion_module._consts(g, Fraction)
     points = (([Fraction(3, 7), Fraction(-11, 5), Fraction(1, 3), Fraction(5, 4)], Fraction(9, 2)),
               ([Fraction(-2), Fraction(17, 3), Fraction(-3, 5), Fraction(2, 9)], Fraction(-7, 3)))
     for X, b in points:
-        F, J = pose_system(X, b, k)
+        k = Coefficients.of(g, Fraction, b)
+        F, J = legs(X, k), leg_jacobian(X, k)
         vals = [flint.fmpq(q.numerator, q.denominator) for q in (*X, b)]
         for i in range(4):
             assert Fraction(str(eq.E[i](*vals))) == F[i]
@@ -250,7 +253,7 @@ def test_bad_input_is_refused(paper_cusps):
     with pytest.raises(GeometryError, match="cusp"):
         motion(PAPER_ROBOT, RHO1, 0, points=paper_cusps)
     with pytest.raises(GeometryError, match="path"):
-        track(PAPER_ROBOT, RHO1, [("1", "2"), ("1", "3")], 1)
+        follow_path(PAPER_ROBOT, RHO1, [("1", "2"), ("1", "3")], 1)
 
 
 @pytest.fixture(scope="module")

@@ -34,10 +34,10 @@ def truncate3(v: float) -> float:
 
 
 def test_table3_dv_points(paper):
-    assert len(paper.boundaries) == 22
-    assert [truncate3(p.value) for p in paper.boundaries] == TABLE3_DV
+    assert len(paper.dv_points) == 22
+    assert [truncate3(p.value) for p in paper.dv_points] == TABLE3_DV
     # certified: exact isolating intervals, pairwise disjoint, sorted
-    for a, b in zip(paper.boundaries, paper.boundaries[1:]):
+    for a, b in zip(paper.dv_points, paper.dv_points[1:]):
         assert a.lo <= a.hi < b.lo <= b.hi
 
 
@@ -47,9 +47,9 @@ def test_table3_counts(paper):
 
 def test_closest_pair_is_resolved(paper):
     """The * pair near 14.579 is ~9e-9 apart and the 8-cusp interval between them is real."""
-    gaps = [(b.lo - a.hi, i) for i, (a, b) in enumerate(zip(paper.boundaries, paper.boundaries[1:]))]
+    gaps = [(b.lo - a.hi, i) for i, (a, b) in enumerate(zip(paper.dv_points, paper.dv_points[1:]))]
     gap, i = min(gaps)
-    assert truncate3(paper.boundaries[i].value) == 14.579
+    assert truncate3(paper.dv_points[i].value) == 14.579
     assert Fraction(0) < gap < Fraction(1, 10 ** 7)
     assert paper.intervals[i + 1].cusps == 8
     assert paper.intervals[i + 1].contains(paper.intervals[i + 1].sample)
@@ -87,10 +87,10 @@ def test_table2_cusps_at_14_98():
 
 
 def test_structural_facts():
-    from cuspcore.facts import cusp_eliminant, singular_surface
-    ps = singular_surface(PAPER_ROBOT, threads=2)
+    from cuspcore.checks.facts import cusp_eliminant, singular_surface
+    ps = singular_surface(PAPER_ROBOT, workers=2)
     assert ps.degree_rho == 24
-    q = cusp_eliminant(PAPER_ROBOT, threads=2)
+    q = cusp_eliminant(PAPER_ROBOT, workers=2)
     assert q.degree_t1 == 24 and q.irreducible
 
 

@@ -1,4 +1,4 @@
-"""cuspcore.proof (Krawczyk certificates, no msolve in the proof) and explore records."""
+"""cuspcore.checks.proof (Krawczyk certificates, no msolve in the proof) and explore records."""
 from dataclasses import replace
 from fractions import Fraction
 
@@ -6,7 +6,7 @@ import pytest
 
 import explore
 from cuspcore import PAPER_ROBOT, CertificationError, Geometry, cusps
-from cuspcore.proof import prove_cusps
+from cuspcore.checks.proof import prove_cusps
 from explore.reports.records import find_records
 
 # docs/design.md sections 6 and 8
@@ -32,7 +32,7 @@ def test_the_fourteen_cusp_record_holds_by_two_independent_routes():
     """The record found by `explore search` (2026-12-13): 14 cusps on ]3.5333, 3.7080[.  At
     rho1 = 11/3 both routes that do not use the pipeline's DV find them: Krawczyk boxes
     (interval arithmetic only) and a direct certified solve of the full 9-equation system."""
-    from cuspcore.verify import direct_count
+    from cuspcore.checks.verify import direct_count
     g = Geometry("9.414", "14.77", "15.182", "10.478", "10.133", "18.829", sigma=-1)
     assert prove_cusps(g, "11/3").count == 14
     assert direct_count(g, Fraction(11, 3)) == 14

@@ -22,8 +22,8 @@ from hypothesis import event, given, note, settings, strategies as st
 from strategies import MARGIN, MIN_ALTITUDE, geometries, min_altitude_squared, similar_to_base
 
 from cuspcore import DegenerateGeometry, Geometry, analyze, cusps
-from cuspcore.counting import default_workers
-from cuspcore.verify import (direct_count, direct_solutions, dk_multiplicity, large_rho1,
+from cuspcore.analysis.counting import default_workers
+from cuspcore.checks.verify import (direct_count, direct_solutions, dk_multiplicity, large_rho1,
                              random_samples, same_dv)
 
 SCALES = (Fraction(2), Fraction(3, 2), Fraction(1, 2), Fraction(7, 5))
@@ -68,7 +68,7 @@ def test_invariants(g, k, seed):
                 f"directly similar to its base: {res}")
             return
     a, pm, fm, sc = (results[key] for key in robots)
-    event(f"{len(a.boundaries) // 5 * 5}+ DV points")
+    event(f"{len(a.dv_points) // 5 * 5}+ DV points")
 
     # parity, both platform orientations (they are different robots)
     for key in ("robot", "platform mirror"):

@@ -9,7 +9,7 @@ from fractions import Fraction
 import pytest
 
 from cuspcore import DegenerateGeometry, Geometry, analyze, cusps
-from cuspcore.verify import direct_count, dk_multiplicity, verify
+from cuspcore.checks.verify import direct_count, dk_multiplicity, verify
 
 # Found by test_properties.test_invariants (the strategy's first, minimal example) and checked
 # by hand: |A1A2| = |A1A3| and d1 = d3, so the reflection in the bisector of the base angle at

@@ -77,8 +77,8 @@ def test_rows_equal_cuspcore_analyze(small_study):
             assert row.status == "error" and row.error.startswith(type(exc).__name__)
             continue
         assert row.status == "ok", row.error
-        assert row.max_cusps == a.max_cusps and row.n_boundaries == len(a.boundaries)
-        assert list(row.boundaries) == [p.value for p in a.boundaries]
+        assert row.max_cusps == a.max_cusps and row.n_boundaries == len(a.dv_points)
+        assert list(row.boundaries) == [p.value for p in a.dv_points]
         assert [dict(iv) for iv in row.intervals] == \
             [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps} for iv in a.intervals]
 

@@ -11,10 +11,10 @@ import pytest
 import explore
 import explore.cli
 from cuspcore import PAPER_ROBOT
-from cuspcore.counting import Analysis, Interval
-from cuspcore.discriminant import DVPoint
+from cuspcore.analysis.counting import Analysis, Interval
+from cuspcore.analysis.discriminant import DVPoint
 from cuspcore.display.plots import _zoom_plan
-from cuspcore.exact import parse_rational
+from cuspcore.arith.exact import parse_rational
 from explore.dataset.rows import build_row, ok_result, row_digest, row_problem
 from explore.dataset.store import ResultStore, part_files, read_table
 from explore.study.design import Candidate, geometry_id
@@ -93,7 +93,7 @@ def test_records_without_ok_rows_is_bad_input(tmp_path, capsys):
 
 
 def test_verify_all_re_establishes_every_row(tmp_path, capsys, monkeypatch):
-    import cuspcore.verify
+    import cuspcore.checks.verify
     import explore.reports.reverify as reverify
 
     class Passed:
@@ -114,7 +114,7 @@ def test_verify_all_re_establishes_every_row(tmp_path, capsys, monkeypatch):
                       lying_values)
     with ResultStore(tmp_path / "d") as store:
         store.write([ok, invalid, lying])
-    monkeypatch.setattr(cuspcore.verify, "verify", lambda g, **kw: Passed())
+    monkeypatch.setattr(cuspcore.checks.verify, "verify", lambda g, **kw: Passed())
     monkeypatch.setattr(reverify, "analyze", lambda g, **kw: TWO_POINTS)
     assert explore.cli.main(["verify", str(tmp_path / "d"), "--all", "--workers", "1"]) == 1
     out = capsys.readouterr().out

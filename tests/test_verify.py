@@ -1,4 +1,4 @@
-"""cuspcore.verify: the paper's robot and other geometries pass, and every check can fail.
+"""cuspcore.checks.verify: the paper's robot and other geometries pass, and every check can fail.
 
 The negative controls matter as much as the passes: a check that cannot fail proves nothing."""
 from dataclasses import replace
@@ -8,8 +8,8 @@ import flint
 import pytest
 
 from cuspcore import PAPER_ROBOT, CuspPoint, Geometry, analyze, cusps
-from cuspcore.exact import sqrt_interval
-from cuspcore.verify import (Check, VerifyReport, direct_count, dk_multiplicity, dk_polynomial,
+from cuspcore.arith.exact import sqrt_interval
+from cuspcore.checks.verify import (Check, VerifyReport, direct_count, dk_multiplicity, dk_polynomial,
                              full_cusp_system, rational_b3y, same_dv, verify)
 
 # Three geometries from a design study's ranges (not hand-tuned), each in both orientations.
@@ -77,10 +77,10 @@ def test_tampered_analysis_is_caught(paper_analysis):
 def test_same_dv_detects_a_moved_point_and_a_changed_count(paper_analysis):
     a = paper_analysis
     assert same_dv(a, a)[0]
-    p = a.boundaries[5]
-    moved = replace(a, boundaries=a.boundaries[:5] + (replace(p, lo=p.lo + Fraction(1, 10 ** 6),
+    p = a.dv_points[5]
+    moved = replace(a, dv_points=a.dv_points[:5] + (replace(p, lo=p.lo + Fraction(1, 10 ** 6),
                                                               hi=p.hi + Fraction(1, 10 ** 6)),)
-                    + a.boundaries[6:])
+                    + a.dv_points[6:])
     assert not same_dv(a, moved)[0]
     changed = replace(a, intervals=a.intervals[:-1] + (replace(a.intervals[-1], cusps=6),))
     assert not same_dv(a, changed)[0]

@@ -20,55 +20,24 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import Geometry
+from ..arith.floats import FloatPolynomials
+from ..model import Coefficients, Geometry, legs
 
-__all__ = ["FloatPolynomials", "SliceCurve", "singular_curve", "CuspCurve", "trace_cusp_curve",
+__all__ = ["float_polynomials", "SliceCurve", "singular_curve", "CuspCurve", "trace_cusp_curve",
            "joint_coordinates"]
 
 
-class FloatPolynomials:
-    """Polynomials of Q[x, y, c, s, b] with b = b3y substituted, evaluated in floats (numpy).
-
-    Display only: b3y is rounded to a double, which moves the curves by ~1e-15 relative."""
-
-    def __init__(self, g: Geometry, polys):
-        b = g.sigma * math.sqrt(float(g.beta))
-        monomials: dict[tuple, int] = {}
-        rows = []
-        for p in polys:
-            row = {}
-            for exps, coeff in p.to_dict().items():
-                key = tuple(int(e) for e in exps[:4])
-                col = monomials.setdefault(key, len(monomials))
-                row[col] = row.get(col, 0.0) + float(coeff) * b ** int(exps[4])
-            rows.append(row)
-        self.exponents = np.array(list(monomials), dtype=np.int64).reshape(-1, 4)
-        self.coefficients = np.zeros((len(polys), len(monomials)))
-        for i, row in enumerate(rows):
-            for j, v in row.items():
-                self.coefficients[i, j] = v
-        self._degree = int(self.exponents.max(initial=0))
-
-    def __call__(self, X) -> np.ndarray:
-        """Values at the points X (shape (..., 4)): shape (..., number of polynomials)."""
-        X = np.asarray(X, dtype=float)
-        powers = X[..., None] ** np.arange(self._degree + 1)          # (..., 4, degree+1)
-        mono = np.ones(X.shape[:-1] + (len(self.exponents),))
-        for v in range(4):
-            mono = mono * powers[..., v, :][..., self.exponents[:, v]]
-        return mono @ self.coefficients.T
+def float_polynomials(g: Geometry, polys) -> FloatPolynomials:
+    """Polynomials of Q[x, y, c, s, b] with b = b3y substituted, evaluated in floats: display
+    only (b3y is rounded to a double, which moves the curves by ~1e-15 relative)."""
+    return FloatPolynomials(polys, fixed={"b": g.sigma * math.sqrt(float(g.beta))})
 
 
 def joint_coordinates(g: Geometry, X) -> np.ndarray:
     """(rho1, rho2, rho3) of the poses X = (x, y, c, s) (shape (..., 4)), in floats."""
     X = np.asarray(X, dtype=float)
-    x, y, c, s = np.moveaxis(X, -1, 0)
-    d1, b3x, A2x, A3x, A3y = (float(v) for v in (g.d1, g.b3x, g.A2x, g.A3x, g.A3y))
-    b = g.sigma * math.sqrt(float(g.beta))
-    rho1 = np.hypot(x, y)
-    rho2 = np.hypot(x + d1 * c - A2x, y + d1 * s)
-    rho3 = np.hypot(x + b3x * c - b * s - A3x, y + b3x * s + b * c - A3y)
-    return np.stack([rho1, rho2, rho3], axis=-1)
+    E = legs(tuple(np.moveaxis(X, -1, 0)), Coefficients.of(g, float))
+    return np.sqrt(np.stack(E[:3], axis=-1))
 
 
 # -- the singular curve of one slice -----------------------------------------------------------
@@ -88,7 +57,7 @@ class _SliceJ:
     def __init__(self, g: Geometry, V: float):
         eq = g.equations
         self.V = V
-        self.polys = FloatPolynomials(g, [eq.J, *(eq.J.derivative(v) for v in "xycs")])
+        self.polys = float_polynomials(g, [eq.J, *(eq.J.derivative(v) for v in "xycs")]).evaluate
 
     def pose(self, theta, alpha):
         return np.stack([self.V * np.cos(theta), self.V * np.sin(theta),
@@ -200,7 +169,7 @@ class _CuspSystem:
         eq = g.equations
         polys = [eq.E[3], eq.J, *eq.M]
         self.L = float(max(g.A2x, abs(g.A3x), abs(g.A3y), g.d1, g.d2, g.d3))
-        self.f = FloatPolynomials(g, polys + [p.derivative(v) for p in polys for v in "xycs"])
+        self.f = float_polynomials(g, polys + [p.derivative(v) for p in polys for v in "xycs"]).evaluate
         self.n = len(polys)
         # row scales: every equation is divided by its typical size in scaled coordinates
         probe = np.random.default_rng(0).normal(size=(64, 4))

@@ -5,7 +5,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ..family import Family, _kinds
+from ..family import Family
 
 __all__ = ["plot_family"]
 
@@ -101,7 +101,7 @@ def _max_regions(fam: Family) -> list:
 def _draw(fam: Family, ax, regions, *, full: bool):
     """The lines, the shaded ``regions`` (``_max_regions``), events and counts on ``ax``."""
     tr = fam.tracking
-    kinds = _kinds(fam.analyses[Fraction(0)])
+    kinds = fam.analyses[Fraction(0)].steps
     order = np.argsort([p.rho[0] for p in tr.points])
     rank = {int(p): r for r, p in enumerate(order)}
     for p in tr.points:

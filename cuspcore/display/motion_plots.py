@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exact import to_str
+from ..arith.exact import to_str
 
 __all__ = ["plot_motion_slice", "plot_workspace", "animate_motion", "platform_points"]
 

@@ -18,10 +18,10 @@ from decimal import ROUND_DOWN, Decimal
 
 import numpy as np
 
-from ..cusp import cusps as certified_cusps
-from ..cusp import parse_rho1
-from .. import ladder
-from ..exact import to_str
+from ..analysis import ladder
+from ..analysis.cusp import cusps as certified_cusps
+from ..analysis.cusp import parse_rho1
+from ..arith.exact import to_str
 
 __all__ = ["plot_slice", "plot_counts", "counts_figure", "plot_curve", "bound_labels"]
 
@@ -385,11 +385,11 @@ def plot_curve(g_or_analysis, ax=None, *, rho1_max: float | None = None, workers
     are marked where they lie on the curve (midpoints of their certified isolating boxes: gid
     ``dv-points``).  The title says whether the traced curve crosses every sample slice in
     exactly its certified number of cusps.  ``ax`` must be a 3-D Axes.  Returns the Axes."""
-    from ..counting import samples
+    from ..analysis.counting import samples
     from .curves import joint_coordinates, trace_cusp_curve
-    from ..discriminant import dv_solutions
+    from ..analysis.discriminant import dv_solutions
     g = getattr(g_or_analysis, "geometry", g_or_analysis)
-    dv = dv_solutions(g, threads=workers, timeout=timeout)
+    dv = dv_solutions(g, workers=workers, timeout=timeout)
     if hasattr(g_or_analysis, "intervals"):
         vs = [iv.sample for iv in g_or_analysis.intervals]
     else:

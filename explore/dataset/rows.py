@@ -21,7 +21,7 @@ from fractions import Fraction
 
 import pyarrow as pa
 
-from cuspcore.exact import to_ratio
+from cuspcore.arith.exact import to_ratio
 
 from ..study.design import Candidate
 from ..study.spec import FIELDS
@@ -87,10 +87,10 @@ def ok_result(analysis) -> dict:
     """Result columns of a successful ``cuspcore.Analysis``."""
     return {"status": "ok", "error": None,
             "max_cusps": analysis.max_cusps,
-            "n_boundaries": len(analysis.boundaries),
-            "boundaries": [p.value for p in analysis.boundaries],
+            "n_boundaries": len(analysis.dv_points),
+            "boundaries": [p.value for p in analysis.dv_points],
             "boundaries_exact": [{"lo": to_ratio(p.lo), "hi": to_ratio(p.hi)}
-                                 for p in analysis.boundaries],
+                                 for p in analysis.dv_points],
             "intervals": [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps}
                           for iv in analysis.intervals]}
 

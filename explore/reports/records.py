@@ -6,10 +6,10 @@ share the stored row:
 
 1. a fresh certified ``cuspcore.analyze`` (its max_cusps must be the row's);
 2. at the shortest rational rho1 inside the widest max-count interval, a proof by interval
-   arithmetic alone (``cuspcore.proof``, Krawczyk) of that many distinct cusps;
+   arithmetic alone (``cuspcore.checks.proof``, Krawczyk) of that many distinct cusps;
 3. a direct certified solve of the paper's full 9-equation cusp system at that rho1
-   (``cuspcore.verify.direct_count``), which must find the same number;
-4. ``cuspcore.verify`` (parity, mirror, scaling, random direct solves, multiplicity 3), unless
+   (``cuspcore.checks.verify.direct_count``), which must find the same number;
+4. ``cuspcore.checks.verify`` (parity, mirror, scaling, random direct solves, multiplicity 3), unless
    turned off.
 
 A record is ``ok`` only if every check agrees; it is reported either way, with the reasons.
@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from cuspcore import CertificationError, Geometry, GeometryError, analyze, ladder
-from cuspcore.exact import to_str
-from cuspcore.proof import prove_cusps
-from cuspcore.verify import direct_count, verify
+from cuspcore.arith.exact import to_str
+from cuspcore.checks.proof import prove_cusps
+from cuspcore.checks.verify import direct_count, verify
 
 from ..dataset.frames import ranked
 from ..study.spec import FIELDS

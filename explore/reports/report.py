@@ -26,7 +26,7 @@ import pandas as pd
 
 import cuspcore
 from cuspcore import Geometry, ladder
-from cuspcore.exact import to_str
+from cuspcore.arith.exact import to_str
 from cuspcore.display.plots import counts_figure, plot_slice
 
 from ..dataset.frames import load, summary, top
@@ -283,7 +283,7 @@ def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout)
         except Exception as exc:  # noqa: BLE001
             slice_html = f'<p class="warn">slice failed: {_esc(exc)}</p>'
         out.append(f'<p class="note">Re-analysed now with cuspcore.analyze (certified): '
-                   f"{len(a.boundaries)} DV points, at most {a.max_cusps} cusps; widest "
+                   f"{len(a.dv_points)} DV points, at most {a.max_cusps} cusps; widest "
                    f"max-count interval ]{iv.lo_float:.9g}, {hi}[ ({width}).</p>")
         out.append(_figure(fig_counts, "the count ladder (the paper's Table 3, for this design): "
                            "true scale above, every interval at the same width below"))

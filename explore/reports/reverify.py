@@ -1,4 +1,4 @@
-"""Re-verification of stored ok rows (``explore verify``): ``cuspcore.verify.verify`` on each
+"""Re-verification of stored ok rows (``explore verify``): ``cuspcore.checks.verify.verify`` on each
 geometry, plus a check that the stored row equals a fresh ``cuspcore.analyze`` (counts exactly,
 DV points to 1e-9).
 """
@@ -8,7 +8,7 @@ import json
 import math
 from fractions import Fraction
 
-import cuspcore.verify
+import cuspcore.checks.verify
 from cuspcore import Geometry, GeometryError, analyze, ladder
 
 from ..study.spec import FIELDS
@@ -69,7 +69,7 @@ def _check(row: dict, compare: bool) -> tuple[str, bool, str]:
         notes = ("\nstored row differs from a fresh analysis:\n  " + "\n  ".join(diffs) if diffs
                  else "\nstored row equals a fresh analysis")
     try:
-        result = cuspcore.verify.verify(g, workers=1, analysis=analysis)
+        result = cuspcore.checks.verify.verify(g, workers=1, analysis=analysis)
         good, text = bool(result.ok), str(result.table())
     except Exception as exc:        # noqa: BLE001 - a verifier that fails is a failed check
         good, text = False, f"verify raised {type(exc).__name__}: {exc}"

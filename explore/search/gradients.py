@@ -18,8 +18,8 @@ import math
 from optuna.samplers import BaseSampler
 from optuna.trial import TrialState
 
-from cuspcore import Geometry
-from cuspcore.family import analysis_with_dv, sensitivities
+from cuspcore import Geometry, analyze
+from cuspcore.family import sensitivities
 from .local import LocalSampler
 from .objective import FAILED_VALUE, tiebreak as tiebreak_of
 from .space import SearchSpace
@@ -45,28 +45,28 @@ def gradient_table(values: dict, sigmas, *, value: float | None = None,
     for sigma in sigmas:
         try:
             g = Geometry(*(exact_str(values[f]) for f in FIELDS), sigma=sigma)
-            a, dv = analysis_with_dv(g, timeout=timeout)
+            a = analyze(g, workers=1, timeout=timeout, keep_dv=True)
         except FAILURES as exc:
             errors.append(f"sigma {sigma:+d}: {type(exc).__name__}: {exc}")
             continue
         ivs = [{"lo": iv.lo_float, "hi": iv.hi_float, "cusps": iv.cusps} for iv in a.intervals]
         score = a.max_cusps + tiebreak_of(ivs, tiebreak)
         if best is None or score > best[0]:
-            best = (score, g, a, dv)
+            best = (score, g, a)
         if value is not None and math.isclose(score, value, rel_tol=0, abs_tol=1e-9):
             break
     if best is None:
         return {"error": "; ".join(errors)}
-    _, g, a, dv = best
+    _, g, a = best
     try:
-        sens = sensitivities(g, a, dv)
+        sens = sensitivities(g, a)
     except FAILURES as exc:
         return {"error": f"sensitivities: {type(exc).__name__}: {exc}"}
     per = {}
     for s in sens:
         per.setdefault(s.index, []).append(s.gradient)
     points = []
-    for i, b in enumerate(a.boundaries):
+    for i, b in enumerate(a.dv_points):
         grads = per.get(i, [])
         grad = grads[0] if len(grads) == 1 and None not in grads[0].values() else None
         step = a.intervals[i + 1].cusps - a.intervals[i].cusps

@@ -311,16 +311,24 @@ class LadderSampler(TableSampler):
 
     def _parent(self, trials, done):
         """The best of the alive lineage with the fewest ladder trials so far (ties: the better
-        one): the lineages are served in turn."""
+        one): the lineages are served in turn; a lineage whose trust region has fallen below
+        one grid unit (stalled) is served only when every lineage has."""
         alive = self.alive(trials, done)
         if not alive:
             return None
+        moving = [t for t in alive if not self._stalled(t, trials)]
+        alive = moving or alive
         lineage = self._lineages(trials)
         served: dict[int, int] = {}
         for t in trials:
             if "ladder:parent" in t.system_attrs:
                 served[lineage[t.number]] = served.get(lineage[t.number], 0) + 1
         return min(alive, key=lambda t: (served.get(lineage[t.number], 0), -t.value, t.number))
+
+    def _stalled(self, parent, trials) -> bool:
+        base = self._base_params(parent)
+        size = max(abs(float(v)) for v in self._space.values(base).values())
+        return self._radius(parent, trials) * size < 1 / self._space.scale
 
     def _radius(self, parent, trials) -> float:
         attrs = parent.system_attrs
@@ -385,11 +393,21 @@ class LadderSampler(TableSampler):
         for step in sorted(steps, key=_preference):
             out = self._rounded(base, step.delta, varying)
             if out == base:
-                continue
+                # below one grid unit: the same direction, its largest coordinate one unit
+                # long (the checks below still ask that the crossing gains)
+                largest = max(abs(step.delta[n]) for n in varying) * self._space.scale
+                if largest == 0:
+                    continue
+                out = self._rounded(base, {n: step.delta[n] / largest for n in varying},
+                                    varying)
+                if out == base:
+                    continue
             moved = {n: (out[n] - base[n]) / self._space.scale for n in varying}
             predicted = _margins(points, step.target, moved)
             if predicted[step.target.relations.index(step.target.crossing)] <= step.before:
                 continue            # rounding undid the progress of the crossing
+            if step.mode == "close" and _broken(points, step.target, moved):
+                continue            # rounding (or stretching) would swap a guarded pair
             if self._tried(trials, trial, search_space, out):
                 continue
             v = [float(p[0]) for p in points]
@@ -415,6 +433,17 @@ def _preference(step: LadderStep):
     if step.mode == "reach":
         return (0, -step.margin)
     return (1, -(step.after - step.before) / max(abs(step.before), 1e-300))
+
+
+def _broken(points, target: Target, delta: dict) -> bool:
+    """Whether the step ``delta`` puts a relation that holds now, or one that keeps the max
+    interval, out of order (to first order)."""
+    guarded = list(dict.fromkeys([r for r in target.relations if r != target.crossing]
+                                 + list(target.keep)))
+    names = list(delta)
+    a, B = _affine(points, target, names, guarded)
+    after = a + B @ np.array([delta[n] for n in names])
+    return bool(np.any((a > 0) & (after <= 0)))
 
 
 def _margins(points, target: Target, delta: dict) -> np.ndarray:

@@ -17,7 +17,7 @@ from math import ceil, floor
 from typing import Iterator
 
 from cuspcore import Geometry, GeometryError
-from cuspcore.exact import to_str
+from cuspcore.arith.exact import to_str
 
 from .samplers import grid_indices, grid_levels, unit_chunks
 from .spec import FIELDS, MAX_GEOMETRIES, ParamSpec, StudySpec, StudySpecError

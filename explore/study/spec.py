@@ -3,7 +3,7 @@
 Validation is strict and happens before any computation: an unknown key, an empty range, a
 parameter that cannot be sampled, impossible constraints or a study with zero geometries raise
 ``StudySpecError`` whose message starts with the offending key (e.g. ``params.d1.range: ...``).
-Numbers follow cuspcore's rules (``cuspcore.exact.parse_rational``: exact, within its input size
+Numbers follow cuspcore's rules (``cuspcore.arith.exact.parse_rational``: exact, within its input size
 limit), and every design the spec can sample must pass ``cuspcore.Geometry``'s limit too.
 
 Example::
@@ -41,7 +41,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from cuspcore import Geometry
-from cuspcore.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
+from cuspcore.arith.exact import LIMIT, MAX_DIGITS, common_heights, digits, parse_rational, to_str
 
 
 __all__ = ["StudySpecError", "ParamSpec", "Constraints", "StudySpec", "load_spec", "parse_spec",

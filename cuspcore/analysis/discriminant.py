@@ -19,11 +19,11 @@ import random
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
-from . import msolve
+from .. import msolve
+from ..arith.exact import Bounds, i_add, i_sq, sqrt_interval, to_ratio
+from ..errors import DegenerateGeometry, MsolveError, PositiveDimensional
+from ..model import VARIABLES, Geometry, dv_determinant, gradient
 from .cusp import own_boxes
-from .errors import DegenerateGeometry, MsolveError, PositiveDimensional
-from .exact import Interval, i_add, i_sq, sqrt_interval, to_ratio
-from .model import VARIABLES, Geometry, _det, gradient
 
 __all__ = ["DVPoint", "DVSolutions", "SharedDV", "dv_polynomials", "dv_system", "dv_solutions",
            "discriminant_variety"]
@@ -49,11 +49,10 @@ def dv_polynomials(g: Geometry, minors=(0, 1), combination: random.Random | None
     """The D_k for the chosen minors M_k; with ``combination``, two random integer combinations
     of all four D_k instead (a fallback when the chosen pair leaves a positive-dimensional set)."""
     eq = g.equations
-    fixed = [gradient(eq.E[3]), gradient(eq.J)]
-    radial = gradient(eq.E[0])
+    grads = [gradient(e) for e in eq.E]
     if combination is None:
-        return [_det(fixed + [gradient(eq.M[k]), radial]) for k in minors]
-    D = [_det(fixed + [gradient(eq.M[k]), radial]) for k in range(4)]
+        return [dv_determinant(grads, eq.J, eq.M[k], gradient) for k in minors]
+    D = [dv_determinant(grads, eq.J, eq.M[k], gradient) for k in range(4)]
     return [sum((combination.randint(1, 97) * d for d in D), 0 * D[0]) for _ in range(2)]
 
 
@@ -65,19 +64,19 @@ def dv_system(g: Geometry, **choice) -> list:
     return [*eq.solving_curve, *(d for d in reduced if not d.is_zero())]  # 0 generates nothing
 
 
-def _rho1_interval(box, bits: int) -> Interval:
+def _rho1_interval(box, bits: int) -> Bounds:
     r = i_add(i_sq(box.interval(0)), i_sq(box.interval(1)))
     return sqrt_interval(r, bits)
 
 
-def _dv_boxes(g: Geometry, threads: int, timeout: float | None, precision: int):
+def _dv_boxes(g: Geometry, workers: int, timeout: float | None, precision: int):
     """Boxes of the DV system's real solutions and the minors k whose D_k vanish on all of them."""
     attempts = [dict(minors=(0, 1)), dict(minors=(2, 3)), dict(combination=random.Random(1)),
                 dict(combination=random.Random(2))]
     for attempt in attempts:
         try:
             boxes = msolve.real_solutions(VARIABLES, dv_system(g, **attempt),
-                                          precision=precision, threads=threads, timeout=timeout)
+                                          precision=precision, threads=workers, timeout=timeout)
             return boxes, attempt.get("minors", ())
         except PositiveDimensional:
             continue
@@ -136,8 +135,8 @@ class SharedDV:
 
     PRECISIONS = (128, 512)
 
-    def __init__(self, g: Geometry, *, threads: int = 1, timeout: float | None = None):
-        self.g, self.threads, self.timeout = g, threads, timeout
+    def __init__(self, g: Geometry, *, workers: int = 1, timeout: float | None = None):
+        self.g, self.workers, self.timeout = g, workers, timeout
         self._calls: dict = {}    # precision -> (boxes, vanishing) or the exception raised
         self._grouped: dict = {}  # (sigma, precision) -> groups
 
@@ -147,7 +146,7 @@ class SharedDV:
     def _call(self, precision: int):
         if precision not in self._calls:
             try:
-                self._calls[precision] = _dv_boxes(self.g, self.threads, self.timeout, precision)
+                self._calls[precision] = _dv_boxes(self.g, self.workers, self.timeout, precision)
             except (ArithmeticError, MsolveError) as exc:
                 self._calls[precision] = exc
         result = self._calls[precision]
@@ -192,7 +191,7 @@ class SharedDV:
         return min(lo for lo, _ in spans), max(hi for _, hi in spans)
 
 
-def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None) -> DVSolutions:
+def dv_solutions(g: Geometry, *, workers: int = 1, timeout: float | None = None) -> DVSolutions:
     """The DV points rho1 > 0 of this robot, sorted, as pairwise disjoint exact intervals.
 
     Guarantee: every real critical value of rho1 on C and every real singular point of C with
@@ -200,10 +199,10 @@ def dv_solutions(g: Geometry, *, threads: int = 1, timeout: float | None = None)
     with ``solutions == 1`` is one DV value (certified); with more, that many DV solutions
     whose rho1 could not be told apart at 2^-512.  Raises ``DegenerateGeometry`` for degenerate
     designs (positive-dimensional critical set)."""
-    return SharedDV(g, threads=threads, timeout=timeout).solutions(g.sigma)
+    return SharedDV(g, workers=workers, timeout=timeout).solutions(g.sigma)
 
 
-def discriminant_variety(g: Geometry, *, threads: int = 1, timeout: float | None = None
+def discriminant_variety(g: Geometry, *, workers: int = 1, timeout: float | None = None
                          ) -> tuple[DVPoint, ...]:
     """The DV points rho1 > 0 (see ``dv_solutions`` for the guarantee)."""
-    return dv_solutions(g, threads=threads, timeout=timeout).points
+    return dv_solutions(g, workers=workers, timeout=timeout).points

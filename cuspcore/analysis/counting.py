@@ -12,16 +12,16 @@ import os
 import warnings
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from math import floor
 
-from .cusp import own_boxes, parse_rho1, slice_boxes, slice_solutions
+from ..arith.exact import check_timeout, simplest_between, to_str
+from ..errors import CertificationError, DegenerateGeometry, MsolveError
+from ..model import Geometry
 from .crossing import CrossingAnalyzer
-from .discriminant import DVPoint, SharedDV
-from .errors import CertificationError, DegenerateGeometry, MsolveError
-from .exact import check_timeout, simplest_between, to_str
-from .model import Geometry
+from .cusp import own_boxes, parse_rho1, slice_boxes, slice_solutions
+from .discriminant import DVPoint, DVSolutions, SharedDV
 
 __all__ = ["Interval", "Analysis", "analyze", "analyze_both", "analyze_orientations",
            "count_cusps", "default_workers"]
@@ -42,9 +42,15 @@ def default_workers() -> int:
     return max(1, min(round(cores - load), 8))
 
 
-def count_cusps(g: Geometry, rho1, *, threads: int = 1, timeout: float | None = None) -> int:
+def count_cusps(g: Geometry, rho1, *, workers: int = 1, timeout: float | None = None) -> int:
     """The number of real cusps of the robot at rho1 (certified)."""
-    return len(slice_boxes(g, parse_rho1(rho1), threads=threads, timeout=check_timeout(timeout)))
+    return len(slice_boxes(g, parse_rho1(rho1), workers=workers, timeout=check_timeout(timeout)))
+
+
+def certainly_inside(lo: DVPoint | None, hi: DVPoint | None, v: Fraction) -> bool:
+    """v strictly between the isolating intervals of ``lo`` and ``hi`` (None: 0 below,
+    +infinity above)."""
+    return (v > 0 if lo is None else v > lo.hi) and (hi is None or v < hi.lo)
 
 
 @dataclass(frozen=True)
@@ -76,7 +82,7 @@ class Interval:
 
     def contains(self, v: Fraction) -> bool:
         """True if v is certainly inside (strictly between the isolating intervals)."""
-        return (v > 0 if self.lo is None else v > self.lo.hi) and (self.hi is None or v < self.hi.lo)
+        return certainly_inside(self.lo, self.hi, v)
 
     def to_dict(self) -> dict:
         return {"lo": self.lo_float, "hi": self.hi_float, "sample": to_str(self.sample),
@@ -85,14 +91,29 @@ class Interval:
 
 @dataclass(frozen=True)
 class Analysis:
-    """The DV of one robot with respect to rho1 and the cusp count on each interval."""
+    """The DV of one robot with respect to rho1 (``dv_points``, increasing) and the cusp count
+    on each interval between them (``intervals``, one more than the DV points).  ``dv``: the
+    msolve boxes the DV points come from (``analyze(..., keep_dv=True)``; None otherwise)."""
     geometry: Geometry
-    boundaries: tuple[DVPoint, ...]
+    dv_points: tuple[DVPoint, ...]
     intervals: tuple[Interval, ...]
+    dv: DVSolutions | None = field(default=None, compare=False, repr=False)
+
+    @property
+    def boundaries(self) -> tuple[DVPoint, ...]:
+        """The DV points: the name they have in the JSON output and in datasets."""
+        return self.dv_points
 
     @property
     def max_cusps(self) -> int:
         return max(iv.cusps for iv in self.intervals)
+
+    @property
+    def steps(self) -> list[int]:
+        """The change of the count across each DV point (+2: a birth, a minimum of rho1 on the
+        cusp curve; -2: a death, a maximum; 0), from the certified ladder."""
+        c = [iv.cusps for iv in self.intervals]
+        return [c[i + 1] - c[i] for i in range(len(c) - 1)]
 
     def count_at(self, rho1, **solve) -> int:
         """Cusps at rho1: the interval's count when rho1 is certainly inside one, else a direct
@@ -106,8 +127,8 @@ class Analysis:
     def to_dict(self) -> dict:
         """The JSON object of docs/design.md section 5."""
         return {"geometry": self.geometry.as_strings(),
-                "boundaries": [p.value for p in self.boundaries],
-                "boundaries_exact": [p.exact() for p in self.boundaries],
+                "boundaries": [p.value for p in self.dv_points],
+                "boundaries_exact": [p.exact() for p in self.dv_points],
                 "intervals": [iv.to_dict() for iv in self.intervals],
                 "max_cusps": self.max_cusps}
 
@@ -145,7 +166,7 @@ _FAILURES = (ArithmeticError, MsolveError)  # what one orientation may yield ins
 
 
 def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = None,
-            method: str = "auto") -> Analysis:
+            method: str = "auto", keep_dv: bool = False) -> Analysis:
     """DV points and certified counts for the robot ``g``.
 
     ``method="auto"`` decides the change across each DV point locally (module ``crossing``)
@@ -154,16 +175,18 @@ def analyze(g: Geometry, *, workers: int | None = None, timeout: float | None = 
     solves the slice system inside every interval.  ``workers`` msolve processes run at once
     (default: ``default_workers()``, the idle cores; use 1 inside a study).  Raises ``DegenerateGeometry`` when an
     assumption of the method fails, in particular an odd count (for generic designs every count
-    off the DV is even)."""
+    off the DV is even).  ``keep_dv``: the result keeps the DV solutions' boxes (``Analysis.dv``,
+    for the families that follow them)."""
     ((_, result),) = analyze_orientations(g, (g.sigma,), workers=workers, timeout=timeout,
-                                          method=method)
+                                          method=method, keep_dv=keep_dv)
     if isinstance(result, BaseException):
         raise result
     return result
 
 
 def analyze_orientations(g: Geometry, sigmas=(1, -1), *, workers: int | None = 1,
-                         timeout: float | None = None, method: str = "auto"
+                         timeout: float | None = None, method: str = "auto",
+                         keep_dv: bool = False
                          ) -> Iterator[tuple[Geometry, Analysis | Exception]]:
     """``(replace(g, sigma=s), analysis)`` for each s of ``sigmas``, in that order, each yielded
     as soon as it is certified.  ``analysis`` is what ``analyze`` returns for that robot, or the
@@ -181,7 +204,8 @@ def analyze_orientations(g: Geometry, sigmas=(1, -1), *, workers: int | None = 1
     for every interval that certainly contains its sample.  Counts are certified exactly as in
     ``analyze``; an interval's ``sample`` may then differ from ``analyze``'s (it is still a short
     rational strictly inside it).  With a rational b3y each orientation is its own system and
-    is analysed alone.  ``workers``, ``timeout`` and ``method`` are as for ``analyze``."""
+    is analysed alone.  ``workers``, ``timeout``, ``method`` and ``keep_dv`` are as for
+    ``analyze``."""
     if method not in ("auto", "sample"):
         raise ValueError(f"method: expected 'auto' or 'sample', got {method!r}")
     timeout = check_timeout(timeout)
@@ -190,10 +214,10 @@ def analyze_orientations(g: Geometry, sigmas=(1, -1), *, workers: int | None = 1
             any(isinstance(s, bool) or s not in (1, -1) for s in sigmas):
         raise ValueError(f"sigmas: expected distinct values among 1 and -1, got {sigmas!r}")
     workers = default_workers() if workers is None else max(1, int(workers))
-    families = [sigmas] if g.b3y_rational is None else [(s,) for s in sigmas]
-    return (item for family in families
-            for item in _Family(g if family[0] == g.sigma else replace(g, sigma=family[0]),
-                                family, workers, timeout, method).results())
+    systems = [sigmas] if g.b3y_rational is None else [(s,) for s in sigmas]
+    return (item for held in systems
+            for item in _Orientations(g if held[0] == g.sigma else replace(g, sigma=held[0]),
+                                      held, workers, timeout, method, keep_dv).results())
 
 
 def analyze_both(g: Geometry, *, workers: int | None = 1, timeout: float | None = None,
@@ -210,17 +234,18 @@ def analyze_both(g: Geometry, *, workers: int | None = 1, timeout: float | None 
 
 def _inside(bounds, i: int, v: Fraction) -> bool:
     """v certainly inside the i-th interval between ``bounds`` (None: 0 or +infinity)."""
-    lo, hi = bounds[i], bounds[i + 1]
-    return (v > 0 if lo is None else v > lo.hi) and (hi is None or v < hi.lo)
+    return certainly_inside(bounds[i], bounds[i + 1], v)
 
 
-class _Family:
+class _Orientations:
     """The orientations of one design that one system holds (both when b3y is irrational),
     with what they share: the DV calls, the crossing majorants and the solved slices."""
 
-    def __init__(self, g: Geometry, sigmas: tuple, workers: int, timeout: float | None, method: str):
+    def __init__(self, g: Geometry, sigmas: tuple, workers: int, timeout: float | None,
+                 method: str, keep_dv: bool = False):
         self.g, self.sigmas, self.workers, self.timeout, self.method = g, sigmas, workers, timeout, method
-        self.dv = SharedDV(g, threads=workers, timeout=timeout)
+        self.keep_dv = keep_dv
+        self.dv = SharedDV(g, workers=workers, timeout=timeout)
         self.slices: dict = {}     # sample -> all real solutions of its slice, or the exception
         self.analyzers: dict = {}  # vanishing minors -> CrossingAnalyzer
         self.ends = None           # the shared first and last samples
@@ -278,7 +303,7 @@ class _Family:
             raise DegenerateGeometry(f"{odd[0].cusps} cusps at rho1={to_str(odd[0].sample)}: an odd "
                                      "count means the cusps are not simple; this design is degenerate "
                                      "(e.g. platform similar to base) and no table is given")
-        return Analysis(g, dv.points, intervals)
+        return Analysis(g, dv.points, intervals, dv if self.keep_dv else None)
 
     def _ends(self):
         """One rational below every orientation's first DV point and one above every last one,

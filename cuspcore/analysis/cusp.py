@@ -9,12 +9,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 
-from . import msolve
-from .errors import CertificationError, DegenerateGeometry, GeometryError, PositiveDimensional
-from .exact import Interval, i_add, i_mul, i_scale, i_sq, parse_rational, sqrt_interval, to_str
-from .model import VARIABLES, Geometry
+from .. import msolve
+from ..arith.balls import PRECISION, arb_precision, ball, bounds
+from ..arith.exact import Bounds, parse_rational, sqrt_interval, to_str
+from ..errors import CertificationError, DegenerateGeometry, GeometryError, PositiveDimensional
+from ..model import VARIABLES, Coefficients, Geometry, legs
 
-__all__ = ["CuspPoint", "slice_boxes", "slice_solutions", "own_boxes", "cusps", "parse_rho1"]
+__all__ = ["CuspPoint", "slice_boxes", "slice_solutions", "own_boxes", "cusps", "parse_rho1",
+           "leg_squares"]
 
 
 def parse_rho1(rho1) -> Fraction:
@@ -36,51 +38,48 @@ def own_boxes(g: Geometry, boxes) -> list:
     return mine
 
 
-def slice_solutions(g: Geometry, v: Fraction, *, threads: int = 1, timeout: float | None = None,
+def slice_solutions(g: Geometry, v: Fraction, *, workers: int = 1, timeout: float | None = None,
                     precision: int = 128) -> list:
     """Certified isolating boxes (x, y, c, s, b) of all real solutions of the slice system at
     rho1 = v: both platform orientations when b3y is irrational (``own_boxes`` picks one)."""
     eq = g.equations
     try:
         return msolve.real_solutions(VARIABLES, [eq.rho_squared(v * v), *eq.solving_curve],
-                                     precision=precision, threads=threads, timeout=timeout)
+                                     precision=precision, threads=workers, timeout=timeout)
     except PositiveDimensional:
         raise DegenerateGeometry(f"the cusp set of the slice rho1={to_str(v)} is not finite: "
                                  "this design is degenerate (e.g. platform similar to base)") from None
 
 
-def slice_boxes(g: Geometry, v: Fraction, *, threads: int = 1, timeout: float | None = None,
+def slice_boxes(g: Geometry, v: Fraction, *, workers: int = 1, timeout: float | None = None,
                 precision: int = 128) -> list:
     """Certified isolating boxes (x, y, c, s, b) of this robot's real cusps at rho1 = v."""
-    return own_boxes(g, slice_solutions(g, v, threads=threads, timeout=timeout,
+    return own_boxes(g, slice_solutions(g, v, workers=workers, timeout=timeout,
                                         precision=precision))
 
 
-def _leg_squared(g: Geometry, box, leg: int) -> Interval:
-    """Exact interval of R_leg = |B_leg - A_leg|^2 over the box."""
-    x, y, c, s, b = (box.interval(i) for i in range(5))
-    if leg == 2:
-        px = i_add(i_add(x, i_scale(g.d1, c)), (-g.A2x, -g.A2x))
-        py = i_add(y, i_scale(g.d1, s))
-    else:
-        px = i_add(i_add(x, i_scale(g.b3x, c)), i_add(i_scale(Fraction(-1), i_mul(b, s)), (-g.A3x, -g.A3x)))
-        py = i_add(i_add(y, i_scale(g.b3x, s)), i_add(i_mul(b, c), (-g.A3y, -g.A3y)))
-    return i_add(i_sq(px), i_sq(py))
+def leg_squares(g: Geometry, box) -> tuple[Bounds, Bounds]:
+    """Exact bounds of R2 = |B2 - A2|^2 and R3 = |B3 - A3|^2 over the box (x, y, c, s, b)."""
+    with arb_precision(PRECISION["proof"]):
+        X = [ball(*box.interval(i)) for i in range(4)]
+        k = Coefficients.of(g, ball, ball(*box.interval(4)))
+        _, R2, R3, _ = legs(X, k)
+        return bounds(R2), bounds(R3)
 
 
 @dataclass(frozen=True)
 class CuspPoint:
     """One cusp configuration: its isolating box in (B1x, B1y, alpha_x, alpha_y) and exact
     enclosures of rho2, rho3 (rational bounds).  The floats are midpoints, for display."""
-    B1x_box: Interval
-    B1y_box: Interval
-    alpha_x_box: Interval
-    alpha_y_box: Interval
-    rho2_box: Interval
-    rho3_box: Interval
+    B1x_box: Bounds
+    B1y_box: Bounds
+    alpha_x_box: Bounds
+    alpha_y_box: Bounds
+    rho2_box: Bounds
+    rho3_box: Bounds
 
     @staticmethod
-    def _mid(iv: Interval) -> float:
+    def _mid(iv: Bounds) -> float:
         return float((iv[0] + iv[1]) / 2)
 
     rho2 = property(lambda self: self._mid(self.rho2_box))
@@ -100,15 +99,16 @@ class CuspPoint:
         return out
 
 
-def cusps(g: Geometry, rho1, *, threads: int = 1, timeout: float | None = None) -> tuple[CuspPoint, ...]:
+def cusps(g: Geometry, rho1, *, workers: int = 1, timeout: float | None = None
+          ) -> tuple[CuspPoint, ...]:
     """All real cusp configurations of the robot at leg length rho1 (> 0), sorted by rho2.
 
     Guarantee: exactly one cusp lies in each returned box and every real cusp of the slice is
     returned (certified isolation over Q by msolve)."""
     v = parse_rho1(rho1)
     points = []
-    for box in slice_boxes(g, v, threads=threads, timeout=timeout):
-        r2, r3 = _leg_squared(g, box, 2), _leg_squared(g, box, 3)
+    for box in slice_boxes(g, v, workers=workers, timeout=timeout):
+        r2, r3 = leg_squares(g, box)
         points.append(CuspPoint(box.interval(0), box.interval(1), box.interval(2), box.interval(3),
                                 sqrt_interval(r2, 64), sqrt_interval(r3, 64)))
     return tuple(sorted(points, key=lambda p: p.rho2_box))

@@ -1,39 +1,20 @@
-"""Exact rationals: parsing, rational interval arithmetic, square roots with outward rounding,
-and the shortest rational in an open interval.  Nothing here ever goes through a float."""
+"""Exact rationals: parsing and the input size limit, rational interval arithmetic on closed
+``Bounds`` [lo, hi], square roots with outward rounding, and the shortest rational in an open
+interval.  Nothing here ever goes through a float."""
 from __future__ import annotations
 
 import math
 import re
-import threading
-from contextlib import contextmanager
 from decimal import Decimal, InvalidOperation
 from fractions import Fraction
 from math import floor, isqrt, lcm
 
-import flint
+from ..errors import GeometryError
 
-from .errors import GeometryError
-
-Interval = tuple[Fraction, Fraction]
+Bounds = tuple[Fraction, Fraction]     # a closed rational interval [lo, hi]
 # an ASCII decimal (optionally with an exponent) or p/q with ASCII integers
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
                      r"|[+-]?[0-9]+\s*/\s*[+-]?[0-9]+")
-
-_PRECISION_LOCK = threading.RLock()
-
-
-@contextmanager
-def arb_precision(bits: int):
-    """Run a block with flint's (process-global) arb precision at least ``bits``, restoring it
-    after.  A lock keeps threads from changing the precision under each other's feet (balls
-    stay valid either way, but a lowered precision could leave a sign undecided)."""
-    with _PRECISION_LOCK:
-        old = flint.ctx.prec
-        flint.ctx.prec = max(old, bits)
-        try:
-            yield
-        finally:
-            flint.ctx.prec = old
 
 
 # The input size of the certified pipeline (issue 9, item 7; the measurements are in the README,
@@ -227,20 +208,20 @@ def to_ratio(q: Fraction) -> str:
     return str(q.numerator) if q.denominator == 1 else f"{q.numerator}/{q.denominator}"
 
 
-def i_add(a: Interval, b: Interval) -> Interval:
+def i_add(a: Bounds, b: Bounds) -> Bounds:
     return a[0] + b[0], a[1] + b[1]
 
 
-def i_mul(a: Interval, b: Interval) -> Interval:
+def i_mul(a: Bounds, b: Bounds) -> Bounds:
     p = (a[0] * b[0], a[0] * b[1], a[1] * b[0], a[1] * b[1])
     return min(p), max(p)
 
 
-def i_scale(k: Fraction, a: Interval) -> Interval:
+def i_scale(k: Fraction, a: Bounds) -> Bounds:
     return (k * a[0], k * a[1]) if k >= 0 else (k * a[1], k * a[0])
 
 
-def i_sq(a: Interval) -> Interval:
+def i_sq(a: Bounds) -> Bounds:
     lo, hi = a
     if lo >= 0:
         return lo * lo, hi * hi
@@ -249,7 +230,7 @@ def i_sq(a: Interval) -> Interval:
     return Fraction(0), max(lo * lo, hi * hi)
 
 
-def sqrt_interval(a: Interval, bits: int = 192) -> Interval:
+def sqrt_interval(a: Bounds, bits: int = 192) -> Bounds:
     """Rational bounds lo <= sqrt(a[0]) and sqrt(a[1]) <= hi, rounded outward at 2^-bits."""
     lo, hi = a
     if lo < 0:

@@ -1,5 +1,5 @@
-"""Rigorous enclosures of a polynomial over a box, shared by the crossing decisions and the
-Krawczyk proofs.
+"""Rigorous enclosures of a polynomial over a box, for every certified step of interval
+arithmetic (crossings, Krawczyk proofs of cusps and of events).
 
 A box is given by its centre m (rationals) and a radius rho (the same in every variable).  Each
 polynomial p is evaluated exactly at m and widened by the bound
@@ -9,47 +9,64 @@ polynomial p is evaluated exactly at m and widened by the bound
 everything after that is arb ball arithmetic.  The exact value is computed in integers: with
 m = N / D (N integers, D a common denominator), p(m) = P(N, D) / (den * D^deg) for the
 homogenised integer polynomial P(z, h) = den * h^deg * p(z / h), which flint evaluates ~4x
-faster than p over Q.
+faster than p over Q.  A ``Majorant`` works in the variables of its polynomial's own context
+(the five of ``cuspcore.model``, or the seven of a segment of designs).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import lru_cache
 from math import lcm
 
 import flint
 
-from .model import VARIABLES
+from .balls import fmpq
 
 __all__ = ["Majorant", "BoxPoint", "box_point", "det3", "minors", "excludes_zero"]
 
-_HOMOGENEOUS = flint.fmpz_mpoly_ctx.get((*VARIABLES, "h"), "degrevlex")
+
+@lru_cache(maxsize=16)
+def _homogeneous(names: tuple[str, ...]):
+    return flint.fmpz_mpoly_ctx.get((*names, "h"), "degrevlex")
 
 
 class Majorant:
-    """One polynomial in the model's variables, ready to be enclosed over boxes."""
-    __slots__ = ("P", "den", "deg", "terms")
+    """One polynomial, ready to be evaluated exactly at a box's centre and enclosed over it."""
+    __slots__ = ("P", "den", "deg", "terms", "zero")
 
     def __init__(self, p):
         monoms = p.monoms()
-        self.deg = max((sum(e) for e in monoms), default=0)
+        self.zero = p.is_zero()
+        self.deg = max((sum(int(v) for v in e) for e in monoms), default=0)
         self.den = lcm(1, *(int(cf.q) for cf in p.coeffs()))
         by_degree, hom = {}, {}   # integer arithmetic: den * p has integer coefficients
         for exps, cf in zip(monoms, (p * self.den).coeffs()):
-            n, d = int(cf), sum(exps)
-            hom[(*exps, self.deg - d)] = n
+            n, d = int(cf), sum(int(v) for v in exps)
+            hom[(*(int(v) for v in exps), self.deg - d)] = n
             if d:
                 by_degree[d] = by_degree.get(d, 0) + abs(n)
-        self.P = _HOMOGENEOUS.from_dict(hom)
+        self.P = _homogeneous(tuple(p.context().names())).from_dict(hom)
         self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
+
+    def exact(self, pt: BoxPoint) -> flint.fmpq:
+        """p at the box's centre, exactly."""
+        if self.zero:
+            return flint.fmpq(0)
+        return flint.fmpq(self.P(*pt.integers), self.den * pt.D_powers[self.deg])
 
     def enclose(self, pt: BoxPoint) -> flint.arb:
         """A ball holding p(z) for every z of the box ``pt`` (memoised per box)."""
         out = pt.memo.get(id(self))
         if out is None:
-            value = flint.arb(flint.fmpq(self.P(*pt.integers), self.den * pt.D_powers[self.deg]))
-            bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms), flint.fmpq(0))
-            out = pt.memo[id(self)] = value + flint.arb(0, flint.arb(bound).upper())
+            value = flint.arb(self.exact(pt))
+            if pt.rho == 0 or self.zero:
+                out = value
+            else:
+                bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms),
+                                     flint.fmpq(0))
+                out = value + flint.arb(0, flint.arb(bound).upper())
+            pt.memo[id(self)] = out
         return out
 
 
@@ -66,13 +83,14 @@ class BoxPoint:
 
 
 def box_point(centre: list[Fraction], rho: Fraction, degree: int) -> BoxPoint:
-    """The box of radius ``rho`` around ``centre`` (one value per model variable), for
-    polynomials of total degree at most ``degree``."""
-    q = lambda v: flint.fmpq(v.numerator, v.denominator)  # noqa: E731
+    """The box of radius ``rho`` around ``centre`` (one value per variable of the polynomials),
+    for polynomials of total degree at most ``degree``."""
+    q = fmpq
+    centre = [Fraction(c) for c in centre]
     D = lcm(*(c.denominator for c in centre))
     integers = [flint.fmpz(c.numerator * (D // c.denominator)) for c in centre] + [flint.fmpz(D)]
     centre_q = [q(c) for c in centre]
-    rho_q = q(rho)
+    rho_q = q(Fraction(rho))
     K = max(abs(c) for c in centre_q) + rho_q
     powers, D_powers = [flint.fmpq(1)], [flint.fmpz(1)]
     for _ in range(degree):

@@ -30,15 +30,18 @@ from functools import lru_cache
 
 import flint
 
-from . import msolve
-from .counting import Analysis, analyze
-from .cusp import cusps
-from .errors import GeometryError, PositiveDimensional
-from .exact import arb_precision, simplest_between, to_str
-from .model import VARIABLES, Geometry, lift
+from .. import msolve
+from ..analysis import ladder
+from ..analysis.counting import Analysis, analyze
+from ..analysis.cusp import cusps
+from ..arith.balls import PRECISION, arb_precision, ball, fmpq as _fmpq
+from ..arith.exact import simplest_between, to_str
+from ..errors import GeometryError, PositiveDimensional
+from ..kinematics import dk_polynomial
+from ..model import VARIABLES, Coefficients, Geometry, legs, lift
 
 __all__ = ["Check", "VerifyReport", "verify", "full_cusp_system", "direct_solutions",
-           "direct_count", "rational_b3y", "same_dv", "random_samples", "dk_polynomial", "Multiplicity",
+           "direct_count", "rational_b3y", "same_dv", "random_samples", "Multiplicity",
            "dk_multiplicity", "large_rho1"]
 
 FULL_VARIABLES = (*VARIABLES, "R2", "R3")   # x, y, c, s, b, R2, R3
@@ -56,7 +59,6 @@ GAP = 1e6               # |P'''| / scale_3 must exceed GAP * max_j |P^(j)| / sca
 CLUSTER = 1e-4          # relative radius around t of the triple-root cluster of the mid DK
 SEPARATION = 10         # ... and the 4th nearest root must be this many times farther away:
                         # close to a DV point another root approaches (4 roots at a swallowtail)
-ARB_PREC = 320
 
 
 # --------------------------------------------------------------------------------------------
@@ -112,10 +114,6 @@ class VerifyReport:
 # --------------------------------------------------------------------------------------------
 # small exact helpers
 
-def _fmpq(q: Fraction) -> flint.fmpq:
-    return flint.fmpq(q.numerator, q.denominator)
-
-
 def _overlap(a, b) -> bool:
     """Closed intervals (lo, hi) intersect."""
     return a[0] <= b[1] and b[0] <= a[1]
@@ -140,7 +138,7 @@ def same_dv(a: Analysis, b: Analysis, k: Fraction = Fraction(1)) -> tuple[bool, 
     """Whether ``b``'s DV is ``k`` times ``a``'s (same number of points, each k*[lo, hi] of
     ``a`` overlapping the matching exact interval of ``b``) with the same counts, and a text
     saying what was compared."""
-    pa, pb = a.boundaries, b.boundaries
+    pa, pb = a.dv_points, b.dv_points
     if len(pa) != len(pb):
         return False, f"{len(pa)} DV points vs {len(pb)}"
     bad = [i for i, (p, q) in enumerate(zip(pa, pb)) if not _overlap((k * p.lo, k * p.hi), (q.lo, q.hi))]
@@ -259,8 +257,8 @@ def random_samples(a: Analysis, n: int, rng: random.Random, parts: int = 8) -> l
 
 def large_rho1(a: Analysis) -> Fraction:
     """A short rational rho1 at least 10x the last DV point (10x the robot's size if none)."""
-    if a.boundaries:
-        return Fraction(math.ceil(10 * a.boundaries[-1].hi))
+    if a.dv_points:
+        return Fraction(math.ceil(10 * a.dv_points[-1].hi))
     g = a.geometry
     size = abs(g.A2x) + abs(g.A3x) + abs(g.A3y) + g.d1 + g.d2 + g.d3
     return Fraction(math.ceil(10 * size))
@@ -292,7 +290,7 @@ def _consistency_check(g: Geometry, a: Analysis, i: int, v: Fraction, points,
         own, other = direct_solutions(g, v, timeout=timeout)
     except Exception as exc:   # msolve failure or positive-dimensional: a failed check
         return Check(name, False, f"full 9-equation system: {_error(exc)}")
-    where = f"interval #{i + 1} ]{iv.lo_float:.6g}, {'inf' if iv.hi is None else f'{iv.hi_float:.6g}'}["
+    where = f"interval #{i + 1} ]{iv.lo_float:.6g}, {ladder.upper(iv.hi_float):.6g}["
     parts = [f"full 9-equation system in (x,y,c,s,b,R2,R3): {len(own)} real solutions with "
              f"sign(b)=sigma vs the count {iv.cusps} of {where}"]
     ok = len(own) == iv.cusps
@@ -329,82 +327,16 @@ def _large_check(g: Geometry, a: Analysis, timeout) -> Check:
 # --------------------------------------------------------------------------------------------
 # (e): multiplicity 3 in the direct kinematics, without the cusp system
 
-@lru_cache(maxsize=8)
-def _dk_ctx():
-    return flint.fmpq_mpoly_ctx.get(("t", "b", "R1", "R2", "R3"), "lex")
-
-
-@dataclass(frozen=True)
-class DKPolynomial:
-    """The direct kinematics of one geometry as P(t; b, R1, R2, R3) over Q with b^2 = beta
-    reduced: t = tan(a/2) (``rotated``: a = pi + 2 atan t, for angles near pi).  ``D`` is the
-    Cramer determinant (times a power of 1+t^2): where D != 0 the real roots t of P are exactly
-    the assembly modes, with the same multiplicities."""
-    rotated: bool
-    P: object
-    D: object
-    degree: int
-
-
-@lru_cache(maxsize=64)
-def dk_polynomial(g: Geometry, rotated: bool) -> DKPolynomial:
-    """Subtract E1 from E2 and E3 (linear in x, y), solve by Cramer, substitute into E1, and
-    put (c, s) = ((1-t^2), 2t)/(1+t^2) (negated when ``rotated``).  Every quantity is first
-    multiplied by (1+t^2)^2 to stay polynomial; all factors 1+t^2 (never zero for real t) are
-    divided out at the end, leaving the classical sextic."""
-    ctx = _dk_ctx()
-    t, b, R1, R2, R3 = ctx.gens()
-    w = 1 + t ** 2
-    sign = -1 if rotated else 1
-    C, S = sign * (1 - t ** 2), sign * 2 * t
-    eq = g.equations
-    x, y = eq.ctx.gens()[:2]
-
-    def homog(p):   # p(c, s, b) of degree <= 2 in (c, s), times w^2, in t
-        out = 0 * t
-        for (ex, ey, ec, es, eb), cf in p.to_dict().items():
-            assert ex == ey == 0 and ec + es <= 2
-            out += cf * C ** ec * S ** es * w ** (2 - ec - es) * b ** eb
-        return out
-
-    E1, E2, E3, _ = eq.E
-    rows = []
-    for L, R in ((E2 - E1, R2), (E3 - E1, R3)):     # a x + b y = R - R1 - k
-        ax, ay = L.derivative("x"), L.derivative("y")
-        k = L - ax * x - ay * y
-        rows.append((homog(ax), homog(ay), (R - R1) * w ** 2 - homog(k)))
-    (a2, b2, r2), (a3, b3, r3) = rows
-    D = a2 * b3 - a3 * b2
-    Nx, Ny = r2 * b3 - r3 * b2, a2 * r3 - a3 * r2
-    beta_eq = b ** 2 - _fmpq(g.beta)
-    P = (Nx ** 2 + Ny ** 2 - R1 * D ** 2) % beta_eq
-    D = D % beta_eq
-    while True:     # remove every factor w = 1 + t^2 (exact division: a single divisor is a GB)
-        q, r = divmod(P, w)
-        if not r.is_zero():
-            break
-        P = q
-    return DKPolynomial(rotated, P, D, P.degrees()[0])
-
-
-def _ball(iv) -> flint.arb:
-    """An arb ball containing the exact closed interval [lo, hi]."""
-    lo, hi = (flint.arb(_fmpq(q)) for q in iv)
-    return lo.union(hi)
-
-
 def _leg_squares(g: Geometry, rho1: Fraction, point, b):
     """Balls for (R1, R2, R3) at a cusp: R1 = rho1^2 exactly; R2, R3 the intersection of
     rho_i^2 from the rho boxes with the inverse kinematics of the pose box.  Both enclose the
     true value, so disjoint enclosures (None) mean that the cusp's data are inconsistent."""
-    x, y, c, s = (_ball(iv) for iv in (point.B1x_box, point.B1y_box, point.alpha_x_box,
-                                       point.alpha_y_box))
-    A2x, A3x, A3y, d1, b3x = (flint.arb(_fmpq(q)) for q in (g.A2x, g.A3x, g.A3y, g.d1, g.b3x))
-    ik2 = (x + d1 * c - A2x) ** 2 + (y + d1 * s) ** 2
-    ik3 = (x + b3x * c - b * s - A3x) ** 2 + (y + b3x * s + b * c - A3y) ** 2
-    out = [flint.arb(_fmpq(rho1 * rho1))]
+    X = [ball(*iv) for iv in (point.B1x_box, point.B1y_box, point.alpha_x_box,
+                              point.alpha_y_box)]
+    _, ik2, ik3, _ = legs(X, Coefficients.of(g, ball, b))
+    out = [ball(rho1 * rho1)]
     for ik, box in ((ik2, point.rho2_box), (ik3, point.rho3_box)):
-        rho = _ball(box) ** 2
+        rho = ball(*box) ** 2
         if not rho.overlaps(ik):
             return None
         out.append(rho.intersection(ik))
@@ -467,10 +399,10 @@ def dk_multiplicity(g: Geometry, rho1: Fraction, point) -> Multiplicity:
     DK has degree 6 with non-zero leading coefficient, and the 3 roots of the midpoint
     polynomial nearest t (the triple root split by the rounding of the boxes) lie within
     CLUSTER of t and SEPARATION times closer than the other 3."""
-    with arb_precision(ARB_PREC):
+    with arb_precision(PRECISION["verify"]):
         rotated = point.alpha_x_box[1] < 0      # cos a < 0: rotate so that |t| <= 1
         dk = dk_polynomial(g, rotated)
-        c, s = _ball(point.alpha_x_box), _ball(point.alpha_y_box)
+        c, s = ball(*point.alpha_x_box), ball(*point.alpha_y_box)
         t = -s / (1 - c) if rotated else s / (1 + c)
         b = g.sigma * flint.arb(_fmpq(g.beta)).sqrt()
         R = _leg_squares(g, rho1, point, b)

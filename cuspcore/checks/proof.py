@@ -23,16 +23,17 @@ from fractions import Fraction
 
 import flint
 
-from .cusp import cusps as slice_cusps
-from .cusp import parse_rho1
-from .enclosure import Majorant, box_point, minors
-from .errors import CertificationError
-from .exact import Interval, arb_precision, sqrt_interval, to_str
-from .model import POSE, Geometry, gradient
+from ..analysis.cusp import cusps as slice_cusps
+from ..analysis.cusp import parse_rho1
+from ..arith.balls import PRECISION, arb_precision, ball, bounds, fmpq as _fmpq
+from ..arith.enclosure import Majorant, box_point, minors
+from ..arith.exact import Bounds, sqrt_interval, to_str
+from ..arith.krawczyk import inside, krawczyk
+from ..errors import CertificationError
+from ..model import POSE, Geometry, gradient
 
 __all__ = ["CuspCertificate", "SliceProof", "prove_cusps"]
 
-_PREC = 512
 _RADII = (Fraction(1, 2 ** 100), Fraction(1, 2 ** 80), Fraction(1, 2 ** 60))
 
 
@@ -41,10 +42,10 @@ class CuspCertificate:
     """One proven cusp: the box X (exact, in x, y, c, s) holding exactly one solution of
     {E1 - rho1^2, E4, J, M_k} (``minor`` = k), which lies on the cusp curve, and rational
     enclosures of rho2 and rho3 over X."""
-    box: tuple[Interval, Interval, Interval, Interval]
+    box: tuple[Bounds, Bounds, Bounds, Bounds]
     minor: int
-    rho2: Interval
-    rho3: Interval
+    rho2: Bounds
+    rho3: Bounds
 
     def to_dict(self) -> dict:
         return {"box": {v: [to_str(lo), to_str(hi)] for v, (lo, hi) in zip(POSE, self.box)},
@@ -70,16 +71,6 @@ class SliceProof:
                 "certificates": [c.to_dict() for c in self.certificates]}
 
 
-def _ball(lo: Fraction, hi: Fraction) -> flint.arb:
-    mid, rad = (lo + hi) / 2, (hi - lo) / 2
-    ball = flint.arb(flint.fmpq(mid.numerator, mid.denominator))
-    return ball + flint.arb(0, flint.arb(flint.fmpq(rad.numerator, rad.denominator)).upper())
-
-
-def _fmpq(q: Fraction) -> flint.fmpq:
-    return flint.fmpq(q.numerator, q.denominator)
-
-
 class _Slice:
     """The polynomials of the square systems of one slice, with their majorants."""
 
@@ -94,13 +85,7 @@ class _Slice:
             self.F[k] = ([Majorant(p) for p in system],
                          [[Majorant(q) for q in gradient(p)] for p in system])
         self.degree = max(p.total_degree() for p in (*eq.E, eq.J, *eq.M))
-        b3y = g.b3y_rational
-        self.b = (b3y, b3y) if b3y is not None else _signed(sqrt_interval((g.beta, g.beta), 320),
-                                                            g.sigma)
-
-
-def _signed(iv: Interval, sigma: int) -> Interval:
-    return iv if sigma > 0 else (-iv[1], -iv[0])
+        self.b = g.b3y_bounds()
 
 
 def _prove_one(sl: _Slice, centre: list[Fraction]) -> CuspCertificate | None:
@@ -120,26 +105,9 @@ def _prove_one(sl: _Slice, centre: list[Fraction]) -> CuspCertificate | None:
             F, dF = sl.F[k]
             f0 = [m.enclose(at_centre) for m in F]
             jac = [[over_box(m) for m in row] for row in dF]
-            mid = flint.arb_mat(4, 4, [flint.arb(x.mid()) for row in jac for x in row])
-            try:
-                inv = mid.inv()
-            except ZeroDivisionError:
-                continue
-            Y = [[inv[i, j].mid() for j in range(4)] for i in range(4)]
-            dx = [_ball(-r, r) for _ in range(4)]
-            inside = True
-            for i in range(4):
-                k_i = flint.arb(_fmpq(centre[i]))
-                for j in range(4):
-                    k_i -= Y[i][j] * f0[j]
-                    a_ij = (1 if i == j else 0) - sum((Y[i][l] * jac[l][j] for l in range(4)),
-                                                      flint.arb(0))
-                    k_i += a_ij * dx[j]
-                lo, hi = box[i]
-                if not (k_i.lower() > _fmpq(lo) and k_i.upper() < _fmpq(hi)):
-                    inside = False
-                    break
-            if not inside:
+            image = krawczyk(centre, f0, jac, [ball(-r, r)] * 4)
+            if image is None or not inside(image[0], [lo for lo, _ in box],
+                                           [hi for _, hi in box]):
                 continue
             E2, E3 = (over_box(m) for m in sl.E[1:])
             if not (E2 > 0 and E3 > 0):
@@ -148,16 +116,9 @@ def _prove_one(sl: _Slice, centre: list[Fraction]) -> CuspCertificate | None:
     return None
 
 
-def _sqrt_bounds(a: flint.arb) -> Interval:
+def _sqrt_bounds(a: flint.arb) -> Bounds:
     """Rational bounds of sqrt over the (positive) ball ``a``."""
-    return sqrt_interval((_to_frac(a.lower()), _to_frac(a.upper())), 64)
-
-
-def _to_frac(a: flint.arb) -> Fraction:
-    """The exact value of an arb with zero radius (as arb.lower()/upper() return)."""
-    man, exp = a.mid().man_exp()
-    man, exp = int(man), int(exp)
-    return Fraction(man * 2 ** exp) if exp >= 0 else Fraction(man, 2 ** -exp)
+    return sqrt_interval(bounds(a), 64)
 
 
 def prove_cusps(g: Geometry, rho1, points=None) -> SliceProof:
@@ -170,7 +131,7 @@ def prove_cusps(g: Geometry, rho1, points=None) -> SliceProof:
         points = slice_cusps(g, v)
     sl = _Slice(g, v)
     certs = []
-    with arb_precision(_PREC):
+    with arb_precision(PRECISION["proof"]):
         for n, p in enumerate(points, 1):
             centre = [(lo + hi) / 2 for lo, hi in (p.B1x_box, p.B1y_box, p.alpha_x_box,
                                                    p.alpha_y_box)]

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import flint
 
-from . import msolve
-from .errors import CertificationError, MsolveError
-from .model import VARIABLES, Geometry, lift
+from .. import msolve
+from ..errors import CertificationError, MsolveError
+from ..model import VARIABLES, Geometry, lift
 
 __all__ = ["SingularSurface", "CuspEliminant", "singular_surface", "cusp_eliminant", "split_primes"]
 
@@ -64,14 +64,14 @@ def _parse_mod(text: str, ctx, names):
     return ctx.from_dict(terms)
 
 
-def _eliminant(g: Geometry, polys_of, kept: tuple[str, ...], p: int, b0: int, threads: int,
+def _eliminant(g: Geometry, polys_of, kept: tuple[str, ...], p: int, b0: int, workers: int,
                timeout: float | None):
     """Generators (nmod_mpoly in ``kept``) of the elimination ideal onto ``kept``, modulo p."""
     names = VARIABLES + kept
     qctx = flint.fmpq_mpoly_ctx.get(names, "degrevlex")
     polys = polys_of(qctx)
     polys.append(qctx.gens()[4] - b0)
-    basis = msolve.modular_basis(names, polys, p, eliminate=len(VARIABLES), threads=threads,
+    basis = msolve.modular_basis(names, polys, p, eliminate=len(VARIABLES), threads=workers,
                                  timeout=timeout)
     kctx = flint.nmod_mpoly_ctx.get(kept, ordering="degrevlex", modulus=p)
     full = flint.nmod_mpoly_ctx.get(names, ordering="degrevlex", modulus=p)
@@ -111,7 +111,7 @@ def _agree(values, what):
     return values[0]
 
 
-def singular_surface(g: Geometry, *, threads: int = 1, timeout: float | None = None) -> SingularSurface:
+def singular_surface(g: Geometry, *, workers: int = 1, timeout: float | None = None) -> SingularSurface:
     """The singular surface polynomial P_sing's degrees (Monte-Carlo over two primes)."""
     primes, results = split_primes(g), []
 
@@ -122,7 +122,7 @@ def singular_surface(g: Geometry, *, threads: int = 1, timeout: float | None = N
         return [E[0] - R1, E[1] - R2, E[2] - R3, E[3], lift(eq.J, ctx)]
 
     for p, b0 in primes:
-        gens = _eliminant(g, polys, ("R1", "R2", "R3"), p, b0, threads, timeout)
+        gens = _eliminant(g, polys, ("R1", "R2", "R3"), p, b0, workers, timeout)
         if len(gens) != 1:
             raise CertificationError("the singular locus does not project onto a hypersurface")
         P = gens[0]
@@ -131,7 +131,7 @@ def singular_surface(g: Geometry, *, threads: int = 1, timeout: float | None = N
     return SingularSurface(d_rho, d_R, terms, tuple(p for p, _ in primes))
 
 
-def cusp_eliminant(g: Geometry, *, threads: int = 1, timeout: float | None = None) -> CuspEliminant:
+def cusp_eliminant(g: Geometry, *, workers: int = 1, timeout: float | None = None) -> CuspEliminant:
     """Q(rho1, t1)'s degrees and irreducibility (Monte-Carlo over two primes).
 
     The elimination ideal onto (rho1, t1) is principal; factors free of t1 (from B1 = A1, where
@@ -146,7 +146,7 @@ def cusp_eliminant(g: Geometry, *, threads: int = 1, timeout: float | None = Non
         return [*curve, x ** 2 + y ** 2 - r ** 2, t * x - y]
 
     for p, b0 in primes:
-        gens = _eliminant(g, polys, ("rho1", "t1"), p, b0, threads, timeout)
+        gens = _eliminant(g, polys, ("rho1", "t1"), p, b0, workers, timeout)
         if len(gens) != 1:
             raise CertificationError("the cusp curve's projection onto (rho1, t1) is not a curve")
         _, factors = gens[0].factor()

@@ -26,14 +26,11 @@ from functools import cached_property
 
 import flint
 
-from .enclosure import Majorant, box_point, det3, excludes_zero, minors
-from .exact import arb_precision
-from .model import POSE, Geometry, gradient
+from ..arith.balls import PRECISION, arb_precision
+from ..arith.enclosure import Majorant, box_point, det3, excludes_zero, minors
+from ..model import POSE, Geometry, gradient
 
 __all__ = ["CrossingAnalyzer"]
-
-_PREC = 256
-
 
 def _hessian(p) -> list:
     """The symmetric matrix of second derivatives (one object per unordered pair of variables,
@@ -77,7 +74,7 @@ class CrossingAnalyzer:
 
     def change(self, box) -> int | None:
         """+2 / -2 when the count certainly rises / falls by 2 across this DV point, else None."""
-        with arb_precision(_PREC):
+        with arb_precision(PRECISION["crossing"]):
             pt = self._point(box)
             for k in self.vanishing:
                 result = self._change_with(k, pt)

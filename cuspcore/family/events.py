@@ -1,0 +1,282 @@
+"""Krawczyk certificates of the events of a family: swaps and folds of DV points.
+
+Events, as square systems (unknowns u):
+
+* swap of DV points i, j (minors k_i, k_j): G_{k_i}(Z_i; t), G_{k_j}(Z_j; t) sharing b, b3x,
+  and x_i^2 + y_i^2 - x_j^2 - y_j^2, in u = (X_i, X_j, b, b3x, t) (11 x 11);
+* fold of a DV point (minor k): G_k(Z; t) and det F_X (F = (E4, J, M_k, D_k), F_X its 4x4
+  Jacobian in X = (x, y, c, s)), in u = (X, b, b3x, t) (7 x 7).
+
+``certify_swap`` / ``certify_fold`` run the Krawczyk test (as ``cuspcore.checks.proof`` does for cusps)
+on a box of radius r around a refined centre: polynomial values at the centre are exact
+(integers, through the homogenised polynomial) turned into arb balls; the Jacobian over the box
+is the exact value at a nearby short centre widened by the rigorous majorant of
+``cuspcore.arith.enclosure`` (radius enlarged to cover the box); the rest is arb at 512 bits.  If
+K(box) lies in the interior of the box, the box holds exactly one solution of the event system
+(Krawczyk 1969, Moore 1977), and the system's Jacobian is invertible on it (the solution is
+isolated).  The certificate also checks over the box: sign(b) = sigma, the rows
+{dE_i : i != k} independent (so that the solution lies on the cusp curve C: section 11, step
+1), the tangent of Gamma_k non-zero (so D_k = 0 makes it a critical point of rho1 on C, a DV
+point: section 11, step 2), and, for a swap, that the two pose boxes are disjoint (two
+distinct DV points).  Not proven here: that the order of rho1 really changes at a swap (that
+would need the two local systems regular over the box and the sign of d(rho_i - rho_j)/dt),
+nor that a fold is a birth or a death (the exact analyses on both sides say which).  The exact
+enclosure [t_lo, t_hi] of t* is the box's t-interval.  What is *not* proven here: that the two
+certified solutions are the DV points the float tracking followed (they are where it led), and
+that no other event lies elsewhere.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import flint
+import numpy as np
+
+from ..arith.balls import PRECISION, arb_precision, ball, fmpq as _q
+from ..arith.enclosure import box_point, det3, minors
+from ..arith.exact import Bounds, to_str
+from ..arith.krawczyk import inside, krawczyk
+from .system import ExactLocal, SegmentSystem
+
+__all__ = ["EventCertificate", "certify_swap", "certify_fold"]
+
+
+# -- exact enclosures ------------------------------------------------------------------------
+
+def _dyadic(v: float | Fraction, bits: int) -> Fraction:
+    return Fraction(round(Fraction(v) * (1 << bits)), 1 << bits)
+
+
+@dataclass(frozen=True)
+class EventCertificate:
+    """A Krawczyk certificate: ``box`` (exact, one interval per unknown of the event system,
+    ``variables`` names them) holds exactly one solution of the event system, with the checks
+    of the module docstring; ``t`` = (t_lo, t_hi) encloses t*; ``minors`` the k used (0-based)."""
+    kind: str
+    variables: tuple[str, ...]
+    box: tuple[Bounds, ...]
+    minors: tuple[int, ...]
+    radius: Fraction
+
+    @property
+    def t(self) -> Bounds:
+        return self.box[-1]
+
+    def to_dict(self) -> dict:
+        return {"kind": self.kind, "minors": [k + 1 for k in self.minors],
+                "radius": to_str(self.radius),
+                "box": {v: [to_str(lo), to_str(hi)]
+                        for v, (lo, hi) in zip(self.variables, self.box)}}
+
+
+# -- the event systems ------------------------------------------------------------------------
+
+class _SwapSystem:
+    """u = (X_i, X_j, b, b3x, t): G_{k_i}(X_i, b, b3x, t) (6), the first 4 of G_{k_j}(X_j, ...),
+    and |P_i|^2 - |P_j|^2."""
+    kind = "swap"
+    variables = ("x_i", "y_i", "c_i", "s_i", "x_j", "y_j", "c_j", "s_j", "b", "b3x", "t")
+
+    def __init__(self, seg: SegmentSystem, ki: int, kj: int):
+        self.seg, self.minors = seg, (ki, kj)
+        self.fi, self.fj = seg.floats(ki), seg.floats(kj)
+
+    @staticmethod
+    def blocks(u):
+        return [*u[0:4], *u[8:11]], [*u[4:8], *u[8:11]]
+
+    def float_eval(self, u):
+        zi, zj = self.blocks(u)
+        vi, Ji = self.fi(zi)
+        vj, Jj = self.fj(zj)
+        swap = u[0] ** 2 + u[1] ** 2 - u[4] ** 2 - u[5] ** 2
+        f = np.concatenate([vi[:4], vj[:4], vi[4:6], [swap]])
+        A = np.zeros((11, 11))
+        ci = [0, 1, 2, 3, 8, 9, 10]
+        cj = [4, 5, 6, 7, 8, 9, 10]
+        A[np.ix_(range(4), ci)] = Ji[:4]
+        A[np.ix_(range(4, 8), cj)] = Jj[:4]
+        A[np.ix_(range(8, 10), ci)] = Ji[4:6]
+        A[10, [0, 1, 4, 5]] = [2 * u[0], 2 * u[1], -2 * u[4], -2 * u[5]]
+        return f, A
+
+    def exact_f(self, centre):
+        """Exact values (fmpq) of the system at a rational centre."""
+        zi, zj = self.blocks(centre)
+        Ei, Ej = self.seg.exact(self.minors[0]), self.seg.exact(self.minors[1])
+        pi, pj = box_point(zi, Fraction(0), Ei.degree), box_point(zj, Fraction(0), Ej.degree)
+        f = [m.exact(pi) for m in Ei.G[:4]] + [m.exact(pj) for m in Ej.G[:4]]
+        f += [m.exact(pi) for m in Ei.G[4:6]]
+        f.append(_q(centre[0] ** 2 + centre[1] ** 2 - centre[4] ** 2 - centre[5] ** 2))
+        return f
+
+    def jac_enclosure(self, centre, rho):
+        zi, zj = self.blocks(centre)
+        Ei, Ej = self.seg.exact(self.minors[0]), self.seg.exact(self.minors[1])
+        pi, pj = box_point(zi, rho, Ei.degree), box_point(zj, rho, Ej.degree)
+        zero = flint.arb(0)
+        A = [[zero] * 11 for _ in range(11)]
+        ci = [0, 1, 2, 3, 8, 9, 10]
+        cj = [4, 5, 6, 7, 8, 9, 10]
+        for r in range(4):
+            for a, col in enumerate(ci):
+                A[r][col] = Ei.dG[r][a].enclose(pi)
+            for a, col in enumerate(cj):
+                A[4 + r][col] = Ej.dG[r][a].enclose(pj)
+        for r in (4, 5):
+            for a, col in enumerate(ci):
+                A[4 + r][col] = Ei.dG[r][a].enclose(pi)
+        X = [ball(c - rho, c + rho) for c in centre]
+        A[10][0], A[10][1], A[10][4], A[10][5] = 2 * X[0], 2 * X[1], -2 * X[4], -2 * X[5]
+        return A
+
+    def side_checks(self, centre, rho) -> bool:
+        zi, zj = self.blocks(centre)
+        ok = _on_curve(self.seg.exact(self.minors[0]), zi, rho, self.seg.sigma) and \
+            _on_curve(self.seg.exact(self.minors[1]), zj, rho, self.seg.sigma)
+        # two distinct DV points: the pose boxes are disjoint
+        return ok and any(abs(centre[a] - centre[a + 4]) > 2 * rho for a in range(4))
+
+
+class _FoldSystem:
+    """u = (X, b, b3x, t): G_k (6) and det F_X."""
+    kind = "fold"
+    variables = ("x", "y", "c", "s", "b", "b3x", "t")
+
+    def __init__(self, seg: SegmentSystem, k: int):
+        self.seg, self.minors = seg, (k,)
+        self.fl = seg.floats(k)
+
+    def float_eval(self, u):
+        v, Jm = self.fl(u)
+        A = Jm[:4, :4]
+        det = np.linalg.det(A)
+        # d det / du_l by central differences of the float Jacobian (steering only)
+        row = np.empty(7)
+        for l in range(7):
+            h = 1e-7 * (1 + abs(u[l]))
+            up, dn = np.array(u, float), np.array(u, float)
+            up[l] += h
+            dn[l] -= h
+            row[l] = (np.linalg.det(self.fl(up)[1][:4, :4])
+                      - np.linalg.det(self.fl(dn)[1][:4, :4])) / (2 * h)
+        return np.concatenate([v, [det]]), np.vstack([Jm, row])
+
+    def exact_f(self, centre):
+        E = self.seg.exact(self.minors[0])
+        pt = box_point(list(centre), Fraction(0), E.degree)
+        f = [m.exact(pt) for m in E.G]
+        A = flint.fmpq_mat(4, 4, [E.dG[i][j].exact(pt) for i in range(4) for j in range(4)])
+        f.append(A.det())
+        return f
+
+    def jac_enclosure(self, centre, rho):
+        E = self.seg.exact(self.minors[0])
+        pt = box_point(list(centre), rho, E.degree)
+        A = [[E.dG[r][a].enclose(pt) for a in range(7)] for r in range(6)]
+        FX = [[A[i][j] for j in range(4)] for i in range(4)]
+        cof = [[(-1) ** (i + j) * det3([[FX[r][c] for c in range(4) if c != j]
+                                        for r in range(4) if r != i]) for j in range(4)]
+               for i in range(4)]
+        d2 = E.d2F
+        row = [sum((cof[i][j] * d2[i][j][l].enclose(pt) for i in range(4) for j in range(4)),
+                   flint.arb(0)) for l in range(7)]
+        return A + [row]
+
+    def side_checks(self, centre, rho) -> bool:
+        return _on_curve(self.seg.exact(self.minors[0]), list(centre), rho, self.seg.sigma)
+
+
+def _on_curve(E: ExactLocal, z, rho, sigma) -> bool:
+    """Over the box: sign(b) = sigma, the rows {dE_i : i != k} independent (the solution lies
+    on the cusp curve C, which is Gamma_k = {E4 = J = M_k = 0} there: section 11, step 1) and
+    the tangent T of Gamma_k (the 3x3 minors of [dE4; dJ; dM_k]) non-zero, so that D_k =
+    grad r . T = 0 makes the solution a critical point of rho1 on C: a DV point."""
+    blo, bhi = z[4] - rho, z[4] + rho
+    if not ((blo > 0) if sigma > 0 else (bhi < 0)):
+        return False
+    pt = box_point(list(z), rho, E.degree)
+    rows = [[m.enclose(pt) for m in E.rows[i]] for i in range(4) if i != E.k]
+    if not any(not d.contains(0) for d in minors(rows)):
+        return False
+    tangent_rows = [[E.dG[i][j].enclose(pt) for j in range(4)] for i in range(3)]
+    return any(not d.contains(0) for d in minors(tangent_rows))
+
+
+def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
+    """Newton in floats from u0, then Newton with exact residuals at dyadic centres (2^-bits)
+    and the float Jacobian: a rational centre within ~2^-bits of the solution (steering)."""
+    u = np.array(u0, dtype=float)
+    for _ in range(float_steps):
+        f, A = system.float_eval(u)
+        try:
+            du = np.linalg.solve(A, f)
+        except np.linalg.LinAlgError:
+            return None
+        u = u - du
+        if not np.all(np.isfinite(u)):
+            return None
+        if np.max(np.abs(du) / (1 + np.abs(u))) < 1e-15:
+            break
+    centre = [_dyadic(v, bits) for v in u]
+    for _ in range(exact_steps):
+        f = system.exact_f(centre)
+        _, A = system.float_eval(np.array([float(c) for c in centre]))
+        rhs = np.array([float(Fraction(int(v.p), int(v.q))) for v in f])
+        try:
+            du = np.linalg.solve(A, rhs)
+        except np.linalg.LinAlgError:
+            return None
+        centre = [_dyadic(c - Fraction(float(d)), bits) for c, d in zip(centre, du)]
+        if np.max(np.abs(du)) < 2.0 ** -(bits - 8):
+            break
+    return centre
+
+
+def _krawczyk(system, centre, r: Fraction) -> bool:
+    """K(box) in the interior of the box of radius r around ``centre``?"""
+    with arb_precision(PRECISION["events"]):
+        f0 = [flint.arb(v) for v in system.exact_f(centre)]
+        # Jacobian over the box, from a shorter centre (2^-16 r apart) with an enlarged radius
+        bits = (r.denominator // r.numerator).bit_length() + 16
+        short = [_dyadic(c, bits) for c in centre]
+        rho = r + max(abs(a - b) for a, b in zip(centre, short))
+        image = krawczyk(centre, f0, system.jac_enclosure(short, rho), [ball(-r, r)] * len(centre))
+        return image is not None and inside(image[0], [c - r for c in centre],
+                                            [c + r for c in centre])
+
+
+_RADII = (Fraction(1, 2 ** 90), Fraction(1, 2 ** 80), Fraction(1, 2 ** 70))
+
+
+def _certify(system, u0, radii=_RADII) -> EventCertificate | None:
+    centre = _refine(system, u0)
+    if centre is None:
+        return None
+    for r in radii:
+        if _krawczyk(system, centre, r) and system.side_checks(centre, r):
+            return EventCertificate(system.kind, system.variables,
+                                    tuple((c - r, c + r) for c in centre), system.minors, r)
+    return None
+
+
+def certify_swap(seg: SegmentSystem, ki: int, kj: int, u0) -> EventCertificate | None:
+    """Krawczyk certificate of a swap near u0 = (X_i, X_j, b, b3x, t) (floats), or None.
+
+    Proven when returned: the box holds exactly one solution of the swap system, i.e. a t* in
+    [t_lo, t_hi] at which two distinct real points of the cusp curve of p(t*) (sign(b) =
+    sigma, disjoint pose boxes), each a critical point of rho1 on C (a DV point), have the
+    same rho1; the system's Jacobian is invertible on the box (the solution is isolated: a
+    transversal event of the square system)."""
+    return _certify(_SwapSystem(seg, ki, kj), u0)
+
+
+def certify_fold(seg: SegmentSystem, k: int, u0) -> EventCertificate | None:
+    """Krawczyk certificate of a fold near u0 = (X, b, b3x, t) (floats), or None.
+
+    Proven when returned: the box holds exactly one solution of {G_k, det F_X}: a t* in
+    [t_lo, t_hi] and a real point of the cusp curve of p(t*) (sign(b) = sigma), a critical
+    point of rho1 on C with F_X = d(E4, J, M_k, D_k)/dX singular (a degenerate critical
+    point: where two DV points merge), the fold system being regular there (isolated)."""
+    return _certify(_FoldSystem(seg, k), u0)

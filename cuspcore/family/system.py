@@ -1,0 +1,142 @@
+"""The DV system along a segment of designs: the model of ``cuspcore.model`` with the design moving.
+
+A design is the vector p = (A2x, A3x, A3y, d1, d2, d3) with an orientation sigma.  Along the
+segment p(t) = p0 + t dp (exact rationals, t in [0, 1]) the model of ``cuspcore.model`` becomes
+polynomial once the platform coordinates are unknowns too: variables (x, y, c, s, b, b3x, t)
+with
+
+    BX = 2 d1(t) b3x - (d1(t)^2 + d3(t)^2 - d2(t)^2) = 0,     B = b^2 + b3x^2 - d3(t)^2 = 0
+
+(b3x and b^2 = beta are those of the design p(t)), and E1..E4, J, M_k, D_k built by the same functions as for one design (``model.legs``,
+``cusp_determinants``, ``dv_determinant``), with A2x(t), A3x(t),
+A3y(t), d1(t) linear in t.  At a rational t and with b3x substituted, they *are* the polynomials
+of the design p(t) (``tests/test_family.py`` checks it at t = 0 and 1 with flint).
+
+Local system of one DV point (docs/design.md section 9): G_k = (E4, J, M_k, D_k, BX, B) in
+Z = (x, y, c, s, b, b3x) at fixed t.  A DV point at which G_k is regular moves smoothly with t.
+"""
+from __future__ import annotations
+
+from fractions import Fraction
+from functools import cached_property
+
+import flint
+
+from ..arith.balls import fmpq as _q
+from ..arith.enclosure import Majorant
+from ..arith.floats import FloatPolynomials
+from ..errors import GeometryError
+from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
+
+__all__ = ["PARAMS", "SEG_VARIABLES", "SegmentSystem", "ExactLocal", "design_vector"]
+
+PARAMS = Geometry.FIELDS                       # A2x, A3x, A3y, d1, d2, d3
+SEG_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t")
+POSE = SEG_VARIABLES[:4]
+
+
+def design_vector(g: Geometry) -> tuple[Fraction, ...]:
+    """(A2x, A3x, A3y, d1, d2, d3) of ``g`` (exact)."""
+    return tuple(getattr(g, f) for f in PARAMS)
+
+
+def gradient(p) -> list:
+    """The derivatives of p in the pose (x, y, c, s)."""
+    return [p.derivative(v) for v in POSE]
+
+
+class SegmentSystem:
+    """The exact polynomials of the designs p(t) = p0 + t dp, in Q[x, y, c, s, b, b3x, t].
+
+    Attributes: ``E`` (E1..E4 as in ``PoseEquations``: squared distances), ``J``, ``M`` (the
+    four minors), ``D`` (the four D_k of ``dv_polynomials``), ``BX`` and ``B`` (the platform
+    equations above).  ``local(k)`` is G_k = (E4, J, M_k, D_k, BX, B)."""
+
+    def __init__(self, p0, dp, sigma: int):
+        self.p0 = tuple(Fraction(v) for v in p0)
+        self.dp = tuple(Fraction(v) for v in dp)
+        self.sigma = sigma
+        ctx = self.ctx = flint.fmpq_mpoly_ctx.get(SEG_VARIABLES, "degrevlex")
+        x, y, c, s, b, bx, t = ctx.gens()
+        A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(d) * t for a, d in zip(self.p0, self.dp))
+        E = legs((x, y, c, s), Coefficients(A2x, A3x, A3y, d1, bx, b))
+        J, M, grads = cusp_determinants(E, gradient)
+        D = tuple(dv_determinant(grads, J, M[k], gradient) for k in range(4))
+        self.E, self.J, self.M, self.D = E, J, M, D
+        self.BX = 2 * d1 * bx - (d1 ** 2 + d3 ** 2 - d2 ** 2)
+        self.B = b ** 2 + bx ** 2 - d3 ** 2
+
+    @classmethod
+    def between(cls, g0: Geometry, g1: Geometry) -> "SegmentSystem":
+        """The segment from g0 (t = 0) to g1 (t = 1); both must have the same sigma."""
+        if g0.sigma != g1.sigma:
+            raise GeometryError("a family joins two designs of the same sigma")
+        p0, p1 = design_vector(g0), design_vector(g1)
+        return cls(p0, [b - a for a, b in zip(p0, p1)], g0.sigma)
+
+    @classmethod
+    def along(cls, g: Geometry, direction) -> "SegmentSystem":
+        """p(t) = p(g) + t * direction (a dict {param: value} or a 6-vector): d/dt at t = 0 is
+        the directional derivative along ``direction``."""
+        if isinstance(direction, dict):
+            unknown = set(direction) - set(PARAMS)
+            if unknown:
+                raise ValueError(f"direction: unknown parameters {sorted(unknown)}")
+            direction = [direction.get(f, 0) for f in PARAMS]
+        return cls(design_vector(g), direction, g.sigma)
+
+    def design(self, t) -> tuple[Fraction, ...]:
+        t = Fraction(t)
+        return tuple(a + t * d for a, d in zip(self.p0, self.dp))
+
+    def geometry(self, t) -> Geometry:
+        """The exact design p(t) (validated: raises ``GeometryError`` when it is not a robot)."""
+        return Geometry(*self.design(t), self.sigma)
+
+    def local(self, k: int) -> tuple:
+        return (self.E[3], self.J, self.M[k], self.D[k], self.BX, self.B)
+
+    @cached_property
+    def _float(self) -> dict:
+        return {}
+
+    def floats(self, k: int) -> FloatPolynomials:
+        """G_k evaluated in floats (value and Jacobian in the 7 variables)."""
+        if k not in self._float:
+            self._float[k] = FloatPolynomials(self.local(k))
+        return self._float[k]
+
+    @cached_property
+    def rows_float(self) -> FloatPolynomials:
+        """The gradient rows dE_1..dE_4 in X, in floats (16 polynomials)."""
+        return FloatPolynomials([q for e in self.E for q in gradient(e)])
+
+    @cached_property
+    def _exact(self) -> dict:
+        return {}
+
+    def exact(self, k: int) -> "ExactLocal":
+        """G_k ready for exact values and enclosures."""
+        if k not in self._exact:
+            self._exact[k] = ExactLocal(self, k)
+        return self._exact[k]
+
+
+class ExactLocal:
+    """G_k, its Jacobian in the 7 variables, the rows dE_i in X and (for folds) the second
+    derivatives of F = (E4, J, M_k, D_k), ready for enclosures."""
+
+    def __init__(self, seg: SegmentSystem, k: int):
+        self.k = k
+        polys = seg.local(k)
+        self.G = [Majorant(p) for p in polys]
+        self.dG = [[Majorant(p.derivative(v)) for v in SEG_VARIABLES] for p in polys]
+        self.rows = [[Majorant(q) for q in gradient(e)] for e in seg.E]
+        self._polys = polys
+        self.degree = max(p.total_degree() for p in polys)
+
+    @cached_property
+    def d2F(self):
+        """d2F[i][j][l] = d^2 F_i / dX_j du_l (F the first 4 polynomials of G_k)."""
+        return [[[Majorant(self._polys[i].derivative(POSE[j]).derivative(v))
+                  for v in SEG_VARIABLES] for j in range(4)] for i in range(4)]
