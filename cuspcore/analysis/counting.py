@@ -84,6 +84,12 @@ class Interval:
         """True if v is certainly inside (strictly between the isolating intervals)."""
         return certainly_inside(self.lo, self.hi, v)
 
+    def exact_ends(self) -> tuple[str, str]:
+        """The certified interior ]lo.hi, hi.lo[ as exact text ("0" and "inf" at the open
+        ends): every rho1 strictly between them is inside the interval."""
+        return ("0" if self.lo is None else to_str(self.lo.hi),
+                "inf" if self.hi is None else to_str(self.hi.lo))
+
     def to_dict(self) -> dict:
         return {"lo": self.lo_float, "hi": self.hi_float, "sample": to_str(self.sample),
                 "cusps": self.cusps, "counted": self.counted}

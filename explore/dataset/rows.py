@@ -26,7 +26,8 @@ from cuspcore.arith.exact import to_ratio
 from ..study.design import Candidate
 from ..study.spec import FIELDS
 
-__all__ = ["SCHEMA", "SCHEMA_VERSION", "STATUSES", "FAILED", "RESULT_COLUMNS", "build_row",
+__all__ = ["SCHEMA", "SCHEMA_VERSION", "STATUSES", "FAILED", "RESULT_COLUMNS", "status_counts",
+           "format_statuses", "build_row",
            "ok_result", "failure", "float_column", "row_digest", "row_problem"]
 
 SCHEMA_VERSION = b"2"
@@ -157,3 +158,18 @@ def row_problem(row: dict) -> str | None:
             return (f"the count jumps from {before} to {after} at DV point {i + 1}, which holds "
                     "one DV solution (a change of 0 or +-2)")
     return None
+
+
+def status_counts(rows) -> dict[str, int]:
+    """How many of ``rows`` (dicts with a ``status``, or the statuses themselves) have each
+    status."""
+    out: dict[str, int] = {}
+    for r in rows:
+        st = r if isinstance(r, str) else r["status"]
+        out[st] = out.get(st, 0) + 1
+    return out
+
+
+def format_statuses(counts: dict[str, int]) -> str:
+    """``1 error, 12 ok``: the counts of ``status_counts`` as every report line says them."""
+    return ", ".join(f"{v} {k}" for k, v in sorted(counts.items()))

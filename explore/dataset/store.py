@@ -38,7 +38,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .rows import FAILED, SCHEMA, row_digest, row_problem
+from .rows import FAILED, SCHEMA, row_digest, row_problem, status_counts
 
 __all__ = ["ResultStore", "StoreBusy", "Problem", "Scan", "DatasetWarning", "scan",
            "read_table", "part_files", "write_table_atomic", "STAGING", "DAMAGED"]
@@ -367,10 +367,7 @@ class ResultStore:
 
     def status_counts(self) -> dict[str, int]:
         """Stored rows by status."""
-        out: dict[str, int] = {}
-        for st in self._status.values():
-            out[st] = out.get(st, 0) + 1
-        return out
+        return status_counts(self._status.values())
 
     def best_max_cusps(self) -> int | None:
         """The largest max_cusps stored (None if no ok row)."""

@@ -1,16 +1,18 @@
-"""The loop that studies and searches share: tasks through a backend, rows into the store in
-batches, the progress bar, and the abort path.
+"""The loop that studies, searches and maps share: tasks through a backend, rows into the store
+in batches, the progress bar, and the abort path.
 
 ``evaluate_tasks`` pulls tasks lazily (a search asks its next proposal only when a worker is
 free), writes every task's rows, also on an exception (re-raised after ``backend.abort``), and
-tells the caller about each task's rows (a search tells its optimizer there).
+tells the caller about each task's rows (a search tells its optimizer there).  The stream of
+tasks may hold ``Direct`` items: rows that need no computation (an invalid design), written in
+their place.  ``open_results`` opens a run's results directory with its backends (``Pools``).
 """
 from __future__ import annotations
 
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
@@ -19,8 +21,8 @@ from ..study.spec import StudySpec
 from .backends import Lost, execute, make_backend
 from .evaluate import Task, evaluate
 
-__all__ = ["evaluate_tasks", "Progress", "open_results", "with_overrides", "echo_stderr",
-           "FLUSH_SECONDS"]
+__all__ = ["evaluate_tasks", "Direct", "Progress", "Pools", "open_results", "with_overrides",
+           "echo_stderr", "FLUSH_SECONDS"]
 
 FLUSH_SECONDS = 30.0        # also write a batch at least this often (a slow study loses little)
 
@@ -80,16 +82,21 @@ class _Batch:
         self.rows, self.last = [], time.monotonic()
 
 
-def evaluate_tasks(tasks: Iterable[Task], *, store: ResultStore, backend, batch_size: int,
-                   progress: Progress, work=evaluate, replace_failed: bool = False,
-                   on_rows: Callable[[Task, list[dict]], None] | None = None,
-                   direct: Callable[[], list[dict]] | None = None) -> int:
+@dataclass(frozen=True)
+class Direct:
+    """Rows that need no computation (the design is invalid), met in a stream of tasks."""
+    rows: list
+
+
+def evaluate_tasks(tasks: Iterable[Task | Direct], *, store: ResultStore, backend,
+                   batch_size: int, progress: Progress, work=evaluate,
+                   replace_failed: bool = False,
+                   on_rows: Callable[[Task, list[dict]], None] | None = None) -> int:
     """Run ``tasks`` (an iterable pulled lazily) on ``backend`` and write their rows (one per
-    orientation, built by ``work(task)``; a task the backend lost gets failed rows).
-    ``on_rows(task, rows)`` is called after each task's rows are buffered; ``direct()`` returns
-    rows that need no computation (invalid designs met while pulling tasks), written in order.
-    Rows are always written, also on an exception (which is re-raised after ``backend.abort``).
-    Returns the number of rows written."""
+    orientation, built by ``work(task)``; a task the backend lost gets failed rows; a ``Direct``
+    item's rows are written as they are met).  ``on_rows(task, rows)`` is called after each
+    task's rows are buffered.  Rows are always written, also on an exception (which is re-raised
+    after ``backend.abort``).  Returns the number of rows written."""
     batch = _Batch(store, batch_size, replace_failed)
     written = 0
 
@@ -99,19 +106,20 @@ def evaluate_tasks(tasks: Iterable[Task], *, store: ResultStore, backend, batch_
         progress.update(rows)
         written += len(rows)
 
-    def drain():
-        rows = direct() if direct is not None else []
-        if rows:
-            add(rows)
+    def computed() -> Iterator[Task]:
+        for item in tasks:
+            if isinstance(item, Direct):
+                add(item.rows)
+            else:
+                yield item
 
     try:
-        for task, result in execute(_tapped(tasks, drain), work, backend):
+        for task, result in execute(computed(), work, backend):
             rows = (task.failed(result.status, result.message, result.elapsed)
                     if isinstance(result, Lost) else result)
             add(rows)
             if on_rows is not None:
                 on_rows(task, rows)
-        drain()
     except BaseException:
         backend.abort()
         raise
@@ -120,13 +128,6 @@ def evaluate_tasks(tasks: Iterable[Task], *, store: ResultStore, backend, batch_
     finally:
         batch.flush()
     return written
-
-
-def _tapped(tasks: Iterable[Task], after_each: Callable[[], None]) -> Iterator[Task]:
-    for task in tasks:
-        after_each()
-        yield task
-    after_each()
 
 
 def with_overrides(spec: StudySpec, workers=None, backend=None, scheduler=None) -> StudySpec:
@@ -140,19 +141,37 @@ def with_overrides(spec: StudySpec, workers=None, backend=None, scheduler=None) 
     return spec
 
 
+class Pools:
+    """The backends of one run: each ``evaluate_tasks`` closes the backend it is given, so a run
+    of several rounds (a map's levels, then its edges) asks ``next()`` for a new one;
+    ``current`` is the one in use, and ``abort`` stops it."""
+
+    def __init__(self, spec: StudySpec, dask_options: dict | None):
+        self._make = lambda: make_backend(spec.backend, spec.workers, spec.scheduler,
+                                          **(dask_options or {}))
+        self.current = self._make()
+
+    def next(self):
+        self.current = self._make()
+        return self.current
+
+    def abort(self):
+        self.current.abort()
+
+
 @contextmanager
 def open_results(path: Path, spec: StudySpec, echo, dask_options: dict | None):
-    """(store, backend) for a run: the backend first, so that a scheduler that cannot be
+    """(store, pools) for a run: the backend first, so that a scheduler that cannot be
     reached leaves no directory behind; the store's repairs are echoed; on an exception the
-    backend is aborted (``evaluate_tasks`` closes it when it ends normally)."""
-    backend = make_backend(spec.backend, spec.workers, spec.scheduler, **(dask_options or {}))
+    current backend is aborted (``evaluate_tasks`` closes each when it ends normally)."""
+    pools = Pools(spec, dask_options)
     try:
         with ResultStore(path) as store:
             for line in store.repairs:
                 echo(line)
-            yield store, backend
+            yield store, pools
     except BaseException:
-        backend.abort()
+        pools.abort()
         raise
 
 

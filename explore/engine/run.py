@@ -14,12 +14,12 @@ from pathlib import Path
 from typing import Iterator
 
 from ..dataset.meta import check_identity, study_meta
-from ..dataset.rows import FAILED
+from ..dataset.rows import FAILED, format_statuses
 from ..study.design import Candidate, iter_candidates, study_size
 from ..study.identity import spec_identity
 from ..study.spec import StudySpec, StudySpecError, load_spec
 from .evaluate import Task, evaluate
-from .loop import Progress, echo_stderr, evaluate_tasks, open_results, with_overrides
+from .loop import Direct, Progress, echo_stderr, evaluate_tasks, open_results, with_overrides
 
 __all__ = ["run_study", "RunReport", "RETRY_KINDS", "invalid_rows", "check_retry"]
 
@@ -41,7 +41,7 @@ class RunReport:
     spec_path: str = ""
 
     def line(self) -> str:
-        st = ", ".join(f"{v} {k}" for k, v in sorted(self.by_status.items()))
+        st = format_statuses(self.by_status)
         best = "-" if self.best_max_cusps is None else self.best_max_cusps
         text = (f"{self.study}: {self.total} geometries ({st}); {self.computed} computed now"
                 f"{f' ({self.retried} retried)' if self.retried else ''}, {self.skipped} were "
@@ -91,7 +91,7 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
     spec = with_overrides(spec, workers, backend, scheduler)
     total = study_size(spec)
     path = Path(results) / spec.name
-    with open_results(path, spec, echo, dask_options) as (store, pool):
+    with open_results(path, spec, echo, dask_options) as (store, pools):
         check_identity(store, spec_identity(spec), study_meta(spec), echo,
                        wanted=lambda: {c.geometry_id for c in iter_candidates(spec)})
         stored = store.ids
@@ -100,9 +100,8 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
         bar = Progress(total, len(stored) - len(redo), store.best_max_cusps(), progress,
                        spec.name)
         seen = set()
-        direct: list[dict] = []
 
-        def tasks() -> Iterator[Task]:
+        def tasks() -> Iterator[Task | Direct]:
             group: list[Candidate] = []
             for c in iter_candidates(spec):
                 group.append(c)
@@ -115,20 +114,12 @@ def run_study(spec, *, results: str | Path = "results", workers: int | None = No
                 if not wanted:
                     continue
                 task = Task(wanted, spec.name, spec.timeout)
-                if wanted[0].invalid is not None:
-                    direct.extend(invalid_rows(task))
-                    continue
-                yield task
-
-        def pop_direct() -> list[dict]:
-            rows = list(direct)
-            direct.clear()
-            return rows
+                yield Direct(invalid_rows(task)) if wanted[0].invalid is not None else task
 
         try:
             report.computed = evaluate_tasks(
-                tasks(), store=store, backend=pool, batch_size=spec.batch_size, progress=bar,
-                work=_evaluate, replace_failed=bool(redo), direct=pop_direct)
+                tasks(), store=store, backend=pools.current, batch_size=spec.batch_size,
+                progress=bar, work=_evaluate, replace_failed=bool(redo))
         finally:
             bar.close()
         if len(seen) < len(stored):     # the identity matched: a change of the sampling code

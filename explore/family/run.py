@@ -19,9 +19,9 @@ import cuspcore
 from cuspcore import Geometry
 
 from ..dataset.meta import check_identity, study_meta
-from ..dataset.store import ResultStore
-from ..engine.backends import Lost, execute, make_backend
-from ..engine.loop import echo_stderr, with_overrides
+from ..dataset.rows import format_statuses, status_counts
+from ..engine.backends import Lost, execute
+from ..engine.loop import echo_stderr, open_results, with_overrides
 from ..engine.sandbox import call_in_child
 from ..study.design import exact_str, geometry_id
 from ..study.spec import FIELDS
@@ -142,7 +142,7 @@ class FamiliesReport:
     rows: list = field(default_factory=list, repr=False)
 
     def line(self) -> str:
-        st = ", ".join(f"{v} {k}" for k, v in sorted(self.by_status.items()))
+        st = format_statuses(self.by_status)
         return (f"{self.study}: {self.families} families ({st}), {self.computed} computed now; "
                 f"{self.wall_s:.1f} s -> {self.path}")
 
@@ -161,25 +161,17 @@ def run_families(spec, *, results: str | Path = "results", workers: int | None =
     path = Path(results) / study.name
     tasks = [FamilyTask.between(fs.start, end, fs.sigma, study.name, study.timeout)
              for end in fs.ends]
-    pool = make_backend(study.backend, study.workers, study.scheduler, **(dask_options or {}))
     report = FamiliesReport(study.name, path, families=len(tasks))
-    try:
-        with ResultStore(path) as store:
-            for line in store.repairs:
-                echo(line)
-            check_identity(store, families_identity(fs), study_meta(study), echo)
-            for line in repair_families(path):
-                echo(line)
-            before = {r["family_id"] for r in scan_families(path)[0]}
-            rows = run_segments(path, tasks, pool, echo=echo if progress else None,
-                                work=_work or evaluate_family)
-    except BaseException:
-        pool.abort()
-        raise
-    pool.close()
+    with open_results(path, study, echo, dask_options) as (store, pools):
+        check_identity(store, families_identity(fs), study_meta(study), echo)
+        for line in repair_families(path):
+            echo(line)
+        before = {r["family_id"] for r in scan_families(path)[0]}
+        rows = run_segments(path, tasks, pools.current, echo=echo if progress else None,
+                            work=_work or evaluate_family)
+        pools.current.close()
     report.rows = list(rows.values())
     report.computed = sum(1 for k in rows if k not in before)
-    for row in rows.values():
-        report.by_status[row["status"]] = report.by_status.get(row["status"], 0) + 1
+    report.by_status = status_counts(rows.values())
     report.wall_s = time.monotonic() - t0
     return report

@@ -25,10 +25,11 @@ from pathlib import Path
 from typing import Iterator
 
 from ..dataset.meta import check_identity, study_meta
-from ..dataset.store import ResultStore, scan
-from ..engine.backends import make_backend
+from ..dataset.rows import format_statuses, status_counts
+from ..dataset.store import scan
 from ..engine.evaluate import Task, evaluate
-from ..engine.loop import Progress, echo_stderr, evaluate_tasks, with_overrides
+from ..engine.loop import (Direct, Progress, echo_stderr, evaluate_tasks, open_results,
+                           with_overrides)
 from ..engine.run import invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
 from ..family.run import evaluate_family, run_segments
@@ -56,7 +57,7 @@ class MapReport:
     wall_s: float = 0.0
 
     def line(self) -> str:
-        st = ", ".join(f"{v} {k}" for k, v in sorted(self.by_status.items()))
+        st = format_statuses(self.by_status)
         saved = f"{self.full_grid / max(self.nodes, 1):.1f}x fewer than the uniform grid"
         return (f"{self.study}: {self.nodes} designs ({st}) on {self.levels} levels, "
                 f"{self.computed} computed now; {saved}; {self.boundaries} boundary points "
@@ -118,58 +119,45 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
     path = Path(results) / study.name
     report = MapReport(study.name, path, full_grid=(m.finest + 1) ** 2)
     lattice = Lattice(m)
-    options = dict(dask_options or {})
-    # the backend first: a scheduler that cannot be reached leaves no directory behind
-    pools = [make_backend(study.backend, study.workers, study.scheduler, **options)]
-    try:
-        with ResultStore(path) as store:
-            for line in store.repairs:
-                echo(line)
-            check_identity(store, map_identity(m), study_meta(study), echo)
-            for line in repair_boundaries(path) + repair_families(path):
-                echo(line)
-            stored = {r["geometry_id"]: r for r in scan(path).rows}
-            step, cells = m.coarse, None
-            wanted = _grid(m.finest, step)
-            bar = Progress(None, 0, store.best_max_cusps(), progress, f"{study.name} (map)",
-                           unit="design")
-            try:
-                while True:
-                    report.levels += 1
-                    report.computed += _evaluate_nodes(lattice, wanted, stored, store,
-                                                       pools[-1], study, bar, _evaluate)
-                    if cells is None:
-                        cells = [(i, j) for j in range(0, m.finest, step)
-                                 for i in range(0, m.finest, step)]
-                    split = [(i, j) for i, j in cells if lattice.splits(i, j, step)]
-                    if step == 1 or not split:
-                        break
-                    wanted, cells = _children(split, step)
-                    step //= 2
-                    # evaluate_tasks closed the last one (a dask client is gone with it)
-                    pools.append(make_backend(study.backend, study.workers, study.scheduler,
-                                              **options))
-            finally:
-                bar.close()
-            points = boundary_points(lattice)
-            if m.events and points:
-                pools.append(make_backend(study.backend, study.workers, study.scheduler,
-                                          **options))
-                tasks = edge_tasks(m, lattice, points)
-                rows = run_segments(path, tasks, pools[-1], echo=echo if progress else None,
-                                    work=_edge_work)
-                pools[-1].close()
-                points = event_points(points, tasks, rows)
-            write_boundaries(path, points)
-    except BaseException:
-        pools[-1].abort()
-        raise
+    with open_results(path, study, echo, dask_options) as (store, pools):
+        check_identity(store, map_identity(m), study_meta(study), echo)
+        for line in repair_boundaries(path) + repair_families(path):
+            echo(line)
+        stored = {r["geometry_id"]: r for r in scan(path).rows}
+        step, cells = m.coarse, None
+        wanted = _grid(m.finest, step)
+        bar = Progress(None, 0, store.best_max_cusps(), progress, f"{study.name} (map)",
+                       unit="design")
+        try:
+            while True:
+                report.levels += 1
+                report.computed += _evaluate_nodes(lattice, wanted, stored, store,
+                                                   pools.current, study, bar, _evaluate)
+                if cells is None:
+                    cells = [(i, j) for j in range(0, m.finest, step)
+                             for i in range(0, m.finest, step)]
+                split = [(i, j) for i, j in cells if lattice.splits(i, j, step)]
+                if step == 1 or not split:
+                    break
+                wanted, cells = _children(split, step)
+                step //= 2
+                pools.next()        # evaluate_tasks closed the last one (and its dask client)
+        finally:
+            bar.close()
+        points = boundary_points(lattice)
+        if m.events and points:
+            tasks = edge_tasks(m, lattice, points)
+            rows = run_segments(path, tasks, pools.next(), echo=echo if progress else None,
+                                work=_edge_work)
+            pools.current.close()
+            points = event_points(points, tasks, rows)
+        write_boundaries(path, points)
     # what is stored: distinct designs (the spec keeps nodes distinct; this counts rows anyway)
     report.nodes = len({row["geometry_id"] for row in lattice.rows.values()})
     report.boundaries = len(points)
     report.events = sum(p["kind"] == "event" for p in points)
-    for row in {r["geometry_id"]: r for r in lattice.rows.values()}.values():
-        report.by_status[row["status"]] = report.by_status.get(row["status"], 0) + 1
+    report.by_status = status_counts({r["geometry_id"]: r for r in lattice.rows.values()}
+                                     .values())
     report.wall_s = time.monotonic() - t0
     return report
 
@@ -179,9 +167,8 @@ def _evaluate_nodes(lattice: Lattice, nodes, stored: dict, store, pool, study, b
     """Evaluate the nodes not stored yet (each once), record every node's row; returns the
     number of rows written."""
     todo: dict[str, tuple[int, int]] = {}
-    direct: list[dict] = []
 
-    def tasks() -> Iterator[Task]:
+    def tasks() -> Iterator[Task | Direct]:
         for node in nodes:
             if node in lattice.rows:
                 continue
@@ -193,18 +180,13 @@ def _evaluate_nodes(lattice: Lattice, nodes, stored: dict, store, pool, study, b
             task = Task((c,), study.name, study.timeout)
             if c.invalid is not None:
                 rows = invalid_rows(task)
-                direct.extend(rows)
                 lattice.rows[node] = rows[0]
+                yield Direct(rows)
                 continue
             yield task
-
-    def pop_direct() -> list[dict]:
-        rows = list(direct)
-        direct.clear()
-        return rows
 
     def on_rows(task: Task, rows: list[dict]):
         lattice.rows[todo[task.key]] = rows[0]
 
     return evaluate_tasks(tasks(), store=store, backend=pool, batch_size=study.batch_size,
-                          progress=bar, work=work, on_rows=on_rows, direct=pop_direct)
+                          progress=bar, work=work, on_rows=on_rows)

@@ -95,8 +95,7 @@ def check(row, do_verify: bool = True) -> Record:
         rec.problems.append(f"a fresh analysis gives max_cusps {a.max_cusps}, "
                             f"the row {rec.max_cusps}")
     best = ladder.widest(a.intervals)
-    rec.lo = "0" if best.lo is None else to_str(best.lo.hi)
-    rec.hi = "inf" if best.hi is None else to_str(best.hi.lo)
+    rec.lo, rec.hi = best.exact_ends()
     rec.lo_float, rec.hi_float = best.lo_float, best.hi_float
     rec.rho1 = to_str(best.sample)
     try:

@@ -272,7 +272,7 @@ def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout)
             out.append(f'<p class="warn">the stored row says {r.max_cusps} cusps, the '
                        f"re-analysis {a.max_cusps}: the stored result is out of date.</p>")
         iv = ladder.widest(a.intervals)
-        hi = "+infinity" if iv.hi is None else f"{iv.hi_float:.9g}"
+        hi = f"{ladder.upper(iv.hi_float):.9g}"
         width = "unbounded" if iv.hi is None else f"width {ladder.width(iv):.3g}"
         sample = to_str(iv.sample)
         fig_counts = counts_figure(a)

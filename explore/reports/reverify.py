@@ -26,14 +26,12 @@ def compare_row(row: dict, analysis) -> list[str]:
         diffs.append(f"{len(stored)} intervals stored != {len(analysis.intervals)}")
         return diffs
     for i, (s, iv) in enumerate(zip(stored, analysis.intervals)):
-        hi = None if math.isinf(ladder.upper(s["hi"])) else s["hi"]
-        same_hi = (hi is None and iv.hi_float is None) or (
-            hi is not None and iv.hi_float is not None and math.isclose(hi, iv.hi_float,
-                                                                        rel_tol=1e-9, abs_tol=1e-12))
-        if s["cusps"] != iv.cusps or not math.isclose(s["lo"], iv.lo_float, rel_tol=1e-9,
-                                                      abs_tol=1e-12) or not same_hi:
+        hi, fresh = ladder.upper(s["hi"]), ladder.upper(iv.hi_float)
+        same = [math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)     # isclose(inf, inf) holds
+                for a, b in ((s["lo"], iv.lo_float), (hi, fresh))]
+        if s["cusps"] != iv.cusps or not all(same):
             diffs.append(f"interval {i}: stored ({s['lo']}, {hi}, {s['cusps']}) != "
-                         f"({iv.lo_float}, {iv.hi_float}, {iv.cusps})")
+                         f"({iv.lo_float}, {fresh}, {iv.cusps})")
     return diffs
 
 

@@ -38,10 +38,11 @@ from optuna.trial import TrialState
 
 from ..dataset.frames import load, ranked
 from ..dataset.meta import ResultsMismatch, check_identity, study_meta
-from ..dataset.rows import FAILED
+from ..dataset.rows import FAILED, format_statuses
 from ..dataset.store import ResultStore, scan
 from ..engine.evaluate import Task, evaluate
-from ..engine.loop import Progress, echo_stderr, evaluate_tasks, open_results, with_overrides
+from ..engine.loop import (Direct, Progress, echo_stderr, evaluate_tasks, open_results,
+                           with_overrides)
 from ..engine.run import check_retry, invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.identity import identity_changes
@@ -85,7 +86,7 @@ class SearchReport:
     stopped: str = ""
 
     def line(self) -> str:
-        st = ", ".join(f"{v} {k}" for k, v in sorted(self.by_status.items()))
+        st = format_statuses(self.by_status)
         best = "-" if self.best_max_cusps is None else self.best_max_cusps
         extra = [f"{n} {what}" for n, what in ((self.told_from_rows, "told from stored rows"),
                                                 (self.duplicates, "claimed by another process"),
@@ -115,7 +116,6 @@ class _Search:
             echo, redo
         self.private = private        # the storage is this directory's own: every trial is ours
         self.space = SearchSpace(search.study)
-        self.direct: list[dict] = []  # rows of invalid designs, written without computation
         self.asked: dict[int, optuna.Trial] = {}     # trials being evaluated, by number
         self.report = SearchReport(self.spec.name, store.path, storage, search.strategy)
 
@@ -338,7 +338,7 @@ class _Search:
         return params, ""
 
     # -- the path of a trial -------------------------------------------------------------
-    def proposals(self, budget: int, redo: list[Task]) -> Iterator[Task]:
+    def proposals(self, budget: int, redo: list[Task]) -> Iterator[Task | Direct]:
         """The tasks of this run, pulled lazily (each proposal is asked when a worker is
         free, after the results told so far): the lost rows of finished trials first."""
         for task in redo:
@@ -361,10 +361,10 @@ class _Search:
             if task is not None:
                 yield task
 
-    def settle(self, trial: optuna.Trial) -> Task | None:
+    def settle(self, trial: optuna.Trial) -> Task | Direct | None:
         """Settle a trial without computing when possible (the constraints, the stored rows,
-        another process's claim, an invalid design), telling it; else the task that
-        evaluates it (it is told in ``on_rows``)."""
+        another process's claim, telling it; an invalid design: told, and its rows to write,
+        ``Direct``); else the task that evaluates it (it is told in ``on_rows``)."""
         values, cands = self.candidates(trial.params)
         why = self.space.violation(values)
         if why:
@@ -398,9 +398,8 @@ class _Search:
         self.asked[trial.number] = trial
         if todo[0].invalid is not None:
             rows = invalid_rows(task)
-            self.direct.extend(rows)
             self.record(task, rows)
-            return None
+            return Direct(rows)
         return task
 
     def on_rows(self, task: Task, rows: list[dict]):
@@ -419,10 +418,6 @@ class _Search:
         if trial is not None:
             self.tell(trial, self.value(trial.user_attrs["geometry_ids"]))
 
-    def pop_direct(self) -> list[dict]:
-        rows, self.direct = self.direct, []
-        return rows
-
     def run(self, budget: int, progress: bool, backend, work) -> SearchReport:
         redo = self.recover()
         self.seed()
@@ -432,8 +427,7 @@ class _Search:
         try:
             evaluate_tasks(self.proposals(budget, redo), store=self.store, backend=backend,
                            batch_size=self.spec.batch_size, progress=bar, work=work,
-                           replace_failed=True, on_rows=self.on_rows,
-                           direct=self.pop_direct)
+                           replace_failed=True, on_rows=self.on_rows)
         finally:
             bar.close()
         r = self.report
@@ -492,7 +486,7 @@ def run_search(spec, *, results: str | Path = "results", storage: str | None = N
         problem = check_storage(given)
         if problem is not None:
             raise StudySpecError(f"storage: cannot use {given}: {problem}")
-    with open_results(path, study, echo, dask_options) as (store, pool):
+    with open_results(path, study, echo, dask_options) as (store, pools):
         meta = check_identity(store, search_identity(study),
                               {**study_meta(study), "search_owner": uuid.uuid4().hex}, echo)
         own = default_storage(path)
@@ -503,7 +497,7 @@ def run_search(spec, *, results: str | Path = "results", storage: str | None = N
         run.open()
         try:
             run.enqueue_retries()
-            report = run.run(budget, progress, pool, _evaluate)
+            report = run.run(budget, progress, pools.current, _evaluate)
         finally:
             run.close()
     report.wall_s = time.monotonic() - t0
