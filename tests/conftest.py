@@ -170,6 +170,14 @@ def one_line_error():
 
 # -- geometries --------------------------------------------------------------------------------
 
+@pytest.fixture(scope="session")
+def paper_analysis():
+    """The paper's robot analysed once for the whole session (its DV boxes kept): the tests of
+    Table 3, the plots, verify and the families read it, none changes it (frozen)."""
+    from cuspcore import PAPER_ROBOT, analyze
+    return analyze(PAPER_ROBOT, workers=1, keep_dv=True)
+
+
 @pytest.fixture
 def paper_fields():
     """The paper's robot as typed in (six exact decimals)."""

@@ -10,7 +10,7 @@ with
 (b3x and b^2 = beta are those of the design p(t)), and E1..E4, J, M_k, D_k built by the same functions as for one design (``model.legs``,
 ``cusp_determinants``, ``dv_determinant``), with A2x(t), A3x(t),
 A3y(t), d1(t) linear in t.  At a rational t and with b3x substituted, they *are* the polynomials
-of the design p(t) (``tests/test_family.py`` checks it at t = 0 and 1 with flint).
+of the design p(t) (``tests/cuspcore/test_family.py`` checks it at t = 0 and 1 with flint).
 
 Local system of one DV point (docs/design.md section 9): G_k = (E4, J, M_k, D_k, BX, B) in
 Z = (x, y, c, s, b, b3x) at fixed t.  A DV point at which G_k is regular moves smoothly with t.

@@ -4,7 +4,7 @@ the few calls of optuna's private storage API a search needs.
 optuna keeps trial attributes written from inside a sampler, a trial looked up by number, and
 the parameters of an enqueued trial behind ``study._storage`` and its system attributes; they
 are used here only, so that an optuna release that moves them breaks one module, and
-``tests/test_search_recovery.py`` exercises each of them on the installed optuna.  Tested range:
+``tests/explore/test_search_recovery.py`` exercises each of them on the installed optuna.  Tested range:
 ``TESTED`` (pyproject pins the same).
 """
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Bad input and the input size limit: one line naming the field and the reason, exit status 2,
 before anything is computed (ValueError in the API); the size limit of the certified pipeline is
 one rule (cuspcore.arith.exact) for geometries, rho1 and scaled designs, exact to the last digit."""
-import time
+import tracemalloc
 from decimal import Decimal
 from fractions import Fraction
 
@@ -104,14 +104,19 @@ def test_input_limit_at_its_boundary():
                 10 ** 30 + 1, Fraction(1, 10 ** 30 + 1), Decimal("1e31"), "7" * 1001):
         with pytest.raises(ValueError, match="^x: .*input size"):
             parse_rational(bad, "x")
-    # refused by their size, not after building a 10^9-digit integer
-    start = time.perf_counter()
-    for bad in ("1e999999999", "-1e-999999999", Decimal("9e999999999")):
-        with pytest.raises(ValueError, match="input size"):
-            parse_rational(bad, "x")
+    # refused by their size, not after building a 10^9-digit integer (~415 MB): the memory
+    # allocated while refusing them stays small
+    tracemalloc.start()
+    try:
+        for bad in ("1e999999999", "-1e-999999999", Decimal("9e999999999")):
+            with pytest.raises(ValueError, match="input size"):
+                parse_rational(bad, "x")
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1_000_000
     with pytest.raises(ValueError, match="numerator has 5001 digits"):
         parse_rational(10 ** 5000, "x")            # str() of it would fail: the count does not
-    assert time.perf_counter() - start < 1
 
 
 def test_common_denominator_limit():

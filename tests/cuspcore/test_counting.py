@@ -31,7 +31,7 @@ def test_plan_solves_both_sides_of_undecided_points():
 def test_platform_similar_to_base_is_refused(g):
     """Base sides 8, 10, 6 and a directly similar platform 4, 5, 3 (and its full mirror): the
     cusps are not simple (3 at rho1 = 5, docs/design.md section 4).  The inversely similar platform
-    (sigma = -1 here) is a generic robot: see tests/test_regressions.py."""
+    (sigma = -1 here) is a generic robot: see tests/cuspcore/test_regressions.py."""
     with pytest.raises(DegenerateGeometry, match="degenerate"):
         analyze(g)
 

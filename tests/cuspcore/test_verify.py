@@ -7,10 +7,11 @@ from fractions import Fraction
 import flint
 import pytest
 
-from cuspcore import PAPER_ROBOT, CuspPoint, Geometry, analyze, cusps
+from cuspcore import PAPER_ROBOT, CuspPoint, Geometry, cusps
 from cuspcore.arith.exact import sqrt_interval
-from cuspcore.checks.verify import (Check, VerifyReport, direct_count, dk_multiplicity, dk_polynomial,
-                             full_cusp_system, rational_b3y, same_dv, verify)
+from cuspcore.checks.verify import (Check, VerifyReport, direct_count, dk_multiplicity,
+                                    full_cusp_system, rational_b3y, same_dv, verify)
+from cuspcore.kinematics import dk_polynomial
 
 # Three geometries from a design study's ranges (not hand-tuned), each in both orientations.
 OTHERS = [Geometry("12.77", "1.28", "5.95", "20.3", "10.63", "18.4", s) for s in (1, -1)] + \
@@ -19,13 +20,9 @@ OTHERS = [Geometry("12.77", "1.28", "5.95", "20.3", "10.63", "18.4", s) for s in
 
 
 @pytest.fixture(scope="module")
-def paper_analysis():
-    return analyze(PAPER_ROBOT)
-
-
-@pytest.fixture(scope="module")
 def paper_report(paper_analysis):
-    return verify(PAPER_ROBOT, analysis=paper_analysis, workers=2)
+    # workers=1: the way the explore CLI calls it (its run time is in bench/bench_analyze.py)
+    return verify(PAPER_ROBOT, analysis=paper_analysis, workers=1)
 
 
 def test_paper_robot_passes(paper_report):
@@ -46,14 +43,8 @@ def test_table_names_what_was_compared(paper_report):
     assert all(c.detail for c in paper_report.checks)
 
 
-def test_paper_robot_verify_default_is_fast_enough():
-    """The explore CLI calls verify(geometry, workers=1): one robot must stay under ~30 s."""
-    report = verify(PAPER_ROBOT, workers=1)
-    assert report.ok, report.table()
-    assert report.elapsed_s < 45
-
-
-@pytest.mark.parametrize("g", OTHERS, ids=str)
+@pytest.mark.parametrize("g", OTHERS[:2] + [pytest.param(g, marks=pytest.mark.slow)
+                                             for g in OTHERS[2:]], ids=str)
 def test_other_geometries_pass(g):
     report = verify(g, n_random=2, seed=7, workers=2)
     assert report.ok, report.table()

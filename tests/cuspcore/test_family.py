@@ -62,8 +62,8 @@ def test_segment_polynomials_are_those_of_the_design(t):
 
 
 @pytest.fixture(scope="module")
-def paper():
-    a = analyze(PAPER_ROBOT, workers=1, keep_dv=True)
+def paper(paper_analysis):
+    a = paper_analysis
     return a, a.dv, sensitivities(PAPER_ROBOT, a)
 
 

@@ -14,7 +14,7 @@ from explore import load_spec
 from explore.search.spec import load_search
 from explore.study.design import exact_str, geometry_id, iter_candidates
 
-STUDIES = Path(__file__).resolve().parents[1] / "studies"
+STUDIES = Path(__file__).resolve().parents[2] / "studies"
 
 FIRST_IDS = {
     "many_cusps.toml": ["a491857effd4c27b", "7dd0926407f2b33b", "e650737b417d927c",

@@ -10,7 +10,7 @@ import cuspcore
 from cuspcore import Geometry, GeometryError
 from explore import StudySpecError, candidates, load_spec, parse_spec
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 BASE = {"name": "t", "sampler": "random", "seed": 1, "n": 4, "decimals": 1,
         "params": {"A2x": {"range": [5, 8]}, "A3x": 0, "A3y": {"values": [4, 5]},

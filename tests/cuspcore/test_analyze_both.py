@@ -13,9 +13,9 @@ from cuspcore.analysis.discriminant import SharedDV, dv_solutions, dv_system
 PAPER_COUNTS = [0, 2, 4, 2, 4, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 6, 8, 10, 8, 6, 8, 6, 4]
 
 DESIGNS = [PAPER_ROBOT,
-           Geometry("10", "3", "8", "9", "7", "6", 1),             # tests/test_counting.py
+           Geometry("10", "3", "8", "9", "7", "6", 1),             # tests/cuspcore/test_counting.py
            Geometry("12.5", "-4", "9.5", "11", "14", "8.5", 1),
-           Geometry("12.77", "1.28", "5.95", "20.3", "10.63", "18.4", 1),   # tests/test_verify.py
+           Geometry("12.77", "1.28", "5.95", "20.3", "10.63", "18.4", 1),   # tests/cuspcore/test_verify.py
            Geometry("24.5", "17.4", "21.7", "10.4", "4", "8", 1),  # 12 cusps (docs/design.md section 8)
            Geometry("19.8", "8.2", "23", "17.6", "10.5", "9", 1)]  # 12 cusps
 # A2x=8, A3=(0,6), d=(4,5,3): rational b3y; sigma=+1 is directly similar to the base
@@ -42,7 +42,9 @@ def _dv_calls(monkeypatch, g):
     return calls
 
 
-@pytest.mark.parametrize("g", DESIGNS, ids=str)
+# four designs in the fast suite, the two 12-cusp designs (larger DV systems) in the slow one
+@pytest.mark.parametrize("g", DESIGNS[:4] + [pytest.param(g, marks=pytest.mark.slow)
+                                              for g in DESIGNS[4:]], ids=str)
 def test_analyze_both_equals_analyze_of_each_orientation(g):
     alone = analyze(g, workers=1), analyze(g.platform_mirror(), workers=1)
     both = analyze_both(g)

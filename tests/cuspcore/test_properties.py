@@ -6,7 +6,8 @@ one msolve process each) and then checks parity, mirror and scale invariance, th
 a direct solve of the paper's full 9-equation system at random rationals, multiplicity 3 of the
 direct kinematics at every cusp found there, and the last interval against a very large rho1.
 
-Profiles (tests/hypothesis_profiles.py): ``ci`` by default (25 derandomized examples),
+Profiles (tests/hypothesis_profiles.py): ``ci`` by default (8 derandomized examples; 40 in the
+slow variant ``test_invariants_on_more_geometries``),
 ``thorough`` (300) with ``CUSPCORE_HYPOTHESIS_PROFILE=thorough`` or
 ``python3 -m pytest -p tests.hypothesis_profiles --hypothesis-profile=thorough``.
 """
@@ -16,6 +17,8 @@ import random
 from concurrent.futures import ThreadPoolExecutor
 from decimal import Decimal
 from fractions import Fraction
+
+import pytest
 
 import hypothesis_profiles  # noqa: F401  (registers and loads the profiles before @given)
 from hypothesis import event, given, note, settings, strategies as st
@@ -54,6 +57,18 @@ def counts(a) -> list[int]:
 
 @given(g=geometries(), k=st.sampled_from(SCALES), seed=st.integers(0, 2 ** 20))
 def test_invariants(g, k, seed):
+    check_invariants(g, k, seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=hypothesis_profiles.SLOW_EXAMPLES)
+@given(g=geometries(), k=st.sampled_from(SCALES), seed=st.integers(0, 2 ** 20))
+def test_invariants_on_more_geometries(g, k, seed):
+    check_invariants(g, k, seed)
+
+
+def check_invariants(g, k, seed):
+    """The invariants of docs/design.md section 4 on one random design (module docstring)."""
     note(f"geometry: {g}  (exact: {g.as_strings()}), k={k}, seed={seed}")
     robots = {"robot": g, "platform mirror": g.platform_mirror(), "full mirror": g.mirror(),
               f"scaled by {k}": g.scaled(k)}
@@ -117,7 +132,7 @@ def test_strategy_gives_design_study_geometries(g):
 
 def test_a_profile_of_ours_is_active():
     """Importing hypothesis_profiles loaded ``ci`` (or the profile chosen on the command line):
-    at least 25 derandomized-or-more examples, no deadline for multi-second examples."""
+    at least 8 derandomized-or-more examples, no deadline for multi-second examples."""
     name = settings.get_current_profile_name()
     assert name in hypothesis_profiles.PROFILES, name
     assert settings.default.deadline is None

@@ -26,7 +26,7 @@ from explore.map.run import run_map
 from explore.map.spec import load_map
 from explore.study.spec import StudySpecError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 MAP = """
 name = "disc"

@@ -15,7 +15,7 @@ from explore.dataset.rows import SCHEMA, build_row, failure
 from explore.dataset.store import (DAMAGED, STAGING, ResultStore, StoreBusy, part_files,
                                    read_table, scan)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def rows(spec):

@@ -52,11 +52,6 @@ def segment_distance(p, line: np.ndarray) -> float:
     return float(np.min(np.hypot(*(a + t[:, None] * ab - p).T)))
 
 
-@pytest.fixture(scope="module")
-def paper_analysis():
-    return analyze(PAPER_ROBOT)
-
-
 @pytest.fixture(scope="module", params=sorted(SLICE_COUNTS))
 def paper_slice(request):
     v = request.param

@@ -22,7 +22,7 @@ from explore.search.space import SearchSpace
 from explore.dataset.store import part_files
 from explore.search.strategies import LocalSampler
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 
 

@@ -2,7 +2,7 @@
 
 The analyses are replaced by a deterministic stand-in (``fake_work``: a made-up ladder per
 design, run in the real sandbox), so these tests exercise the search's own machinery (trials,
-claims, recovery, seeds, storages) in seconds; tests/test_search.py runs the real analyses.
+claims, recovery, seeds, storages) in seconds; tests/explore/test_search.py runs the real analyses.
 """
 import functools
 from fractions import Fraction
@@ -246,7 +246,7 @@ def test_new_seeds_on_resume_are_enqueued_and_said(tmp_path):
 
 
 def test_a_search_file_given_to_run_is_one_line():
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     with pytest.raises(StudySpecError, match="run it with `explore search`"):
         explore.run_study(root / "studies" / "search_many_cusps.toml", progress=False)
 

@@ -38,7 +38,9 @@ def _verified(g):
     return report
 
 
-@pytest.mark.parametrize("g", SYMMETRIC, ids=str)
+# the first in the fast suite; the other two (~10 s each) in the slow one
+@pytest.mark.parametrize("g", SYMMETRIC[:1] + [pytest.param(g, marks=pytest.mark.slow)
+                                                for g in SYMMETRIC[1:]], ids=str)
 def test_symmetric_design(g):
     a = analyze(g)
     assert all(iv.cusps % 2 == 0 for iv in a.intervals)

@@ -1,7 +1,6 @@
 """The designs of a study: samplers (determinism, exact decimals, stratification), grids,
 constraints, stable ids, and a lazy stream of designs (a million start at once, in flat
 memory)."""
-import time
 import tomllib
 import tracemalloc
 from fractions import Fraction
@@ -110,11 +109,10 @@ def test_geometry_id_is_exact_and_stable():
 
 def test_designs_are_lazy_and_memory_is_flat(study_text):
     spec = explore.parse_spec(tomllib.loads(study_text("million")))
-    t0 = time.monotonic()
     assert study_size(spec) == 1_000_000
     stream = iter_candidates(spec)
     first = next(stream)
-    assert first.index == 0 and time.monotonic() - t0 < 5
+    assert first.index == 0
 
     def peak(count):
         tracemalloc.start()

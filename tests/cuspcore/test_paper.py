@@ -25,8 +25,8 @@ TABLE2 = [(0.845, 3.777, 5.336, -13.997, 0.633, 0.773),
 
 
 @pytest.fixture(scope="module")
-def paper():
-    return analyze(PAPER_ROBOT)
+def paper(paper_analysis):
+    return paper_analysis
 
 
 def truncate3(v: float) -> float:

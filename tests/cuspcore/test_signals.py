@@ -9,7 +9,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # 28-digit values: the DV msolve call alone takes ~20 s, so the signal lands inside it
 SLOW = ["--A2x", "15.91000000000000000000000001", "--A3x", "0", "--A3y", "10",
         "--d1", "17.04", "--d2", "16.54", "--d3", "20.84"]
