@@ -29,9 +29,7 @@ def room_of(module: str) -> str:
     parts = module.split(".")
     if len(parts) == 1:
         return f"{parts[0]}/__init__"
-    head = ROOT.joinpath(*parts[:2])
-    return f"{parts[0]}/{parts[1]}" if head.is_dir() or len(parts) > 2 else \
-        f"{parts[0]}/{parts[1]}"
+    return f"{parts[0]}/{parts[1]}"
 
 
 def modules(root: Path = ROOT):
@@ -129,10 +127,40 @@ def floors(rooms, arrows) -> tuple[dict[str, int], list[str]]:
     return floor, cycles
 
 
+def module_cycles(root: Path = ROOT) -> list[str]:
+    """Cycles of imports between modules (inside a room too), as module lists."""
+    names = {m for m, _ in modules(root)}
+    edges = defaultdict(set)
+    for a, b, _ in imports(root):
+        while b and b not in names:            # `from pkg.mod import f`: the module pkg.mod
+            b = b.rpartition(".")[0]
+        if b and b != a and not (a.startswith(b + ".") and b.count(".") == 0):
+            edges[a].add(b)
+    found, state = [], {}
+
+    def visit(m, stack):
+        if state.get(m) == "done":
+            return
+        if state.get(m) == "open":
+            found.append(" -> ".join(stack[stack.index(m):] + [m]))
+            return
+        state[m] = "open"
+        for n in sorted(edges[m]):
+            if not (m.startswith(n + ".") or n.startswith(m + ".")):   # a package and its own
+                visit(n, stack + [m])
+        state[m] = "done"
+    for m in sorted(names):
+        visit(m, [])
+    return found
+
+
 def report(root: Path = ROOT) -> tuple[str, list[str]]:
     rooms, arrows, problems = structure(root)
     floor, cycles = floors(rooms, arrows)
     problems += [f"cycle: {c}" for c in cycles]
+    problems += [f"module cycle: {c}" for c in module_cycles(root)]
+    problems += [f"{a} imports {b}: cuspcore never imports explore" for (a, b) in arrows
+                 if a.startswith("cuspcore") and b.startswith("explore")]
     lines = []
     for f in sorted(set(floor.values()), reverse=True):
         names = sorted(r for r in rooms if floor[r] == f)

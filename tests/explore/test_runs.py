@@ -192,7 +192,7 @@ def kill_worker(victim: str, task):
 
 
 def test_one_timeout_and_invalid_rows_the_rest_completes(study_file, tmp_path):
-    spec = study_file(tmp_path, timeout=6)
+    spec = study_file(tmp_path, timeout=3)
     cands = explore.candidates(explore.load_spec(spec))
     slow = next(c for c in cands if c.invalid is None).values["A2x"]
     report = explore.run_study(spec, results=tmp_path, progress=False,
@@ -206,9 +206,9 @@ def test_one_timeout_and_invalid_rows_the_rest_completes(study_file, tmp_path):
         if row.status != "invalid":
             assert row.status == "timeout"
             # both orientations of the design are one task with twice the limit
-            assert row.error == ("exceeded the per-geometry timeout of 6 s (killed; "
+            assert row.error == ("exceeded the per-geometry timeout of 3 s (killed; "
                                  "2 orientations analysed together)")
-            assert row.elapsed_s >= 6                 # killed at the limit, not before
+            assert row.elapsed_s >= 6                 # killed at the limit (2 x 3 s), not before
     rest = df[df["A2x"] != slow]
     assert set(rest["status"]) <= {"ok", "invalid", "error"} and (rest["status"] == "ok").any()
     assert (df["status"] == "invalid").any() and df.loc[df.status == "invalid", "error"].all()
