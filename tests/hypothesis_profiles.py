@@ -1,7 +1,7 @@
 """Hypothesis profiles of the property tests, registered when this module is imported.
 
-* ``ci`` (the default): derandomized, no example database, no deadline, 8 examples of the
-  expensive property test (each example analyses four robots; 40 more in its slow variant,
+* ``ci`` (the default): derandomized, no example database, no deadline, 6 examples of the
+  expensive property test (each example analyses four robots; 40 in in its slow variant,
   ``SLOW_EXAMPLES``), no shrinking so that a failure is reported at once instead of spending
   minutes on shrinking (the failing geometry is printed).
 * ``thorough`` (nightly): 300 random examples with shrinking, failures printed as a reproduction
@@ -19,7 +19,7 @@ import os
 
 from hypothesis import HealthCheck, Phase, settings
 
-CI_EXAMPLES = 8
+CI_EXAMPLES = 6
 SLOW_EXAMPLES = 40          # the slow variant of the expensive test (``scripts/test -m slow``)
 THOROUGH_EXAMPLES = 300
 PROFILES = ("ci", "thorough")

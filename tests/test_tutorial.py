@@ -25,7 +25,7 @@ def test_the_notebook_runs(tmp_path):
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
     text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
-    assert "tutorial: 24 geometries" in text            # the run's summary line
+    assert "tutorial: 12 geometries" in text            # the run's summary line
     figures = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(figures) == 2                              # the two figures were drawn
     tables = [o for o in outputs if "text/html" in o.get("data", {})]

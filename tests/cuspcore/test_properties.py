@@ -6,7 +6,7 @@ one msolve process each) and then checks parity, mirror and scale invariance, th
 a direct solve of the paper's full 9-equation system at random rationals, multiplicity 3 of the
 direct kinematics at every cusp found there, and the last interval against a very large rho1.
 
-Profiles (tests/hypothesis_profiles.py): ``ci`` by default (8 derandomized examples; 40 in the
+Profiles (tests/hypothesis_profiles.py): ``ci`` by default (6 derandomized examples; 40 in the
 slow variant ``test_invariants_on_more_geometries``),
 ``thorough`` (300) with ``CUSPCORE_HYPOTHESIS_PROFILE=thorough`` or
 ``python3 -m pytest -p tests.hypothesis_profiles --hypothesis-profile=thorough``.
@@ -132,7 +132,7 @@ def test_strategy_gives_design_study_geometries(g):
 
 def test_a_profile_of_ours_is_active():
     """Importing hypothesis_profiles loaded ``ci`` (or the profile chosen on the command line):
-    at least 8 derandomized-or-more examples, no deadline for multi-second examples."""
+    at least 6 derandomized-or-more examples, no deadline for multi-second examples."""
     name = settings.get_current_profile_name()
     assert name in hypothesis_profiles.PROFILES, name
     assert settings.default.deadline is None

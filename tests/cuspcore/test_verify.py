@@ -21,8 +21,7 @@ OTHERS = [Geometry("12.77", "1.28", "5.95", "20.3", "10.63", "18.4", s) for s in
 
 @pytest.fixture(scope="module")
 def paper_report(paper_analysis):
-    # workers=1: the way the explore CLI calls it (its run time is in bench/bench_analyze.py)
-    return verify(PAPER_ROBOT, analysis=paper_analysis, workers=1)
+    return verify(PAPER_ROBOT, analysis=paper_analysis, workers=2)
 
 
 def test_paper_robot_passes(paper_report):

@@ -125,6 +125,16 @@ def disc(tmp_path_factory):
     return spec, report
 
 
+def disc_rows(disc, tmp_path) -> Path:
+    """A results directory holding the disc map's rows (a copy, without its boundaries and
+    families): a map of the same plane run there evaluates no node again."""
+    import shutil
+    target = tmp_path / "r"
+    shutil.copytree(disc[1].path, target / disc[1].path.name,
+                    ignore=shutil.ignore_patterns("_lock", "boundaries", "families"))
+    return target
+
+
 def test_every_boundary_point_lies_between_two_certified_designs(disc):
     spec, report = disc
     m = load_map(spec)
@@ -178,7 +188,7 @@ def test_the_map_computes_far_fewer_designs_than_the_uniform_grid(disc):
 def test_a_killed_map_resumes_to_the_same_dataset(tmp_path, disc):
     spec, report = disc
     results = tmp_path / "results"
-    code = ("import functools, sys; sys.path.insert(0, 'tests'); import test_map as t; "
+    code = ("import functools, sys; sys.path.insert(0, 'tests/explore'); import test_map as t; "
             "from explore.map.run import run_map; from explore.engine.evaluate import evaluate; "
             f"run_map({str(spec)!r}, results={str(results)!r}, progress=False, "
             "_evaluate=functools.partial(evaluate, work=functools.partial(t.fake_work, False)))")
@@ -207,7 +217,7 @@ def test_a_map_on_a_dask_cluster_gives_the_same_dataset(tmp_path, disc):
     the default backend, events included."""
     distributed = pytest.importorskip("dask.distributed")
     spec = map_file(tmp_path, extra="events = true\n")
-    ref = run(spec, tmp_path / "loky", edges=functools.partial(fake_edge, None))
+    ref = run(spec, disc_rows(disc, tmp_path / "loky"), edges=functools.partial(fake_edge, None))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         report = run(spec, tmp_path / "dask", edges=functools.partial(fake_edge, None),
@@ -290,7 +300,8 @@ def test_the_chart_reads_back(disc, tmp_path):
 
 def test_events_replace_the_brackets_where_the_family_certifies_them(tmp_path, disc):
     spec = map_file(tmp_path, extra="events = true\n")
-    report = run(spec, tmp_path / "r", edges=functools.partial(fake_edge, None))
+    report = run(spec, disc_rows(disc, tmp_path), edges=functools.partial(fake_edge, None))
+    assert report.computed == 0                         # the nodes are the disc map's rows
     b = explore.load_boundaries(report.path)
     brackets = explore.load_boundaries(disc[1].path)
     assert len(b) == len(brackets) == report.boundaries == report.events
@@ -315,9 +326,9 @@ def test_events_replace_the_brackets_where_the_family_certifies_them(tmp_path, d
     assert explore.load_boundaries(again.path).equals(b)
 
 
-def test_an_edge_the_family_cannot_certify_stays_a_bracket(tmp_path):
+def test_an_edge_the_family_cannot_certify_stays_a_bracket(tmp_path, disc):
     spec = map_file(tmp_path, extra="events = true\n")
-    report = run(spec, tmp_path / "r", edges=functools.partial(fake_edge, Fraction(5)))
+    report = run(spec, disc_rows(disc, tmp_path), edges=functools.partial(fake_edge, Fraction(5)))
     b = explore.load_boundaries(report.path)
     events, brackets = b[b["kind"] == "event"], b[b["kind"] == "bracket"]
     assert len(events) and len(brackets) and report.events == len(events)
@@ -369,12 +380,12 @@ def test_map_nodes_are_distinct_designs_inside_the_range(disc):
 
 
 @pytest.mark.parametrize("damage", ["truncate", "edit", "garbage"])
-def test_a_damaged_boundaries_file_is_left_out_then_written_again(tmp_path, damage):
+def test_a_damaged_boundaries_file_is_left_out_then_written_again(tmp_path, damage, disc):
     import pyarrow as pa
     from explore.dataset.store import DatasetWarning
     from explore.map.boundaries import BOUNDARY_SCHEMA
     spec = map_file(tmp_path)
-    report = run(spec, tmp_path / "r")
+    report = run(spec, disc_rows(disc, tmp_path))
     target = report.path / "boundaries" / "part-0.parquet"
     good = explore.load_boundaries(report.path)
     if damage == "truncate":
@@ -397,11 +408,11 @@ def test_a_damaged_boundaries_file_is_left_out_then_written_again(tmp_path, dama
     assert again.drop(columns="row_digest").equals(good.drop(columns="row_digest"))
 
 
-def test_verify_checks_the_boundary_points_against_rows_and_families(tmp_path):
+def test_verify_checks_the_boundary_points_against_rows_and_families(tmp_path, disc):
     from explore.map.boundaries import write_boundaries
     from explore.reports.reverify import check_boundaries
     spec = map_file(tmp_path, extra="events = true")
-    report = run(spec, tmp_path / "r", edges=functools.partial(fake_edge, Fraction(5)))
+    report = run(spec, disc_rows(disc, tmp_path), edges=functools.partial(fake_edge, Fraction(5)))
     rows, points = explore.load(report.path), explore.load_boundaries(report.path)
     fams = explore.load_families(report.path)
     assert set(points["kind"]) == {"bracket", "event"}
@@ -420,9 +431,9 @@ def test_verify_checks_the_boundary_points_against_rows_and_families(tmp_path):
                for w in wrong)
 
 
-def test_explore_report_on_a_damaged_boundaries_file_is_one_warning(tmp_path, cli):
+def test_explore_report_on_a_damaged_boundaries_file_is_one_warning(tmp_path, cli, disc):
     spec = map_file(tmp_path)
-    report = run(spec, tmp_path / "r")
+    report = run(spec, disc_rows(disc, tmp_path))
     target = report.path / "boundaries" / "part-0.parquet"
     target.write_bytes(target.read_bytes()[:200])
     done = cli("explore", "report", report.path, "--figures", "0")

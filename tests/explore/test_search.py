@@ -143,6 +143,9 @@ def two_searches(spec, tmp_path, storage: str) -> list:
     return [explore.load(tmp_path / f"r{i}" / "hunt") for i in range(2)]
 
 
+# the claims on a shared SQLite storage are also tested with stand-in analyses in
+# tests/explore/test_search_recovery.py; this is the real thing, in the slow suite
+@pytest.mark.slow
 def test_two_searches_share_one_sqlite_storage(tmp_path, study_file):
     spec = study_file(tmp_path, "hunt", strategy="random", budget=6)
     storage = f"sqlite:///{tmp_path / 'shared.db'}"
