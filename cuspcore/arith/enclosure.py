@@ -1,10 +1,12 @@
 """Rigorous enclosures of a polynomial over a box, for every certified step of interval
 arithmetic (crossings, Krawczyk proofs of cusps and of events).
 
-A box is given by its centre m (rationals) and a radius rho (the same in every variable).  Each
-polynomial p is evaluated exactly at m and widened by the bound
+A box is given by its centre m (rationals) and a radius rho: the same in every variable, or
+one radius rho_i per variable.  Each polynomial p is evaluated exactly at m and widened by the
+bound (the mean value theorem, monomial by monomial)
 
-    |p(z) - p(m)| <= rho * sum_a |c_a| |a| K^(|a|-1),   |z_i - m_i| <= rho, K = max |m_i| + rho,
+    |p(z) - p(m)| <= sum_a |c_a| sum_i a_i rho_i K^(|a|-1),   |z_i - m_i| <= rho_i,
+                                                              K = max |m_i| + rho_i,
 
 everything after that is arb ball arithmetic.  The exact value is computed in integers: with
 m = N / D (N integers, D a common denominator), p(m) = P(N, D) / (den * D^deg) for the
@@ -33,21 +35,29 @@ def _homogeneous(names: tuple[str, ...]):
 
 class Majorant:
     """One polynomial, ready to be evaluated exactly at a box's centre and enclosed over it."""
-    __slots__ = ("P", "den", "deg", "terms", "zero")
+    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable")
 
     def __init__(self, p):
         monoms = p.monoms()
         self.zero = p.is_zero()
         self.deg = max((sum(int(v) for v in e) for e in monoms), default=0)
         self.den = lcm(1, *(int(cf.q) for cf in p.coeffs()))
-        by_degree, hom = {}, {}   # integer arithmetic: den * p has integer coefficients
+        nvars = len(p.context().names())
+        by_degree, by_var, hom = {}, {}, {}   # den * p has integer coefficients
         for exps, cf in zip(monoms, (p * self.den).coeffs()):
-            n, d = int(cf), sum(int(v) for v in exps)
-            hom[(*(int(v) for v in exps), self.deg - d)] = n
+            exps = [int(v) for v in exps]
+            n, d = int(cf), sum(exps)
+            hom[(*exps, self.deg - d)] = n
             if d:
                 by_degree[d] = by_degree.get(d, 0) + abs(n)
+                w = by_var.setdefault(d, [0] * nvars)
+                for i, a in enumerate(exps):
+                    w[i] += a * abs(n)
         self.P = _homogeneous(tuple(p.context().names())).from_dict(hom)
+        # |c_a| |a| summed by degree (one radius), and |c_a| a_i by degree and variable
         self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
+        self.per_variable = [(d - 1, [flint.fmpq(x, self.den) for x in w])
+                             for d, w in by_var.items()]
 
     def exact(self, pt: BoxPoint) -> flint.fmpq:
         """p at the box's centre, exactly."""
@@ -60,11 +70,16 @@ class Majorant:
         out = pt.memo.get(id(self))
         if out is None:
             value = flint.arb(self.exact(pt))
-            if pt.rho == 0 or self.zero:
+            if self.zero or (pt.radii is None and pt.rho == 0):
                 out = value
             else:
-                bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms),
-                                     flint.fmpq(0))
+                if pt.radii is None:
+                    bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms),
+                                         flint.fmpq(0))
+                else:
+                    bound = sum((pt.K_powers[j] * sum((w * r for w, r in zip(ws, pt.radii)
+                                                       if w and r), flint.fmpq(0))
+                                 for j, ws in self.per_variable), flint.fmpq(0))
                 out = value + flint.arb(0, flint.arb(bound).upper())
             pt.memo[id(self)] = out
         return out
@@ -72,31 +87,39 @@ class Majorant:
 
 @dataclass
 class BoxPoint:
-    """A box as centre N / D (``integers`` = N and D), radius rho and the exact powers of D and
-    of K = max |centre_i| + rho the majorants need, with the enclosures computed so far."""
+    """A box as centre N / D (``integers`` = N and D), its radius (``rho``, or one per variable
+    in ``radii``) and the exact powers of D and of K = max |centre_i| + rho_i the majorants
+    need, with the enclosures computed so far."""
     integers: list
     D_powers: list
     centre: list
     rho: flint.fmpq
     K_powers: list
     memo: dict = field(default_factory=dict)
+    radii: list | None = None
 
 
-def box_point(centre: list[Fraction], rho: Fraction, degree: int) -> BoxPoint:
-    """The box of radius ``rho`` around ``centre`` (one value per variable of the polynomials),
-    for polynomials of total degree at most ``degree``."""
+def box_point(centre: list[Fraction], rho, degree: int) -> BoxPoint:
+    """The box around ``centre`` (one value per variable of the polynomials) of radius ``rho``
+    (one rational, or one per variable), for polynomials of total degree at most ``degree``."""
     q = fmpq
     centre = [Fraction(c) for c in centre]
     D = lcm(*(c.denominator for c in centre))
     integers = [flint.fmpz(c.numerator * (D // c.denominator)) for c in centre] + [flint.fmpz(D)]
     centre_q = [q(c) for c in centre]
-    rho_q = q(Fraction(rho))
-    K = max(abs(c) for c in centre_q) + rho_q
+    radii = None
+    if isinstance(rho, (list, tuple)):
+        radii = [q(Fraction(r)) for r in rho]
+        rho_q = max(radii)
+        K = max(abs(c) + r for c, r in zip(centre_q, radii))
+    else:
+        rho_q = q(Fraction(rho))
+        K = max(abs(c) for c in centre_q) + rho_q
     powers, D_powers = [flint.fmpq(1)], [flint.fmpz(1)]
     for _ in range(degree):
         powers.append(powers[-1] * K)
         D_powers.append(D_powers[-1] * D)
-    return BoxPoint(integers, D_powers, centre_q, rho_q, powers)
+    return BoxPoint(integers, D_powers, centre_q, rho_q, powers, radii=radii)
 
 
 def det3(m):

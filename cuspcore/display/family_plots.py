@@ -81,12 +81,12 @@ def _max_regions(fam: Family) -> list:
     tr = fam.tracking
     out = []
     for s in fam.segments:
-        a = fam.analyses[s.sample]
         ts = float(s.sample)
-        rhos = {p.label: float(np.hypot(*p.state_at(ts)[:2])) for p in tr.points}
+        alive = [p for p in tr.points if p.stopped is None or p.ts[-1] >= ts]
+        rhos = {p.label: float(np.hypot(*p.state_at(ts)[:2])) for p in alive}
         by_value = sorted(rhos, key=rhos.get)
-        for n, iv in enumerate(a.intervals):
-            if iv.cusps != a.max_cusps or n >= len(by_value):
+        for n, count in enumerate(s.counts):
+            if count != s.max_cusps or n >= len(by_value):
                 continue          # the unbounded last interval is not a region to shade
             lo_l = by_value[n - 1] if 1 <= n <= len(by_value) else None
             hi_l = by_value[n]

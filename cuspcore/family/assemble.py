@@ -26,7 +26,7 @@ a proof (no segment is ``complete``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
@@ -36,8 +36,9 @@ from ..arith.exact import check_timeout, simplest_between, to_str
 from ..errors import DegenerateGeometry, MsolveTimeout, TimeLimit
 from ..model import Geometry
 from .events import EventCertificate, certify_fold, certify_swap
+from .ladders import Change, Inconsistent, replay
 from .local import box_points, choose_minor
-from .system import SegmentSystem
+from .system import SegmentSystem, similar_designs
 from .tracking import Tracking, pair_folds, swap_guess, time_left, track
 
 __all__ = ["Event", "Segment", "Family", "family", "family_table", "GUARANTEE"]
@@ -47,8 +48,9 @@ __all__ = ["Event", "Segment", "Family", "family", "family_table", "GUARANTEE"]
 class Event:
     """One event of a family: ``kind`` ("swap", "fold" or "degenerate"), the tracked points
     involved (labels, and their rho1 at t*, floats), the exact enclosure [t_lo, t_hi] of t*
-    (proven when ``certified``; else a float bracket from the tracking), the exact analyses at
-    ``t_before`` < t_lo and ``t_after`` > t_hi (rationals just outside), and the certificate."""
+    (proven when ``certified``: ``certified_by`` says how; else a float bracket from the
+    tracking), the segments' samples ``t_before`` < t_lo and ``t_after`` > t_hi (or the exact
+    analyses just outside), the counts on both sides, and the Krawczyk certificate if any."""
     kind: str
     labels: tuple
     rho1: tuple
@@ -62,6 +64,7 @@ class Event:
     counts_before: tuple | None = None
     counts_after: tuple | None = None
     certificate: EventCertificate | None = None
+    certified_by: str | None = None
 
     def to_dict(self) -> dict:
         return {"kind": self.kind, "points": list(self.labels), "rho1": list(self.rho1),
@@ -73,15 +76,18 @@ class Event:
                 "max_cusps_after": self.max_cusps_after,
                 "counts_before": None if self.counts_before is None else list(self.counts_before),
                 "counts_after": None if self.counts_after is None else list(self.counts_after),
-                "certified": self.certified,
+                "certified": self.certified, "certified_by": self.certified_by,
                 "certificate": None if self.certificate is None else self.certificate.to_dict()}
 
 
 @dataclass(frozen=True)
 class Segment:
-    """A sub-segment ]t_lo, t_hi[ between events, with the exact analysis at ``sample``
-    (its ladder ``counts``, ``max_cusps`` and number of DV points).  ``complete`` is False:
-    the absence of events inside is not proven."""
+    """A sub-segment ]t_lo, t_hi[ between events: its ladder ``counts`` (``max_cusps``, number
+    of DV points), known as ``counts_by`` says ("arithmetic": from the ladder at t = 0 and the
+    events; else "exact analysis at t=SAMPLE"); ``order_certified``: every DV point of the
+    segment lies in a certified tube over all of it and their order is proven;
+    ``complete``: no event is missed (never claimed: births are not excluded, see
+    ``GUARANTEE``)."""
     t_lo: Fraction
     t_hi: Fraction
     sample: Fraction
@@ -89,27 +95,36 @@ class Segment:
     counts: tuple
     dv_points: int
     complete: bool = False
+    order_certified: bool = False
+    counts_by: str = ""
 
     def to_dict(self) -> dict:
         return {"t_lo": to_str(self.t_lo), "t_hi": to_str(self.t_hi),
                 "sample": to_str(self.sample), "max_cusps": self.max_cusps,
                 "counts": list(self.counts), "dv_points": self.dv_points,
-                "complete": self.complete}
+                "complete": self.complete, "order_certified": self.order_certified,
+                "counts_by": self.counts_by}
 
 
-GUARANTEE = ("counts and ladders: exact analyses at the rational t shown; events with "
-             "certified=true: a Krawczyk proof that the event system has exactly one solution "
-             "in the box, so t* lies in [t_lo, t_hi] (swap: two distinct DV points of p(t*) "
-             "with equal rho1; fold: a degenerate critical point of rho1 on the cusp curve); "
-             "that these are the tracked DV points, and that no other event lies in a "
-             "segment, rests on float tracking and on the numbers of DV points of the exact "
-             "analyses, and is not proven (complete=false)")
+GUARANTEE = ("events with certified=true: certified_by says how: a Krawczyk proof that the "
+             "event system has exactly one solution in the box, so t* lies in [t_lo, t_hi] "
+             "(swap: two distinct DV points of p(t*) with equal rho1; fold: a degenerate "
+             "critical point of rho1 on the cusp curve), or, for a swap, two certified tubes "
+             "whose difference of rho1 is strictly monotone on [t_lo, t_hi] with opposite "
+             "signs at its ends; segments with order_certified=true: every DV point of the "
+             "segment is in a certified tube over all of it (exactly one DV point per box for "
+             "every t) and the order of their rho1 is proven, so no swap is missed there; "
+             "counts_by=arithmetic: the ladder follows from the exact ladder at t = 0 and the "
+             "events, and the family's ladder at t = 1 equals the exact analysis there; "
+             "complete=false everywhere: a pair of DV points born from complex solutions "
+             "between two pieces, and dying again, is not excluded (docs/design.md section 9)")
 
 
 @dataclass
 class Family:
     """The result of ``family``: the two ends, the ordered events, the sub-segments, the
-    tracking (floats, for display) and the exact analyses made (t -> Analysis)."""
+    tracking (floats, for display), the exact analyses made (t -> Analysis), the seconds spent
+    and ``notes`` (why the segments were re-derived by exact analyses, when they were)."""
     g0: Geometry
     g1: Geometry
     events: list
@@ -117,14 +132,15 @@ class Family:
     tracking: Tracking
     analyses: dict
     seconds: dict
+    notes: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        """The JSON object of issue 14's contract."""
+        """The JSON object of the contract (docs/design.md section 9)."""
         return {"from": self.g0.as_strings(), "to": self.g1.as_strings(),
                 "sigma": self.g0.sigma,
                 "events": [e.to_dict() for e in self.events],
                 "segments": [s.to_dict() for s in self.segments],
-                "guarantee": GUARANTEE,
+                "guarantee": GUARANTEE, "notes": list(self.notes),
                 "seconds": dict(self.seconds)}
 
 
@@ -136,68 +152,97 @@ def _short(lo: Fraction, hi: Fraction) -> Fraction:
     return simplest_between(lo, hi)
 
 
-def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32,
-           outside: str = "changes", window: Fraction = Fraction(1, 2 ** 30),
-           certify: bool = True, timeout: float | None = None) -> Family:
-    """The family p(t) = (1 - t) g0 + t g1, t in [0, 1] (exact, same sigma).
+class _Analyses:
+    """The exact analyses of a family, each made once, within the family's deadline."""
 
-    1. exact analyses (with DV boxes) at t = 0 and t = 1;
-    2. float tracking of every DV point of t = 0 (``track``), giving candidate events;
-    3. each candidate certified (``certify_swap`` / ``certify_fold``); a candidate that is not
-       certified is still reported (``certified=False``, its t bracket from the tracking);
-    4. an exact analysis at a short rational inside each sub-segment between events (t = 0
-       and t = 1 for the first and last), giving its ladder and max_cusps; an event's counts
-       before / after are exact analyses at rationals just outside its enclosure (within
-       ``window`` of it, at most halfway to the neighbouring events) when ``outside`` is
-       "all", or "changes" (the default) and the max_cusps of the two segments around it
-       differ; otherwise those of the two segments' samples (``t_before`` / ``t_after`` say
-       which t was analysed).
+    def __init__(self, seg: SegmentSystem, g0, g1, workers: int, timeout, deadline):
+        self.seg, self.g0, self.g1 = seg, g0, g1
+        self.workers, self.timeout, self.deadline = workers, timeout, deadline
+        self.done: dict = {}
 
-    Births (DV points that appear between t = 0 and 1) are detected by the number of DV points
-    of the exact analyses (t = 1 and the samples): when it differs from the number of tracked
-    points, an event of kind "fold" is reported uncertified on the sub-segment where it does.
-
-    Both ends are analysed first: a degenerate end (or a degenerate design at a sample) raises
-    ``DegenerateGeometry`` naming its t at once.  ``timeout`` (seconds) bounds the whole family:
-    every msolve call gets the time left, the tracking stops at the deadline, and
-    ``TimeLimit`` is raised when it passes.
-    """
-    seconds = {}
-    clock = time.perf_counter()
-    deadline = None if timeout is None else time.monotonic() + check_timeout(timeout)
-    seg = SegmentSystem.between(g0, g1)
-    analyses = {}
-
-    def analysis(t: Fraction):
-        if t not in analyses:
-            g = g0 if t == 0 else g1 if t == 1 else seg.geometry(t)
-            left = time_left(deadline)
+    def __call__(self, t: Fraction) -> Analysis:
+        if t not in self.done:
+            g = self.g0 if t == 0 else self.g1 if t == 1 else self.seg.geometry(t)
+            left = time_left(self.deadline)
             try:
-                analyses[t] = analyze(g, workers=workers, timeout=left, keep_dv=True)
+                self.done[t] = analyze(g, workers=self.workers, timeout=left, keep_dv=True)
             except MsolveTimeout:
-                if deadline is None:
+                if self.deadline is None:
                     raise
-                raise TimeLimit(f"the family exceeded its time limit of {timeout:g} s (in the "
-                                f"exact analysis at t = {to_str(t)})") from None
+                raise TimeLimit(f"the family exceeded its time limit of {self.timeout:g} s "
+                                f"(in the exact analysis at t = {to_str(t)})") from None
             except DegenerateGeometry as exc:
                 where = {0: "the start design (t = 0)", 1: "the end design (t = 1)"}.get(
                     t, f"the design at t = {to_str(t)} of the segment")
                 raise DegenerateGeometry(f"{where} is degenerate: {exc}") from None
-        return analyses[t]
+        return self.done[t]
 
-    analysis(Fraction(0))
-    analysis(Fraction(1))
-    dv0 = analyses[Fraction(0)].dv
-    starts = []
+
+def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32,
+           outside: str = "changes", window: Fraction = Fraction(1, 2 ** 30),
+           certify: bool = True, timeout: float | None = None,
+           exact_segments: bool = False) -> Family:
+    """The family p(t) = (1 - t) g0 + t g1, t in [0, 1] (exact, same sigma).
+
+    0. a design of the segment whose platform is directly similar to its base (degenerate,
+       found exactly: ``similar_designs``) raises ``DegenerateGeometry`` naming its t, at once;
+    1. exact analyses (with DV boxes) at t = 0 and t = 1 (a degenerate end raises
+       ``DegenerateGeometry`` naming it);
+    2. float tracking of every DV point of t = 0 (``track``), guessing events, each certified
+       (``certify_swap`` / ``certify_fold``; one that is not is reported ``certified=False``);
+    3. certified tubes for every tracked DV point and their order (``cuspcore.family.prove``),
+       the swaps they prove, and every segment's ladder by arithmetic from the ladder at t = 0
+       (``cuspcore.family.ladders``), checked against the exact analysis at t = 1 (the ladder
+       and the DV points the tubes end at).  When that check fails (a birth the tracking did not
+       follow, a tube that could not be certified, an event that does not fit), the family says
+       why in ``notes`` and falls back to step 3';
+    3'. (``exact_segments``, or the fallback) an exact analysis at a short rational inside each
+       sub-segment, and, for the events that change max_cusps (``outside`` "changes"; "all":
+       every event), just outside their enclosures (within ``window``).
+
+    ``timeout`` (seconds) bounds the whole family: every msolve call gets the time left, the
+    tracking and the proofs stop at the deadline, and ``TimeLimit`` is raised when it passes."""
+    seconds = {}
+    clock = time.perf_counter()
+    deadline = None if timeout is None else time.monotonic() + check_timeout(timeout)
+    seg = SegmentSystem.between(g0, g1)
+    for lo, hi in similar_designs(seg):
+        where = {0: "the start design (t = 0)", 1: "the end design (t = 1)"}.get(
+            lo if lo == hi else None,
+            f"the design at t = {to_str(lo)}" if lo == hi else
+            f"a design at t in [{to_str(lo)}, {to_str(hi)}]")
+        raise DegenerateGeometry(f"{where} of the segment has its platform directly similar to "
+                                 "its base: a degenerate design (docs/design.md section 4); a "
+                                 "family does not reach or cross one (end the segment before "
+                                 "it)")
+    analysis = _Analyses(seg, g0, g1, workers, timeout, deadline)
+    a0, a1 = analysis(Fraction(0)), analysis(Fraction(1))
+    dv0 = a0.dv
+    starts, origin = [], []
     for n, z0 in box_points(g0, dv0):
         chosen = choose_minor(seg, z0, 0.0, dv0.vanishing or (0, 1))
         if chosen is not None:
             starts.append(chosen)
+            origin.append(n)
     seconds["analyses_ends"] = time.perf_counter() - clock
-    clock = time.perf_counter()
     tr = track(seg, starts, 0.0, 1.0, hmax=hmax, deadline=deadline)
     seconds["tracking"] = tr.seconds
     clock = time.perf_counter()
+    events = _certified_events(seg, tr, certify)
+    seconds["certification"] = time.perf_counter() - clock
+    notes = []
+    if not exact_segments:
+        out = _by_arithmetic(tr, events, a0, a1, origin, g1, notes)
+        if out is not None:
+            return Family(g0, g1, *out, tr, analysis.done, seconds, notes)
+    clock = time.perf_counter()
+    evs, segments = _by_exact_analyses(tr, events, analysis, outside, window)
+    seconds["analyses_segments"] = time.perf_counter() - clock
+    return Family(g0, g1, evs, segments, tr, analysis.done, seconds, notes)
+
+
+def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[dict]:
+    """The tracking's guesses, each with its Krawczyk certificate when one is found."""
     events = []
     for c in sorted(pair_folds(tr), key=lambda c: c.t):
         cert = None
@@ -219,10 +264,92 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
             t_hi = Fraction(min(1.0, c.t + 1e-6)).limit_denominator(10 ** 9)
             rho = tuple(float(np.hypot(*tr.points[l].state_at(c.t)[:2])) for l in c.labels)
         events.append(dict(kind=c.kind, labels=c.labels, rho1=rho, t_lo=t_lo, t_hi=t_hi,
-                           certified=cert is not None, certificate=cert))
-    seconds["certification"] = time.perf_counter() - clock
-    clock = time.perf_counter()
-    # exact analyses inside each segment, then just outside the events where they matter
+                           certified=cert is not None, certificate=cert,
+                           certified_by=(f"Krawczyk certificate of the {c.kind} system"
+                                         if cert is not None else None)))
+    return events
+
+
+def _matched_ends(tr: Tracking, a1: Analysis, g1: Geometry) -> bool:
+    """Whether the tracked points that reach t = 1 and the DV solutions of t = 1 match one to
+    one (each msolve box at t = 1 nearest to exactly one end, within 1e-6 of its size)."""
+    ends = [np.asarray(p.zs[-1][:5]) for p in tr.points if p.stopped is None]
+    boxes = [b for group in a1.dv.boxes for b in group]
+    if len(ends) != len(boxes):
+        return False
+    used = set()
+    for box in boxes:
+        mid = np.array([float((lo + hi) / 2) for lo, hi in zip(box.lo, box.hi)])
+        d = [float(np.max(np.abs(e - mid))) for e in ends]
+        n = int(np.argmin(d))
+        if d[n] > 1e-6 * (1 + float(np.max(np.abs(mid)))) or n in used:
+            return False
+        used.add(n)
+    return True
+
+
+def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
+                   origin: list[int], g1: Geometry, notes: list):
+    """Events and segments with ladders by arithmetic from the exact ladder at t = 0 and the
+    events (``cuspcore.family.ladders``), or None (and why, in ``notes``) when they do not
+    reproduce the exact analysis at t = 1."""
+    if len(origin) != sum(len(b) for b in a0.dv.boxes) or any(p.solutions > 1
+                                                              for p in a0.dv_points):
+        notes.append("a DV point of t = 0 has no regular local system (or holds several "
+                     "solutions): segments by exact analyses")
+        return None
+    if any(not e["certified"] for e in events) or any(
+            e["kind"] == "fold" and len(e["labels"]) != 2 for e in events):
+        notes.append("an event is not certified (or a fold is not a pair of tracked DV points "
+                     "merging): segments by exact analyses")
+        return None
+    for a, b in zip(events, events[1:]):
+        if b["t_lo"] <= a["t_hi"] and set(a["labels"]) & set(b["labels"]):
+            notes.append("two events of one DV point overlap in t: segments by exact analyses")
+            return None
+    steps = {n: a0.steps[origin[n]] for n in range(len(origin))}
+    order = sorted(range(len(origin)), key=lambda n: (origin[n], n))
+    changes = []
+    for e in events:
+        if e["kind"] == "swap":
+            changes.append(Change("swap", tuple(e["labels"])))
+        else:
+            t = float(e["t_lo"]) - 1e-9
+            lo, hi = sorted(e["labels"], key=lambda n: np.hypot(*tr.points[n].state_at(t)[:2]))
+            changes.append(Change("death", (lo, hi)))
+    try:
+        ladders = replay(a0.intervals[0].cusps, order, steps, changes)
+    except Inconsistent as exc:
+        notes.append(f"the events do not fit the ladder ({exc}): segments by exact analyses")
+        return None
+    if ladders[-1] != _counts(a1):
+        notes.append("the ladder by arithmetic at t = 1 differs from the exact analysis there "
+                     "(an event the tracking did not see): segments by exact analyses")
+        return None
+    if not _matched_ends(tr, a1, g1):
+        notes.append("the tracked DV points do not end one to one at the DV points of t = 1 (a "
+                     "birth, or a lost track): segments by exact analyses")
+        return None
+    cuts = [Fraction(0)] + [x for e in events for x in (e["t_lo"], e["t_hi"])] + [Fraction(1)]
+    segments = []
+    for n, (lo, hi) in enumerate(zip(cuts[::2], cuts[1::2])):
+        sample = Fraction(0) if lo == 0 else Fraction(1) if hi == 1 else _short(lo, hi)
+        ladder = ladders[n]
+        segments.append(Segment(lo, hi, sample, max(ladder), ladder, len(ladder) - 1,
+                                counts_by="arithmetic"))
+    evs = []
+    for n, e in enumerate(events):
+        before, after = segments[n], segments[n + 1]
+        evs.append(Event(**e, t_before=before.sample, t_after=after.sample,
+                         max_cusps_before=before.max_cusps, max_cusps_after=after.max_cusps,
+                         counts_before=before.counts, counts_after=after.counts))
+    return evs, segments
+
+
+def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
+                       window: Fraction):
+    """Events and segments with an exact analysis at each segment's sample (and just outside
+    the events that change max_cusps): the way of ``exact_segments``."""
     cuts = [Fraction(0)] + [x for e in events for x in (e["t_lo"], e["t_hi"])] + [Fraction(1)]
     segments = []
     for lo, hi in zip(cuts[::2], cuts[1::2]):
@@ -231,7 +358,8 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
         else:   # overlapping brackets (uncertified events): the common end is analysed
             s = _short(lo, hi) if lo < hi else lo
         a = analysis(s)
-        segments.append(Segment(lo, hi, s, a.max_cusps, _counts(a), len(a.dv_points)))
+        segments.append(Segment(lo, hi, s, a.max_cusps, _counts(a), len(a.dv_points),
+                                counts_by=f"exact analysis at t={to_str(s)}"))
     out_events = []
     for n, e in enumerate(events):
         before, after = segments[n], segments[n + 1]
@@ -260,8 +388,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
             out_events.append(Event("fold", (), (), a.sample, b.sample, False, a.sample,
                                     b.sample, a.max_cusps, b.max_cusps, a.counts, b.counts))
     out_events.sort(key=lambda e: e.t_lo)
-    seconds["analyses_events"] = time.perf_counter() - clock
-    return Family(g0, g1, out_events, segments, tr, analyses, seconds)
+    return out_events, segments
 
 
 # -- views ------------------------------------------------------------------------------------
@@ -280,5 +407,8 @@ def family_table(fam: Family) -> str:
     for s in fam.segments:
         lines.append(f"  [{float(s.t_lo):.10f}, {float(s.t_hi):.10f}]  {to_str(s.sample):>12}  "
                      f"{s.dv_points:3d}  {s.max_cusps:3d}  {' '.join(map(str, s.counts))}")
+    ways = sorted({"by arithmetic" if s.counts_by == "arithmetic" else "by exact analyses"
+                   for s in fam.segments})
+    lines += ["", f"ladders: {' and '.join(ways)}"] + [f"note: {n}" for n in fam.notes]
     lines += ["", "guarantee: " + GUARANTEE]
     return "\n".join(lines)

@@ -39,7 +39,7 @@ from ..arith.exact import Bounds, to_str
 from ..arith.krawczyk import inside, krawczyk
 from .system import ExactLocal, SegmentSystem
 
-__all__ = ["EventCertificate", "certify_swap", "certify_fold"]
+__all__ = ["EventCertificate", "certify_swap", "certify_fold", "on_curve"]
 
 
 # -- exact enclosures ------------------------------------------------------------------------
@@ -188,20 +188,25 @@ class _FoldSystem:
         return _on_curve(self.seg.exact(self.minors[0]), list(centre), rho, self.seg.sigma)
 
 
-def _on_curve(E: ExactLocal, z, rho, sigma) -> bool:
-    """Over the box: sign(b) = sigma, the rows {dE_i : i != k} independent (the solution lies
-    on the cusp curve C, which is Gamma_k = {E4 = J = M_k = 0} there: section 11, step 1) and
-    the tangent T of Gamma_k (the 3x3 minors of [dE4; dJ; dM_k]) non-zero, so that D_k =
-    grad r . T = 0 makes the solution a critical point of rho1 on C: a DV point."""
-    blo, bhi = z[4] - rho, z[4] + rho
+def on_curve(E: ExactLocal, pt, b_bounds, sigma: int) -> bool:
+    """Over the box ``pt``: sign(b) = sigma (``b_bounds`` its bounds), the rows
+    {dE_i : i != k} independent (the solution lies on the cusp curve C, which is Gamma_k =
+    {E4 = J = M_k = 0} there: section 11, step 1) and the tangent T of Gamma_k (the 3x3 minors
+    of [dE4; dJ; dM_k]) non-zero, so that D_k = grad r . T = 0 makes the solution a critical
+    point of rho1 on C: a DV point."""
+    blo, bhi = b_bounds
     if not ((blo > 0) if sigma > 0 else (bhi < 0)):
         return False
-    pt = box_point(list(z), rho, E.degree)
     rows = [[m.enclose(pt) for m in E.rows[i]] for i in range(4) if i != E.k]
     if not any(not d.contains(0) for d in minors(rows)):
         return False
     tangent_rows = [[E.dG[i][j].enclose(pt) for j in range(4)] for i in range(3)]
     return any(not d.contains(0) for d in minors(tangent_rows))
+
+
+def _on_curve(E: ExactLocal, z, rho, sigma) -> bool:
+    """``on_curve`` over the box of radius rho around z."""
+    return on_curve(E, box_point(list(z), rho, E.degree), (z[4] - rho, z[4] + rho), sigma)
 
 
 def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):

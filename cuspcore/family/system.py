@@ -22,13 +22,15 @@ from functools import cached_property
 
 import flint
 
-from ..arith.balls import fmpq as _q
+from ..arith.balls import bounds, fmpq as _q
+from ..arith.exact import Bounds
 from ..arith.enclosure import Majorant
 from ..arith.floats import FloatPolynomials
 from ..errors import GeometryError
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
 
-__all__ = ["PARAMS", "SEG_VARIABLES", "SegmentSystem", "ExactLocal", "design_vector"]
+__all__ = ["PARAMS", "SEG_VARIABLES", "SegmentSystem", "ExactLocal", "design_vector",
+           "similar_designs"]
 
 PARAMS = Geometry.FIELDS                       # A2x, A3x, A3y, d1, d2, d3
 SEG_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t")
@@ -140,3 +142,50 @@ class ExactLocal:
         """d2F[i][j][l] = d^2 F_i / dX_j du_l (F the first 4 polynomials of G_k)."""
         return [[[Majorant(self._polys[i].derivative(POSE[j]).derivative(v))
                   for v in SEG_VARIABLES] for j in range(4)] for i in range(4)]
+
+
+def similar_designs(seg: SegmentSystem) -> list[Bounds]:
+    """Exact enclosures of the t in [0, 1] where the design p(t) has its platform directly
+    similar to its base (B_i <-> A_i, same orientation): the degenerate designs of
+    docs/design.md section 4, where the DV and slice systems are positive-dimensional.
+
+    In the plane, (A3 - A1) / (A2 - A1) = (B3 - B1) / (B2 - B1) reads A3x d1 = A2x b3x and
+    A3y d1 = A2x b3y with b3y = sigma sqrt(beta); squared and cleared of denominators:
+    2 A3x d1^2 = A2x (d1^2 + d3^2 - d2^2) and 4 A3y^2 d1^4 = A2x^2 (4 d1^2 d3^2 -
+    (d1^2 + d3^2 - d2^2)^2), polynomials in t.  Their common real roots in [0, 1] (the gcd's,
+    isolated by flint's certified complex root finding) where A3y has the sign of sigma are the
+    similar designs; each is returned as rational bounds of width ~2^-60, or exactly when the
+    root is rational."""
+    t = flint.fmpq_poly([0, 1])
+    A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(d) * t for a, d in zip(seg.p0, seg.dp))
+    w = d1 ** 2 + d3 ** 2 - d2 ** 2
+    first = 2 * A3x * d1 ** 2 - A2x * w
+    second = 4 * A3y ** 2 * d1 ** 4 - A2x ** 2 * (4 * d1 ** 2 * d3 ** 2 - w ** 2)
+    if first.is_zero() and second.is_zero():
+        return [(Fraction(0), Fraction(1))]          # similar all along (both ends refused)
+    common = first.gcd(second) if not first.is_zero() else second
+    if common.is_zero() or common.degree() < 1:
+        return []
+    out = []
+    num = flint.fmpz_poly([int(c * common.denom()) for c in common.coeffs()])
+    for root, _ in num.complex_roots():
+        if not root.imag.contains(0) or not root.real.overlaps(flint.arb(0.5, 0.5)):   # [0, 1]
+            continue
+        lo, hi = bounds(root.real)
+        cand = _short_rational(lo, hi)
+        if common(_q(cand)) == 0:
+            lo = hi = cand
+        if hi < 0 or lo > 1:
+            continue
+        a3y = seg.p0[2] + seg.dp[2] * lo, seg.p0[2] + seg.dp[2] * hi
+        if all((v > 0) == (seg.sigma > 0) and v != 0 for v in a3y):
+            out.append((max(lo, Fraction(0)), min(hi, Fraction(1))))
+    return out
+
+
+def _short_rational(lo: Fraction, hi: Fraction) -> Fraction:
+    """The simplest rational in [lo, hi] (a root that is rational is found exactly)."""
+    from ..arith.exact import simplest_between
+    if lo == hi:
+        return lo
+    return simplest_between(lo - (hi - lo), hi + (hi - lo))

@@ -16,6 +16,9 @@ from .system import SegmentSystem
 __all__ = ["TrackedPoint", "EventGuess", "Tracking", "track", "pair_folds", "swap_guess",
            "time_left"]
 
+STALL_T, STALL_ATTEMPTS = 1e-6, 300
+COLLAPSE = 1e-7         # two tracked points closer than this (relative) have collapsed
+
 
 @dataclass
 class TrackedPoint:
@@ -64,6 +67,14 @@ class Tracking:
     seconds: float
 
 
+def _closest_pair(points) -> list:
+    X = np.array([p.zs[-1][:4] for p in points])
+    d = np.linalg.norm(X[:, None, :] - X[None, :, :], axis=2)
+    d[np.diag_indices(len(X))] = np.inf
+    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    return [points[i], points[j]]
+
+
 def _pairwise_min_distance(Z) -> float:
     X = np.array([z[:4] for z in Z])
     if len(X) < 2:
@@ -91,9 +102,12 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
     Euler predictor along the tangent, Newton corrector, the step halved when a corrector fails,
     corrects the predictor by more than a fifth of the distance between two tracked points
     (a jump to another path) or det G_Z changes sign, and lengthened after easy steps (the
-    corrector's residuals in long double).  A point whose step falls below ``hmin`` stops there (a fold candidate); after ``max_steps`` attempted steps
-    every point stops ("max_steps").  Swap candidates: pairs whose rho1 order
-    changes over an accepted step.  Floats: steering only, no guarantee."""
+    corrector's residuals in long double).  A point whose step falls below ``hmin`` stops
+    there (a fold candidate); after ``max_steps`` attempted steps every point stops
+    ("max_steps"), and so it does when t has advanced by less than ``STALL_T`` in
+    ``STALL_ATTEMPTS`` attempts ("stalled": points collapsing, as towards a degenerate design).
+    Swap candidates: pairs whose rho1 order changes over an accepted step.  Floats: steering
+    only, no guarantee."""
     t_start = time.perf_counter()
     pts = []
     for n, (k, z) in enumerate(starts):
@@ -103,13 +117,18 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
     direction = 1.0 if t1 >= t0 else -1.0
     t, h, steps = t0, hmax / 4, 0
     attempts = 0
+    mark = (t0, 0)          # (t, attempts) when t last advanced by STALL_T
     while direction * (t1 - t) > 1e-15:
         time_left(deadline)
         attempts += 1
-        if attempts > max_steps:
+        if abs(t - mark[0]) > STALL_T:
+            mark = (t, attempts)
+        stalled = attempts - mark[1] > STALL_ATTEMPTS
+        if attempts > max_steps or stalled:
+            # crawling (e.g. towards a degenerate design, where DV points collapse): stop
             for p in pts:
                 if p.stopped is None:
-                    p.stopped = "max_steps"
+                    p.stopped = "stalled" if stalled else "max_steps"
             break
         h = min(h, abs(t1 - t))
         tn = t + direction * h
@@ -117,6 +136,15 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
         if not alive:
             break
         gap = _pairwise_min_distance([p.zs[-1] for p in alive])
+        scale = 1 + max(float(np.max(np.abs(p.zs[-1][:4]))) for p in alive)
+        if gap < COLLAPSE * scale:
+            # two points on top of each other (a fold is reached by the step control first;
+            # this is DV points collapsing, e.g. towards a degenerate design): both stop
+            for p in _closest_pair(alive):
+                p.stopped = "collapse"
+                cands.append(EventGuess("fold", (p.label,), t, np.array([*p.zs[-1], t]),
+                                        (p.k,)))
+            continue
         new, worst, failed = {}, 0, []
         for p in alive:
             fs = seg.floats(p.k)

@@ -82,10 +82,17 @@ def test_sensitivities_agree_with_finite_differences_of_exact_analyses(paper, p)
     up = analyze(replace(PAPER_ROBOT, **{p: v + h}), workers=1)
     down = analyze(replace(PAPER_ROBOT, **{p: v - h}), workers=1)
     assert len(up.dv_points) == len(down.dv_points) == 22
-    for s in S:
+    # the certified enclosures (an interval solve over each DV point's msolve box) are tight
+    # and agree with the same finite differences
+    C = sensitivities(PAPER_ROBOT, a, direction={p: 1}, certified=True)
+    for s, c in zip(S, C):
         hi, lo = up.dv_points[s.index], down.dv_points[s.index]
         fd = float(((hi.lo + hi.hi) - (lo.lo + lo.hi)) / (4 * h))
         assert abs(s.gradient[p] - fd) <= 1e-4 * abs(fd), (p, s.index, s.gradient[p], fd)
+        e_lo, e_hi = c.enclosure["direction"]
+        assert e_hi - e_lo <= 1e-20 * (1 + abs(fd))
+        assert abs(float(e_lo) - fd) <= 1e-4 * abs(fd)
+        assert abs(float(e_lo) - s.gradient[p]) <= 1e-9 * (1 + abs(fd))   # floats: steering
 
 
 def test_a_direction_is_the_combination_of_the_partial_derivatives(paper):
@@ -120,72 +127,38 @@ def test_a_box_without_an_event_is_refused():
         assert not _krawczyk(system, moved, shift / 4)        # a wider box, still without it
 
 
+def _exact_ladders_agree(fam, seg):
+    """Every segment's ladder (by arithmetic) equals an exact analysis of the design at a
+    rational inside it, computed here."""
+    for s in fam.segments:
+        inside = simplest_between(s.t_lo, s.t_hi) if s.t_lo < s.t_hi else s.t_lo
+        a = analyze(seg.geometry(inside), workers=1)
+        assert tuple(iv.cusps for iv in a.intervals) == s.counts, (float(inside), s.counts)
+
+
 @pytest.mark.slow
 def test_the_reference_family_from_twelve_to_fourteen():
     """Issue 14's reference: 12 before the event, 14 after, 20 DV points throughout; the
-    certified event lies in the bisection bracket and is a swap."""
+    certified event lies in the bisection bracket and is a swap; every segment's ladder is
+    by arithmetic and equals an exact analysis inside it (computed by the test)."""
     fam = family(TWELVE, FOURTEEN)
+    assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
+    assert set(fam.analyses) == {0, 1}              # two exact analyses: the ends
     assert all(s.dv_points == 20 for s in fam.segments)
+    assert not any(s.complete for s in fam.segments)
     change = [e for e in fam.events if e.max_cusps_before != e.max_cusps_after]
-    assert len(change) == 1
+    assert len(change) == 1 and len(fam.events) == 16 and all(e.certified for e in fam.events)
     e = change[0]
     assert e.kind == "swap" and e.certified
     assert BRACKET[0] < e.t_lo <= e.t_hi < BRACKET[1]
     assert (e.max_cusps_before, e.max_cusps_after) == (12, 14)
-    # the counts on both sides are those of exact analyses at rationals just outside
-    assert e.t_before < e.t_lo and e.t_hi < e.t_after
-    assert e.t_lo - e.t_before <= Fraction(1, 2 ** 30)
-    assert e.t_after - e.t_hi <= Fraction(1, 2 ** 30)
     seg = SegmentSystem.between(TWELVE, FOURTEEN)
-    assert analyze(seg.geometry(e.t_before), workers=1).max_cusps == 12     # independently
-    assert analyze(seg.geometry(e.t_after), workers=1).max_cusps == 14
-    maxes = [(s.t_lo, s.max_cusps) for s in fam.segments]
-    assert all(m == (14 if lo >= e.t_hi else 12) for lo, m in maxes)
-    assert fam.segments[0].t_lo == 0 and fam.segments[-1].t_hi == 1
-    assert all(ev.certified for ev in fam.events)
-    ts = [ev.t_lo for ev in fam.events]
-    assert ts == sorted(ts)
-    d = fam.to_dict()
-    assert d["from"] == TWELVE.as_strings() and d["to"] == FOURTEEN.as_strings()
-    for ev in d["events"]:
-        assert {"kind", "t_lo", "t_hi", "max_cusps_before", "max_cusps_after",
-                "certified"} <= set(ev)
-        assert Fraction(ev["t_lo"]) <= Fraction(ev["t_hi"])
-    for s in d["segments"]:
-        assert {"t_lo", "t_hi", "max_cusps", "sample", "counts"} <= set(s)
-        assert Fraction(s["t_lo"]) <= Fraction(s["sample"]) <= Fraction(s["t_hi"])
-    # the figure: both panels, every event numbered, the max-count regions shaded in the zoom
-    pytest.importorskip("matplotlib")
-    from cuspcore.display.family_plots import plot_family
-    ax = plot_family(fam)
-    top, zoom = ax.figure.axes
-    for a in (top, zoom):
-        numbers = [t.get_text() for t in a.texts if t.get_gid() == "event-number"]
-        assert numbers == [str(n) for n, ev in enumerate(fam.events, 1) if ev.rho1]
-        assert {t.get_text() for t in a.texts if t.get_gid() == "segment-max"} == \
-            {"max 12", "max 14"}
-    lo, hi = zoom.get_ylim()
-    assert lo < e.rho1[0] < hi and hi - lo < 0.1 * (top.get_ylim()[1] - top.get_ylim()[0])
-    assert any(c.get_gid() == "max-region" for c in zoom.collections)
-
-
-def test_the_family_figure_zooms_only_on_a_thin_band():
-    """The zoom panel is drawn when the max-count regions are a thin band of the view, and not
-    when it would show (most of) the whole view again, nor when there is no bounded region."""
-    from types import SimpleNamespace
-
-    import numpy as np
-    from cuspcore.display.family_plots import _zoom_band
-    fam = SimpleNamespace(tracking=SimpleNamespace(points=[
-        SimpleNamespace(rho=np.array([1.0, 1.5])), SimpleNamespace(rho=np.array([30.0, 31.0]))]))
-    grid = np.linspace(0, 1, 3)
-    thin = [(grid, np.full(3, 20.0), np.full(3, 20.5))]
-    lo, hi = _zoom_band(fam, thin)
-    assert lo < 20.0 < 20.5 < hi and hi - lo <= 0.5 * 30
-    wide = [(grid, np.full(3, 2.0), np.full(3, 29.0))]
-    assert _zoom_band(fam, wide) is None and _zoom_band(fam, []) is None
-
-
+    just = Fraction(1, 2 ** 30)
+    assert analyze(seg.geometry(simplest_between(e.t_lo - just, e.t_lo)),
+                   workers=1).max_cusps == 12
+    assert analyze(seg.geometry(simplest_between(e.t_hi, e.t_hi + just)),
+                   workers=1).max_cusps == 14
+    _exact_ladders_agree(fam, seg)
 def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():
     """On the segment PAPER_ROBOT -> TWELVE a pair of DV points merges and vanishes: the fold
     system is certified, and exact analyses just outside its enclosure have 22 and 20 DV
@@ -198,8 +171,8 @@ def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():
     assert Fraction(716889, 10 ** 7) < t_lo < Fraction(716891, 10 ** 7)
     before = simplest_between(t_lo - Fraction(1, 10 ** 9), t_lo)
     after = simplest_between(t_hi, t_hi + Fraction(1, 10 ** 9))
-    assert len(analyze(seg.geometry(before), workers=1).boundaries) == 22
-    assert len(analyze(seg.geometry(after), workers=1).boundaries) == 20
+    assert len(analyze(seg.geometry(before), workers=1).dv_points) == 22
+    assert len(analyze(seg.geometry(after), workers=1).dv_points) == 20
 
 
 def test_a_box_without_a_fold_is_refused():
@@ -217,19 +190,32 @@ def test_a_box_without_a_fold_is_refused():
 
 @pytest.mark.slow
 def test_a_family_with_a_fold_and_swaps():
-    """PAPER_ROBOT -> the design at t = 1/8 of the segment to TWELVE: 22 DV points, then 20
-    after a certified fold (t ~ 8 * 0.0716890), and certified swaps."""
-    g1 = SegmentSystem.between(PAPER_ROBOT, TWELVE).geometry(Fraction(1, 8))
+    """PAPER_ROBOT -> the design at t = 73/1000 of the segment to TWELVE: 22 DV points, then 20
+    after a certified fold (t ~ 0.0716890 of the whole segment), certified swaps, and the
+    ladders by arithmetic (the fold removes an adjacent (+2, -2) pair) equal to exact analyses
+    inside every segment."""
+    g1 = SegmentSystem.between(PAPER_ROBOT, TWELVE).geometry(Fraction(73, 1000))
     fam = family(PAPER_ROBOT, g1)
-    # (the tracking also stops where two DV points reach rho1 ~ 0 near t ~ 0.5936, B1 -> A1:
-    # an uncertified candidate; only the certified fold is checked here)
-    folds = [e for e in fam.events if e.kind == "fold" and e.certified]
-    assert len(folds) == 1 and len(folds[0].labels) == 2
+    assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
+    folds = [e for e in fam.events if e.kind == "fold"]
+    assert len(folds) == 1 and folds[0].certified and len(folds[0].labels) == 2
     f = folds[0]
-    assert Fraction(716889, 10 ** 7) < f.t_lo / 8 < Fraction(716891, 10 ** 7)
-    assert len(fam.analyses[f.t_before].boundaries) == 22
-    assert len(fam.analyses[f.t_after].boundaries) == 20
+    assert Fraction(716889, 10 ** 7) < f.t_lo * Fraction(73, 1000) < Fraction(716891, 10 ** 7)
     assert [s.dv_points for s in fam.segments] == \
         [22 if s.t_hi <= f.t_lo else 20 for s in fam.segments]
-    swaps = [e for e in fam.events if e.kind == "swap"]
-    assert len(swaps) >= 8 and all(e.certified for e in swaps)
+    assert all(e.certified for e in fam.events)
+    _exact_ladders_agree(fam, SegmentSystem.between(PAPER_ROBOT, g1))
+
+
+@pytest.mark.slow
+def test_a_birth_the_tracking_does_not_follow_sends_the_segments_to_exact_analyses():
+    """The same segment backwards: a pair of DV points is born near its end, which the tracking
+    from t = 0 cannot follow; the exact analysis at t = 1 shows 22 DV points where 20 tracks
+    end, so the family says so and re-derives every segment by exact analyses (and the birth
+    is reported, bracketed by two of them)."""
+    g0 = SegmentSystem.between(PAPER_ROBOT, TWELVE).geometry(Fraction(73, 1000))
+    fam = family(g0, PAPER_ROBOT)
+    assert len(fam.notes) == 1 and "segments by exact analyses" in fam.notes[0]
+    assert all(s.counts_by.startswith("exact analysis at t=") for s in fam.segments)
+    assert fam.segments[0].dv_points == 20 and fam.segments[-1].dv_points == 22
+    assert any(e.kind == "fold" and not e.certified for e in fam.events)

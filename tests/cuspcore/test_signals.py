@@ -50,15 +50,17 @@ def test_sigterm_inside_msolve_leaves_nothing_behind(tmp_path):
 
 
 def test_a_family_to_a_degenerate_design_is_refused_at_once(tmp_path):
-    """The end d1 = 4 makes the platform similar to the base: analysed first, refused in one
-    line (exit 3) before any tracking; a time limit ends a family in time (exit 3)."""
+    """d1 = 4 makes the platform similar to the base: found exactly on the segment (an end,
+    or crossed half-way), refused in one line (exit 3) before any analysis or tracking; a time
+    limit ends a family in time (exit 3)."""
     env = {**os.environ, "TMPDIR": str(tmp_path)}
     start = "A2x=8,A3x=0,A3y=6,d1=4.2,d2=5,d3=3"
-    for end, words in (("A2x=8,A3x=0,A3y=6,d1=4,d2=5,d3=3", "the end design (t = 1) is "
-                                                             "degenerate"),
-                       ("A2x=8,A3x=0,A3y=6,d1=4,d2=5,d3=3", "the start design (t = 0) is "
-                                                             "degenerate")):
-        ends = [start, end] if "end design" in words else [end, start]
+    similar = "A2x=8,A3x=0,A3y=6,d1=4,d2=5,d3=3"
+    beyond = "A2x=8,A3x=0,A3y=6,d1=3.8,d2=5,d3=3"
+    for ends, words in (([start, similar], "the end design (t = 1)"),
+                        ([similar, start], "the start design (t = 0)"),
+                        ([start, beyond], "the design at t = 0.5")):      # crossed half-way
+        words += " of the segment has its platform directly similar to its base"
         done = subprocess.run([sys.executable, "-m", "cuspcore", "family", "--from", ends[0],
                                "--to", ends[1]], cwd=ROOT, env=env, capture_output=True,
                               text=True, timeout=120)
