@@ -226,6 +226,8 @@ RADIUS = 0.002          # the first trust region: each parameter moves at most t
                         # design's size (its largest length)
 MAX_RADIUS = 0.05
 FAMILIES = 4            # lineages kept alive: the best design of each is a parent in turn
+STRETCHES = (1, 2, 3)   # a step that rounds to no move, or to a design already tried, is also
+                        # tried stretched to this many grid units along its direction
 
 
 class LadderSampler(TableSampler):
@@ -345,6 +347,24 @@ class LadderSampler(TableSampler):
                              and t.value <= parent.value)))
         return radius * 0.5 ** fails
 
+    def _candidates(self, base: dict, delta: dict, varying, limit: float):
+        """The designs a step ``delta`` proposes, in order: its rounding on the grid, then the
+        same direction stretched until its largest coordinate is 1, 2 or 3 grid units (longer
+        than the rounding, within ``limit`` units but at least one), so a sub-grid step, or one
+        whose rounding was already tried, still moves along its direction; never ``base``
+        itself, never twice the same design."""
+        seen = {self._design(base)}
+        first = self._rounded(base, delta, varying)
+        largest = max(abs(delta[n]) for n in varying) * self._space.scale
+        reach = max(abs(first[n] - base[n]) for n in varying)
+        stretched = [self._rounded(base, {n: k * delta[n] / largest for n in varying}, varying)
+                     for k in STRETCHES if largest > 0 and reach < k <= max(1, limit)]
+        for out in [first] + stretched:
+            key = self._design(out)
+            if key not in seen:
+                seen.add(key)
+                yield out
+
     # -- ask -----------------------------------------------------------------------------------
     def sample_relative(self, study, trial, search_space):
         if not search_space or enqueued_params(trial) is not None:
@@ -359,7 +379,7 @@ class LadderSampler(TableSampler):
         if proposal is None:
             set_system_attr(study, trial, "ladder:parent", parent.number)
             set_system_attr(study, trial, "ladder:fallback", why)
-            return self._local.sample_relative(study, trial, search_space)
+            return self._local.sample_around(study, trial, search_space, parent)
         return proposal
 
     def _step(self, study, trial, search_space, parent, trials):
@@ -390,25 +410,21 @@ class LadderSampler(TableSampler):
         if not steps:
             return None, ("every target is obstructed at first order" if len(obstructions)
                           == len(found) else "no step improves any target")
-        for step in sorted(steps, key=_preference):
-            out = self._rounded(base, step.delta, varying)
-            if out == base:
-                # below one grid unit: the same direction, its largest coordinate one unit
-                # long (the checks below still ask that the crossing gains)
-                largest = max(abs(step.delta[n]) for n in varying) * self._space.scale
-                if largest == 0:
-                    continue
-                out = self._rounded(base, {n: step.delta[n] / largest for n in varying},
-                                    varying)
-                if out == base:
-                    continue
+        refused = {"undoes its progress": 0, "would swap a guarded pair": 0,
+                   "already tried": 0}
+        for step, out in ((s, o) for s in sorted(steps, key=_preference)
+                          for o in self._candidates(base, s.delta, varying,
+                                                    radius * size / unit)):
             moved = {n: (out[n] - base[n]) / self._space.scale for n in varying}
             predicted = _margins(points, step.target, moved)
             if predicted[step.target.relations.index(step.target.crossing)] <= step.before:
-                continue            # rounding undid the progress of the crossing
+                refused["undoes its progress"] += 1     # rounding undid the crossing's gain
+                continue
             if step.mode == "close" and _broken(points, step.target, moved):
-                continue            # rounding (or stretching) would swap a guarded pair
+                refused["would swap a guarded pair"] += 1
+                continue
             if self._tried(trials, trial, search_space, out):
+                refused["already tried"] += 1
                 continue
             v = [float(p[0]) for p in points]
             lineage = self._lineages(trials).get(parent.number, parent.number)
@@ -424,7 +440,8 @@ class LadderSampler(TableSampler):
                         step.target.relations.index(step.target.crossing)]))):
                 set_system_attr(study, trial, name, value)
             return out, ""
-        return None, "every step rounds to no move, undoes its progress, or was already tried"
+        said = ", ".join(f"{n} {why}" for why, n in refused.items() if n)
+        return None, "every step rounds to no move" + (f" or is refused ({said})" if said else "")
 
 
 def _preference(step: LadderStep):

@@ -69,6 +69,15 @@ class LocalSampler(BaseSampler):
             others = self._ranked(done)[1:self._top]
             if others:
                 parent = others[int(self._rng.integers(len(others)))]
+        return self.sample_around(study, trial, search_space, parent, done)
+
+    def sample_around(self, study, trial, search_space, parent, done=None) -> dict:
+        """A perturbation of ``parent``'s design not tried before (50 attempts, widening),
+        recorded as its child: the step the strategies that fall back on this one use, so a
+        lineage's fallback stays in its lineage."""
+        if done is None:
+            done = [t for t in study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+                    if t.value is not None and set(search_space) <= set(t.params)]
         scale = self._scale(parent, done)
         units = self._units(search_space, scale)
         tried = {self._key(t.params) for t in study.get_trials(deepcopy=False)

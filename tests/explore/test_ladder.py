@@ -214,3 +214,28 @@ def test_a_ladder_search_keeps_lineages_and_resumes_from_its_storage(tmp_path, t
     # successes double the trust region until a step reaches: max + 2 (4) found
     assert any(t.system_attrs.get("ladder:mode") == "reach" for t in ts)
     assert max(explore.load(results / "lad")["max_cusps"]) == 4
+    # a fallback perturbs its lineage's parent, not the global best
+    for t in ts:
+        if "ladder:fallback" in t.system_attrs and "local:parent" in t.system_attrs:
+            assert t.system_attrs["local:parent"] == t.system_attrs["ladder:parent"]
+
+
+def test_a_sub_grid_step_is_stretched_along_its_direction(tmp_path):
+    spec = tmp_path / "lad.toml"
+    spec.write_text(SPACE.format(budget=6))
+    space = SearchSpace(explore.load_spec(spec))
+    sampler = LadderSampler(space)
+    base = space.params({"A2x": Fraction("24.5"), "A3x": Fraction("17.4"),
+                         "A3y": Fraction("21.7"), "d1": Fraction("10.4"), "d2": Fraction(4),
+                         "d3": Fraction(8)})
+    varying = list(base)
+    # a step of 0.0001 in d1 and -0.00005 in d2 (grid unit 0.001): rounds to no move, so the
+    # direction is stretched to 1 and 2 units in d1 (d2 follows at half: -0.5 rounds to even
+    # 0, then -1), never beyond the trust region's 2.5 units
+    delta = {n: 0.0 for n in varying} | {"d1": 1e-4, "d2": -5e-5}
+    got = [{n: out[n] - base[n] for n in varying if out[n] != base[n]}
+           for out in sampler._candidates(base, delta, varying, limit=2.5)]
+    assert got == [{"d1": 1}, {"d1": 2, "d2": -1}]
+    got = list(sampler._candidates(base, delta, varying, limit=0.5))   # at least one unit
+    assert [{n: out[n] - base[n] for n in varying if out[n] != base[n]} for out in got] \
+        == [{"d1": 1}]
