@@ -7,21 +7,25 @@ Three layers (docs/design.md section 9; the polynomials are in ``cuspcore.family
   G_k = (E4, J, M_k, D_k, BX, B) at the DV point's certified msolve box (no msolve call beyond
   the analysis).  Floats: the value is the derivative of the smooth function rho1*(p) at the
   float-polished point (measured against finite differences of exact analyses: ~1e-11
-  relative), not an enclosure.
+  relative); with ``certified=True`` also an enclosure (an interval solve of the same linear
+  system over the DV point's certified box).
 * ``track(...)``: predictor-corrector continuation in t of every real DV point along a segment
   of designs, with step control, recording candidate events (swaps: two tracked rho1 cross;
   folds: a tracked point cannot be continued / det G_Z changes sign).  Floats, steering only.
 * ``family(g0, g1)``: the ordered events, each certified by a Krawczyk test of its augmented
-  square system (``cuspcore.family.events``), with exact analyses at rationals just outside its
-  enclosure, and the sub-segments between them, each with the exact ``analyze`` at a short
-  rational sample inside it.
+  square system (``cuspcore.family.events``), and the sub-segments between them, whose ladders
+  follow by arithmetic from the exact analysis at t = 0 and the events
+  (``cuspcore.family.ladders``), checked against the exact analysis at t = 1; when that check
+  fails (or ``exact_segments=True``), from an exact ``analyze`` at a short rational inside each
+  sub-segment and just outside each event, as before.
 
-What is proven and what is not (also in ``Family.to_dict()['guarantee']``): every count and
-every ladder is an exact analysis of an exact design; every event with ``certified=True`` is
-proven (a solution of its event system lies in its box, so t* lies in [t_lo, t_hi]); that the
-counts hold on the whole of a sub-segment, i.e. that no other event lies between the samples,
-rests on the float tracking and on the numbers of DV points of the exact analyses, and is not
-a proof (no segment is ``complete``).
+What is proven and what is not (also in ``Family.to_dict()['guarantee']``): every event with
+``certified=True`` is proven (a solution of its event system lies in its box, so t* lies in
+[t_lo, t_hi]); the ends' ladders are exact analyses; a ladder by arithmetic is exact if no
+event was missed, and a missed event that changes the ladder at t = 1 (or the one-to-one end of
+the tracks) sends the family back to exact analyses; that no event lies unseen between two
+samples rests on the float tracking and is not a proof (no segment is ``complete`` or
+``order_certified``).
 """
 from __future__ import annotations
 
@@ -85,9 +89,9 @@ class Segment:
     """A sub-segment ]t_lo, t_hi[ between events: its ladder ``counts`` (``max_cusps``, number
     of DV points), known as ``counts_by`` says ("arithmetic": from the ladder at t = 0 and the
     events; else "exact analysis at t=SAMPLE"); ``order_certified``: every DV point of the
-    segment lies in a certified tube over all of it and their order is proven;
-    ``complete``: no event is missed (never claimed: births are not excluded, see
-    ``GUARANTEE``)."""
+    segment lies in a certified tube over all of it and their order is proven, and
+    ``complete``: no event is missed (neither is claimed today: no tubes are built and births
+    are not excluded, see ``GUARANTEE``)."""
     t_lo: Fraction
     t_hi: Fraction
     sample: Fraction
@@ -106,18 +110,20 @@ class Segment:
                 "counts_by": self.counts_by}
 
 
-GUARANTEE = ("events with certified=true: certified_by says how: a Krawczyk proof that the "
-             "event system has exactly one solution in the box, so t* lies in [t_lo, t_hi] "
-             "(swap: two distinct DV points of p(t*) with equal rho1; fold: a degenerate "
-             "critical point of rho1 on the cusp curve), or, for a swap, two certified tubes "
-             "whose difference of rho1 is strictly monotone on [t_lo, t_hi] with opposite "
-             "signs at its ends; segments with order_certified=true: every DV point of the "
-             "segment is in a certified tube over all of it (exactly one DV point per box for "
-             "every t) and the order of their rho1 is proven, so no swap is missed there; "
-             "counts_by=arithmetic: the ladder follows from the exact ladder at t = 0 and the "
-             "events, and the family's ladder at t = 1 equals the exact analysis there; "
-             "complete=false everywhere: a pair of DV points born from complex solutions "
-             "between two pieces, and dying again, is not excluded (docs/design.md section 9)")
+GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proof that the "
+             "event system has exactly one solution in the box, so t* lies in [t_lo, t_hi]; "
+             "swap: two distinct DV points of p(t*) with equal rho1; fold: a degenerate "
+             "critical point of rho1 on the cusp curve); segments with counts_by=arithmetic: "
+             "the ladder follows from the exact ladder at t = 0 through the certified events "
+             "(a swap exchanges two adjacent DV points, a fold removes an adjacent pair), and "
+             "the ladder so computed at t = 1 equals the exact analysis there, with the "
+             "tracked DV points ending one to one at its DV points; it is exact if no event "
+             "was missed between samples; counts_by=exact analysis at t=T: the ladder is the "
+             "exact analysis of the design p(T); order_certified=false and complete=false "
+             "everywhere: no certified tube proves the order of the DV points between events, "
+             "and a pair of events that cancel (two swaps of one pair, or a pair of DV points "
+             "born from complex solutions and dying again) between two samples is not "
+             "excluded (docs/design.md section 9)")
 
 
 @dataclass
