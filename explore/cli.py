@@ -99,6 +99,13 @@ def _parser() -> argparse.ArgumentParser:
     mp.add_argument("spec", help="study file with a [map] table, e.g. studies/map_record14.toml")
     mp.add_argument("--plot", type=plot_file, metavar="FILE",
                     help="also draw the chart (PNG or SVG, by the extension)")
+    mp.add_argument("--query", metavar="X=V,Y=W",
+                    help="what the stored map says at one point (its region, count and how it "
+                         "is known, the nearest boundary vertex); computes nothing")
+    mp.add_argument("--verify", action="store_true",
+                    help="with --query: also an exact analysis at the point, and whether it agrees")
+    mp.add_argument("--format", choices=["table", "json"], default="table",
+                    help="with --query: text or JSON")
     _engine_options(mp)
     fa = sub.add_parser("families", help="follow the DV points along segments of designs and "
                         "certify where the count changes (a study file with a [families] table)")
@@ -232,21 +239,49 @@ def cmd_search(a) -> int:
 
 
 def cmd_map(a) -> int:
+    if a.query is not None:
+        return _map_query(a)
+    if a.verify:
+        raise SystemExit("explore map: --verify goes with --query")
     from .map.run import run_map
     report = run_map(a.spec, results=a.results, workers=a.workers, backend=a.backend,
                      scheduler=a.scheduler, progress=not a.no_progress,
                      dask_options=_dask_options(a))
     print(report.line())
     if a.plot:
-        from .reports.map_chart import map_figure
+        from .reports.map_chart import map_figure, regions_figure
         from .map.boundaries import load_boundaries
+        from .map.regions import load_regions
         from .map.spec import load_map
         spec = load_map(a.spec)
         with _warnings_as_lines():
-            boundaries = load_boundaries(report.path)
-        map_figure(spec, _load(str(report.path)), boundaries).savefig(a.plot, dpi=200)
+            boundaries, regions = load_boundaries(report.path), load_regions(report.path)
+        fig = (regions_figure(spec, regions, boundaries) if spec.method == "boundaries"
+               else map_figure(spec, _load(str(report.path)), boundaries))
+        fig.savefig(a.plot, dpi=200)
         print(a.plot)
     return 0
+
+
+def _map_query(a) -> int:
+    """``explore map FILE --query``: the stored answer (exit 2 when there is no stored map)."""
+    import json
+    from pathlib import Path
+    from .map.query import MapNotDrawn, format_query, parse_point, query
+    from .map.spec import load_map
+    m = load_map(a.spec)
+    try:
+        point = parse_point(a.query, m)
+    except ValueError as exc:
+        raise SystemExit(f"explore map: {exc}") from None
+    try:
+        answer = query(Path(a.results) / m.study.name, m, point, verify=a.verify,
+                       timeout=m.study.timeout)
+    except MapNotDrawn as exc:
+        print(f"explore map: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(answer, indent=2) if a.format == "json" else format_query(answer))
+    return 0 if answer.get("verified", True) else 1
 
 
 def families_table(rows, start: dict) -> str:
@@ -348,20 +383,39 @@ def cmd_verify(a) -> int:
         summary += (f"; {len(invalid) - len(wrong)} of {len(invalid)} invalid rows refused "
                     f"again; {unproven} error/timeout rows claim no result (not re-run)")
     print(summary)
-    failures += _verify_boundaries(a.results, df)
+    failures += _verify_boundaries(a.results, df, a.sample, a.seed)
     return 1 if failures else 0
 
 
-def _verify_boundaries(results: str, df) -> int:
-    """A map's boundary points checked against its verified rows and families (printed; the
-    number of failures).  Nothing for a dataset without boundaries."""
+def _verify_boundaries(results: str, df, sample: int, seed) -> int:
+    """A map's boundaries checked (printed; the number of failures): a map drawn from its
+    boundaries against fresh analyses (its regions, ``sample`` of its vertices); a quadtree
+    map's boundary points against its verified rows and families.  Nothing for a dataset
+    without boundaries."""
     from .family.store import load_families
     from .map.boundaries import DIRECTORY, load_boundaries
-    from .reports.reverify import check_boundaries
+    from .map.regions import load_regions
+    from .reports.reverify import check_boundaries, check_drawn
     if not (Path(results) / DIRECTORY).is_dir():
         return 0
     meta = json.loads((Path(results) / "_study.json").read_text())
     axes = (meta["identity"]["map.x"], meta["identity"]["map.y"])
+    with _warnings_as_lines():
+        regions = load_regions(results)
+    if len(regions):
+        import tomllib
+        from .map.spec import parse_map
+        from .study.spec import parse_spec
+        m = parse_map(parse_spec(tomllib.loads(meta["spec"]), meta.get("source", "")))
+        with _warnings_as_lines():
+            vertices = load_boundaries(results)
+        wrong, n = check_drawn(m, df, regions, vertices, sample=sample,
+                               seed=0 if seed is None else seed)
+        for line in wrong:
+            print(f"== map: FAILED\n{line}")
+        print(f"map: {len(regions)} regions and up to {sample} vertices checked by {n} fresh "
+              f"analyses: {len(wrong)} failed")
+        return len(wrong)
     with _warnings_as_lines():
         points, fams = load_boundaries(results), load_families(results)
     wrong = check_boundaries(df, points, fams, axes)

@@ -43,7 +43,8 @@ from .events import EventCertificate, certify_fold, certify_swap
 from .ladders import Change, Inconsistent, replay
 from .local import box_points, choose_minor
 from .system import SegmentSystem, similar_designs
-from .tracking import Tracking, pair_folds, swap_guess, time_left, track
+from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
+                       track)
 
 __all__ = ["Event", "Segment", "Family", "family", "family_table", "GUARANTEE"]
 
@@ -115,15 +116,16 @@ GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proo
              "swap: two distinct DV points of p(t*) with equal rho1; fold: a degenerate "
              "critical point of rho1 on the cusp curve); segments with counts_by=arithmetic: "
              "the ladder follows from the exact ladder at t = 0 through the certified events "
-             "(a swap exchanges two adjacent DV points, a fold removes an adjacent pair), and "
+             "(a swap exchanges two adjacent DV points, a fold removes an adjacent pair or, "
+             "for points tracked back from t = 1, inserts one), and "
              "the ladder so computed at t = 1 equals the exact analysis there, with the "
              "tracked DV points ending one to one at its DV points; it is exact if no event "
              "was missed between samples; counts_by=exact analysis at t=T: the ladder is the "
              "exact analysis of the design p(T); order_certified=false and complete=false "
              "everywhere: no certified tube proves the order of the DV points between events, "
              "and a pair of events that cancel (two swaps of one pair, or a pair of DV points "
-             "born from complex solutions and dying again) between two samples is not "
-             "excluded (docs/design.md section 9)")
+             "born from complex solutions and dying again, which neither end sees) between "
+             "two samples is not excluded (docs/design.md section 9)")
 
 
 @dataclass
@@ -194,14 +196,15 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
        found exactly: ``similar_designs``) raises ``DegenerateGeometry`` naming its t, at once;
     1. exact analyses (with DV boxes) at t = 0 and t = 1 (a degenerate end raises
        ``DegenerateGeometry`` naming it);
-    2. float tracking of every DV point of t = 0 (``track``), guessing events, each certified
-       (``certify_swap`` / ``certify_fold``; one that is not is reported ``certified=False``);
-    3. certified tubes for every tracked DV point and their order (``cuspcore.family.prove``),
-       the swaps they prove, and every segment's ladder by arithmetic from the ladder at t = 0
-       (``cuspcore.family.ladders``), checked against the exact analysis at t = 1 (the ladder
-       and the DV points the tubes end at).  When that check fails (a birth the tracking did not
-       follow, a tube that could not be certified, an event that does not fit), the family says
-       why in ``notes`` and falls back to step 3';
+    2. float tracking of every DV point of t = 0 (``track``), and backward from t = 1 of the
+       DV points of t = 1 that no forward track reaches (born along the segment: where they
+       merge is a birth), guessing events, each certified (``certify_swap`` /
+       ``certify_fold``; one that is not is reported ``certified=False``);
+    3. every segment's ladder by arithmetic from the ladder at t = 0 and the events
+       (``cuspcore.family.ladders``), checked against the exact analysis at t = 1 (its ladder,
+       and the tracked points ending one to one at its DV points).  When that check fails (an
+       event the tracking did not see, one that is not certified or does not fit), the family
+       says why in ``notes`` and falls back to step 3';
     3'. (``exact_segments``, or the fallback) an exact analysis at a short rational inside each
        sub-segment, and, for the events that change max_cusps (``outside`` "changes"; "all":
        every event), just outside their enclosures (within ``window``).
@@ -232,19 +235,95 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
             origin.append(n)
     seconds["analyses_ends"] = time.perf_counter() - clock
     tr = track(seg, starts, 0.0, 1.0, hmax=hmax, deadline=deadline)
+    born = _born(seg, tr, a1, g1, hmax, deadline)
+    if born is not None:
+        tr, born_origin = born
+    else:
+        born_origin = []
     seconds["tracking"] = tr.seconds
     clock = time.perf_counter()
     events = _certified_events(seg, tr, certify)
     seconds["certification"] = time.perf_counter() - clock
     notes = []
     if not exact_segments:
-        out = _by_arithmetic(tr, events, a0, a1, origin, g1, notes)
+        out = _by_arithmetic(tr, events, a0, a1, origin, born_origin, g1, notes)
         if out is not None:
             return Family(g0, g1, *out, tr, analysis.done, seconds, notes)
     clock = time.perf_counter()
     evs, segments = _by_exact_analyses(tr, events, analysis, outside, window)
     seconds["analyses_segments"] = time.perf_counter() - clock
     return Family(g0, g1, evs, segments, tr, analysis.done, seconds, notes)
+
+
+def _end_matching(tr: Tracking, a1: Analysis, labels=None) -> dict | None:
+    """box number at t = 1 -> the label of the tracked point (of ``labels``, default all) that
+    reaches t = 1 nearest to it (within 1e-6 of its size), when that is one to one; None
+    otherwise.  Boxes are numbered as ``box_points`` lists them."""
+    pts = [p for p in tr.points if p.ts[-1] >= 1 - 1e-12 and (labels is None or p.label in labels)]
+    boxes = [b for group in a1.dv.boxes for b in group]
+    out = {}
+    for n, box in enumerate(boxes):
+        mid = np.array([float((lo + hi) / 2) for lo, hi in zip(box.lo, box.hi)])
+        d = [float(np.max(np.abs(np.asarray(p.zs[-1][:5]) - mid))) for p in pts]
+        if not d:
+            continue
+        i = int(np.argmin(d))
+        if d[i] <= 1e-6 * (1 + float(np.max(np.abs(mid)))):
+            if pts[i].label in out.values():
+                return None
+            out[n] = pts[i].label
+    return out if len(out) == len(pts) else None
+
+
+def _born(seg: SegmentSystem, tr: Tracking, a1: Analysis, g1: Geometry, hmax: float,
+          deadline) -> tuple[Tracking, list[int]] | None:
+    """The points born along the segment: the DV points of t = 1 that no forward track reaches,
+    tracked backward from t = 1 (where they merge, a fold seen from its right: a birth), as
+    one tracking with the forward one (their labels after the forward ones, their states in
+    increasing t), with the swap candidates between born and forward points (their rho1
+    cross); and the DV point of t = 1 of each born label.  None when the forward ends do not
+    match t = 1 one to one, or nothing is born."""
+    matched = _end_matching(tr, a1)
+    if matched is None or any(len(group) != 1 for group in a1.dv.boxes):
+        return None
+    unmatched = [(n, z) for n, z in box_points(g1, a1.dv) if n not in matched]
+    if not unmatched:
+        return None
+    starts, origin = [], []
+    for n, z in unmatched:
+        chosen = choose_minor(seg, z, 1.0, a1.dv.vanishing or (0, 1))
+        if chosen is not None:
+            starts.append(chosen)
+            origin.append(n)
+    back = track(seg, starts, 1.0, 0.0, hmax=hmax, deadline=deadline)
+    shift = len(tr.points)
+    points = list(tr.points)
+    for p in back.points:
+        p.label += shift
+        p.ts, p.zs, p.dets = p.ts[::-1], p.zs[::-1], p.dets[::-1]
+        points.append(p)
+    cands = list(tr.candidates)
+    for c in back.candidates:
+        cands.append(EventGuess(c.kind, tuple(label + shift for label in c.labels), c.t, c.u0,
+                                c.minors))
+    for b in points[shift:]:
+        for f in points[:shift]:
+            cands += _crossings(f, b)
+    return Tracking(points, cands, tr.steps + back.steps, tr.seconds + back.seconds), origin
+
+
+def _crossings(f: TrackedPoint, b: TrackedPoint) -> list[EventGuess]:
+    """Swap candidates where the rho1 of two points tracked separately cross (on the union of
+    their steps, where both are tracked)."""
+    lo, hi = max(f.ts[0], b.ts[0]), min(f.ts[-1], b.ts[-1])
+    grid = sorted({t for t in (*f.ts, *b.ts) if lo <= t <= hi})
+    out = []
+    diff = [float(np.hypot(*f.state_at(t)[:2]) - np.hypot(*b.state_at(t)[:2])) for t in grid]
+    for (t0, d0), (t1, d1) in zip(zip(grid, diff), zip(grid[1:], diff[1:])):
+        if d0 * d1 < 0:
+            out.append(EventGuess("swap", (f.label, b.label), t0 + (t1 - t0) * d0 / (d0 - d1),
+                                  None, (f.k, b.k)))
+    return out
 
 
 def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[dict]:
@@ -276,29 +355,12 @@ def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[d
     return events
 
 
-def _matched_ends(tr: Tracking, a1: Analysis, g1: Geometry) -> bool:
-    """Whether the tracked points that reach t = 1 and the DV solutions of t = 1 match one to
-    one (each msolve box at t = 1 nearest to exactly one end, within 1e-6 of its size)."""
-    ends = [np.asarray(p.zs[-1][:5]) for p in tr.points if p.stopped is None]
-    boxes = [b for group in a1.dv.boxes for b in group]
-    if len(ends) != len(boxes):
-        return False
-    used = set()
-    for box in boxes:
-        mid = np.array([float((lo + hi) / 2) for lo, hi in zip(box.lo, box.hi)])
-        d = [float(np.max(np.abs(e - mid))) for e in ends]
-        n = int(np.argmin(d))
-        if d[n] > 1e-6 * (1 + float(np.max(np.abs(mid)))) or n in used:
-            return False
-        used.add(n)
-    return True
-
-
 def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
-                   origin: list[int], g1: Geometry, notes: list):
+                   origin: list[int], born: list[int], g1: Geometry, notes: list):
     """Events and segments with ladders by arithmetic from the exact ladder at t = 0 and the
     events (``cuspcore.family.ladders``), or None (and why, in ``notes``) when they do not
-    reproduce the exact analysis at t = 1."""
+    reproduce the exact analysis at t = 1.  ``origin``: the DV point of t = 0 of each forward
+    label; ``born``: the DV point of t = 1 of each born label (after the forward ones)."""
     if len(origin) != sum(len(b) for b in a0.dv.boxes) or any(p.solutions > 1
                                                               for p in a0.dv_points):
         notes.append("a DV point of t = 0 has no regular local system (or holds several "
@@ -313,16 +375,33 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
         if b["t_lo"] <= a["t_hi"] and set(a["labels"]) & set(b["labels"]):
             notes.append("two events of one DV point overlap in t: segments by exact analyses")
             return None
-    steps = {n: a0.steps[origin[n]] for n in range(len(origin))}
-    order = sorted(range(len(origin)), key=lambda n: (origin[n], n))
+    n0 = len(origin)
+    steps = {n: a0.steps[origin[n]] for n in range(n0)}
+    steps.update({n0 + i: a1.steps[d] for i, d in enumerate(born)})
+    order = sorted(range(n0), key=lambda n: (origin[n], n))
+    rho = lambda n, t: float(np.hypot(*tr.points[n].state_at(t)[:2]))  # noqa: E731
     changes = []
     for e in events:
         if e["kind"] == "swap":
             changes.append(Change("swap", tuple(e["labels"])))
-        else:
+            continue
+        kinds = {n >= n0 for n in e["labels"]}
+        if kinds == {False}:
             t = float(e["t_lo"]) - 1e-9
-            lo, hi = sorted(e["labels"], key=lambda n: np.hypot(*tr.points[n].state_at(t)[:2]))
+            lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
             changes.append(Change("death", (lo, hi)))
+        elif kinds == {True}:
+            t = float(e["t_hi"]) + 1e-9
+            lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
+            alive = [p.label for p in tr.points if p.label not in (lo, hi)
+                     and p.ts[0] <= t <= p.ts[-1]]
+            below = [n for n in alive if rho(n, t) < rho(lo, t)]
+            changes.append(Change("birth", (lo, hi),
+                                  after=max(below, key=lambda n: rho(n, t)) if below else None))
+        else:
+            notes.append("a fold merges a point tracked from t = 0 with one tracked from t = 1: "
+                         "segments by exact analyses")
+            return None
     try:
         ladders = replay(a0.intervals[0].cusps, order, steps, changes)
     except Inconsistent as exc:
@@ -332,9 +411,10 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
         notes.append("the ladder by arithmetic at t = 1 differs from the exact analysis there "
                      "(an event the tracking did not see): segments by exact analyses")
         return None
-    if not _matched_ends(tr, a1, g1):
+    ends = _end_matching(tr, a1)
+    if ends is None or len(ends) != sum(len(b) for b in a1.dv.boxes):
         notes.append("the tracked DV points do not end one to one at the DV points of t = 1 (a "
-                     "birth, or a lost track): segments by exact analyses")
+                     "birth not followed, or a lost track): segments by exact analyses")
         return None
     cuts = [Fraction(0)] + [x for e in events for x in (e["t_lo"], e["t_hi"])] + [Fraction(1)]
     segments = []

@@ -42,7 +42,8 @@ def counts_of(c0: int, order: list[int], steps: dict[int, int]) -> tuple[int, ..
 def replay(c0: int, order: list[int], steps: dict[int, int], changes) -> list[tuple]:
     """The ladder of each segment: before the first change, then after each (len(changes) + 1
     ladders).  ``order``: the labels of the DV points at t = 0 in increasing rho1; ``steps``:
-    label -> crossing (+2, -2, 0).  Raises ``Inconsistent`` at the first change that does not
+    label -> crossing (+2, -2, 0), which may also hold those of points born later (they must
+    be (+2, -2), else +2 and -2 are assumed).  Raises ``Inconsistent`` at the first change that does not
     fit, naming it."""
     order, steps = list(order), dict(steps)
     out = [counts_of(c0, order, steps)]
@@ -66,9 +67,15 @@ def replay(c0: int, order: list[int], steps: dict[int, int], changes) -> list[tu
             del order[i:i + 2]
         elif ch.kind == "birth":
             lo, hi = ch.labels
+            if lo in order or hi in order:
+                raise Inconsistent(f"event {n}: birth of {lo} and {hi}, already alive")
+            if (steps.setdefault(lo, 2), steps.setdefault(hi, -2)) != (2, -2):
+                raise Inconsistent(f"event {n}: birth of {lo} and {hi}: their crossings are "
+                                   f"({steps[lo]}, {steps[hi]}), not (+2, -2)")
+            if ch.after is not None and ch.after not in order:
+                raise Inconsistent(f"event {n}: birth above {ch.after}, which is not alive")
             i = 0 if ch.after is None else order.index(ch.after) + 1
             order[i:i] = [lo, hi]
-            steps[lo], steps[hi] = 2, -2
         else:
             raise Inconsistent(f"event {n}: unknown kind {ch.kind!r}")
         out.append(counts_of(c0, order, steps))

@@ -86,9 +86,20 @@ def read_boundaries(path) -> list[dict]:
 
 
 def load_boundaries(path) -> pd.DataFrame:
-    """The boundary points of the map dataset ``path`` as a DataFrame (columns of
-    ``BOUNDARY_SCHEMA``); empty when the map has none, was not run to its end, or its file
-    cannot be used (then with a ``DatasetWarning`` naming it)."""
+    """The boundaries of the map dataset ``path`` as a DataFrame: for a map drawn from its
+    boundaries, one row per vertex of its traced curves (``explore.map.regions.VERTEX_SCHEMA``);
+    for a quadtree map, one row per boundary point (``BOUNDARY_SCHEMA``).  Empty when the map
+    has none, was not run to its end, or its file cannot be used (then with a
+    ``DatasetWarning`` naming it)."""
+    from .regions import VERTEX_SCHEMA, VERTICES, read_vertices
+    try:
+        vertices = read_vertices(path)
+    except Damaged as exc:
+        warnings.warn(f"{Path(path).joinpath(*VERTICES)}: left out: {exc} (the next `explore "
+                      "map` run writes it again)", DatasetWarning, stacklevel=2)
+        return pa.Table.from_pylist([], schema=VERTEX_SCHEMA).to_pandas()
+    if vertices is not None:
+        return pa.Table.from_pylist(vertices, schema=VERTEX_SCHEMA).to_pandas()
     try:
         rows = read_boundaries(path)
     except Damaged as exc:

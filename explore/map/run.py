@@ -22,20 +22,22 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Iterator
 
 from ..dataset.meta import check_identity, study_meta
 from ..dataset.rows import format_statuses, status_counts
 from ..dataset.store import scan
-from ..engine.evaluate import Task, evaluate
-from ..engine.loop import (Direct, Progress, echo_stderr, evaluate_tasks, open_results,
+from ..engine.evaluate import evaluate
+from ..engine.loop import (Progress, echo_stderr, open_results,
                            with_overrides)
-from ..engine.run import invalid_rows
 from ..study.design import Candidate, exact_str, geometry_id
 from ..family.run import evaluate_family, run_segments
 from ..family.store import repair_families
 from ..study.spec import FIELDS
 from .boundaries import boundary_points, repair_boundaries, write_boundaries
+from .curves import certify_work, trace_work
+from .drawn import DrawnReport, draw_map
+from .evaluate import evaluate_candidates
+from .regions import repair_drawn
 from .events import edge_tasks, event_points
 from .spec import MapSpec, load_map, map_identity
 
@@ -55,9 +57,14 @@ class MapReport:
     events: int = 0             # boundary points that are certified events ([map] events)
     full_grid: int = 0          # nodes of the uniform grid at the finest resolution
     wall_s: float = 0.0
+    drawn: DrawnReport | None = None     # a map drawn from its boundaries
 
     def line(self) -> str:
         st = format_statuses(self.by_status)
+        if self.drawn is not None:
+            return (f"{self.study}: drawn from its boundaries: {self.drawn.line()}; "
+                    f"{self.nodes} designs analysed ({st}), {self.computed} now; "
+                    f"{self.wall_s:.1f} s -> {self.path}")
         saved = f"{self.full_grid / max(self.nodes, 1):.1f}x fewer than the uniform grid"
         return (f"{self.study}: {self.nodes} designs ({st}) on {self.levels} levels, "
                 f"{self.computed} computed now; {saved}; {self.boundaries} boundary points "
@@ -108,10 +115,13 @@ def _children(cells: list[tuple[int, int]], step: int) -> tuple[list, list]:
 def run_map(spec, *, results: str | Path = "results", workers: int | None = None,
             backend: str | None = None, scheduler: str | None = None, progress: bool = True,
             echo=echo_stderr, dask_options: dict | None = None, _evaluate=evaluate,
-            _edge_work=evaluate_family) -> MapReport:
+            _edge_work=evaluate_family, _trace_work=trace_work,
+            _certify_work=certify_work) -> MapReport:
     """Run (or resume) the map of ``spec`` (a study file with a ``[map]`` table, its
-    ``StudySpec`` or a ``MapSpec``); rows go to ``results/<name>/``, boundary points to
-    ``results/<name>/boundaries/``.  Raises like ``run_study``."""
+    ``StudySpec`` or a ``MapSpec``): drawn from its boundaries (``explore.map.drawn``) or, with
+    ``method = "quadtree"``, refined on its lattice.  Rows go to ``results/<name>/``, the
+    boundaries to ``results/<name>/boundaries/`` (and the regions to ``regions/``).  Raises
+    like ``run_study``."""
     t0 = time.monotonic()
     m = load_map(spec)
     study = with_overrides(m.study, workers, backend, scheduler)
@@ -121,9 +131,23 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
     lattice = Lattice(m)
     with open_results(path, study, echo, dask_options) as (store, pools):
         check_identity(store, map_identity(m), study_meta(study), echo)
-        for line in repair_boundaries(path) + repair_families(path):
+        for line in repair_boundaries(path) + repair_families(path) + repair_drawn(path):
             echo(line)
         stored = {r["geometry_id"]: r for r in scan(path).rows}
+        if m.method == "boundaries":
+            bar = Progress(None, 0, store.best_max_cusps(), progress, f"{study.name} (map)",
+                           unit="design")
+            try:
+                report.drawn, report.computed = draw_map(
+                    m, path, store, pools, stored, bar, echo, progress, _evaluate,
+                    edge_work=_edge_work, trace_fn=_trace_work, certify_fn=_certify_work)
+            finally:
+                bar.close()
+            rows = {r["geometry_id"]: r for r in scan(path).rows}
+            report.nodes = len(rows)
+            report.by_status = status_counts(rows.values())
+            report.wall_s = time.monotonic() - t0
+            return report
         step, cells = m.coarse, None
         wanted = _grid(m.finest, step)
         bar = Progress(None, 0, store.best_max_cusps(), progress, f"{study.name} (map)",
@@ -166,27 +190,14 @@ def _evaluate_nodes(lattice: Lattice, nodes, stored: dict, store, pool, study, b
                     work) -> int:
     """Evaluate the nodes not stored yet (each once), record every node's row; returns the
     number of rows written."""
-    todo: dict[str, tuple[int, int]] = {}
-
-    def tasks() -> Iterator[Task | Direct]:
-        for node in nodes:
-            if node in lattice.rows:
-                continue
+    todo = {}
+    for node in nodes:
+        if node not in lattice.rows:
             c = lattice.candidate(*node)
-            if c.geometry_id in stored:
-                lattice.rows[node] = stored[c.geometry_id]
-                continue
-            todo[c.geometry_id] = node
-            task = Task((c,), study.name, study.timeout)
-            if c.invalid is not None:
-                rows = invalid_rows(task)
-                lattice.rows[node] = rows[0]
-                yield Direct(rows)
-                continue
-            yield task
+            todo.setdefault(c.geometry_id, (node, c))
+    rows, written = evaluate_candidates([c for _, c in todo.values()], stored, store, pool,
+                                        study, bar, work)
+    for gid, (node, _) in todo.items():
+        lattice.rows[node] = rows[gid]
+    return written
 
-    def on_rows(task: Task, rows: list[dict]):
-        lattice.rows[todo[task.key]] = rows[0]
-
-    return evaluate_tasks(tasks(), store=store, backend=pool, batch_size=study.batch_size,
-                          progress=bar, work=work, on_rows=on_rows)

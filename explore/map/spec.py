@@ -10,7 +10,9 @@ design parameters ``explore map`` charts, and how finely.  Example::
     y = "d2"                 # the parameter on the vertical axis
     resolution = 32          # the starting grid: resolution x resolution cells
     finest = 256             # boundaries refined down to 1/finest of each range
-    events = false           # true: the family on each bracket edge certifies its events
+    method = "boundaries"    # seed lines, traced curves and regions; "quadtree": nodes
+    events = false           # (quadtree) true: the family on each bracket edge certifies
+                             # its events
 
 The grid nodes are ``lo + k (hi - lo) / finest`` (k = 0 .. finest) rounded to the study's
 ``decimals`` (short decimals analyse faster): the range bounds must be written with at most
@@ -28,7 +30,8 @@ from ..study.spec import FIELDS, StudySpec, StudySpecError, load_extension, tabl
 
 __all__ = ["MapSpec", "parse_map", "load_map", "map_identity"]
 
-_KEYS = {"x", "y", "resolution", "finest", "events"}
+_KEYS = {"x", "y", "resolution", "finest", "events", "method"}
+METHODS = ("boundaries", "quadtree")
 MAX_FINEST = 4096
 
 
@@ -42,6 +45,7 @@ class MapSpec:
     resolution: int
     finest: int
     events: bool = False
+    method: str = "boundaries"
 
     @property
     def sigma(self) -> int:
@@ -107,7 +111,13 @@ def parse_map(study: StudySpec) -> MapSpec:
     events = raw.get("events", False)
     if not isinstance(events, bool):
         raise StudySpecError(f"map.events: true or false, got {events!r}")
-    spec = MapSpec(study, axes[0], axes[1], resolution, finest, events)
+    method = raw.get("method", "boundaries")
+    if method not in METHODS:
+        raise StudySpecError(f"map.method: one of {', '.join(METHODS)}, got {method!r}")
+    if events and method != "quadtree":
+        raise StudySpecError("map.events: only with method = \"quadtree\" (a map drawn from "
+                             "its boundaries certifies every vertex already)")
+    spec = MapSpec(study, axes[0], axes[1], resolution, finest, events, method)
     unit = Fraction(1, 10 ** study.decimals)
     for axis in axes:
         lo, hi = study.params[axis].range

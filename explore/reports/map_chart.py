@@ -1,7 +1,10 @@
 """The chart of a map: the plane of two design parameters cut into regions of constant
-certified max_cusps, the boundary points between them, the failed nodes, and the known record
-designs that lie in the plane.  Display only: every colour is the count of a certified row (or
-of the corners of the quadtree cell it lies in, when they agree), never an interpolation.
+certified max_cusps, with the known record designs that lie in the plane.
+
+``regions_figure`` draws a map drawn from its boundaries: its regions as polygons, the traced
+curves and their certified vertices.  ``map_figure`` draws a quadtree map: each node coloured by
+the count of its certified row (or of the corners of the quadtree cell it lies in, when they
+agree, never an interpolation), the boundary points and the failed nodes.
 """
 from __future__ import annotations
 
@@ -9,12 +12,13 @@ from fractions import Fraction
 
 import numpy as np
 import pandas as pd
+import shapely
 
 from ..map.spec import MapSpec
 from ..study.design import exact_str
 from ..study.spec import FIELDS
 
-__all__ = ["node_values", "map_figure", "KNOWN_DESIGNS"]
+__all__ = ["node_values", "map_figure", "regions_figure", "KNOWN_DESIGNS"]
 
 # the designs of docs/design.md section 8 (certified; marked when they lie in the plane)
 KNOWN_DESIGNS = (
@@ -119,7 +123,15 @@ def map_figure(spec: MapSpec, rows: pd.DataFrame, boundaries: pd.DataFrame):
         ax.plot(xs[fi], ys[fj], linestyle="none", marker="x", ms=3, color="0.35",
                 gid="failed-nodes", label="failed design (degenerate, timeout, invalid)")
         handles.append(ax.lines[-1])
+    handles += _known_designs(ax, spec)
+    _frame(ax, spec, handles, "")
+    return fig
+
+
+def _known_designs(ax, spec: MapSpec, **style) -> list:
+    """The known designs of section 8 that lie in the plane, drawn as stars; their handles."""
     fixed = {f: spec.study.params[f].value for f in FIELDS if f not in (spec.x, spec.y)}
+    out = []
     for label, design, sigma in KNOWN_DESIGNS:
         if sigma != spec.sigma or any(Fraction(design[f]) != v for f, v in fixed.items()):
             continue
@@ -127,18 +139,123 @@ def map_figure(spec: MapSpec, rows: pd.DataFrame, boundaries: pd.DataFrame):
         lo_x, hi_x = spec.study.params[spec.x].range
         lo_y, hi_y = spec.study.params[spec.y].range
         if lo_x <= x <= hi_x and lo_y <= y <= hi_y:
-            ax.plot([float(x)], [float(y)], marker="*", ms=12, color="gold", mec="black",
-                    linestyle="none", gid="known-design", label=f"known design ({label})")
-            handles.append(ax.lines[-1])
+            ax.plot([float(x)], [float(y)], marker="*", ms=style.get("ms", 12), color="gold",
+                    mec="black", linestyle="none", gid="known-design",
+                    label=f"known design ({label})")
+            out.append(ax.lines[-1])
+    return out
+
+
+def _frame(ax, spec: MapSpec, handles: list, caption: str):
+    """Axes labels, the frame's limits, the title (the fixed parameters) and the legend."""
+    fixed = {f: spec.study.params[f].value for f in FIELDS if f not in (spec.x, spec.y)}
     ax.set_xlabel(spec.x)
     ax.set_ylabel(spec.y)
-    ax.set_xlim(xs[0], xs[-1])
-    ax.set_ylim(ys[0], ys[-1])
+    ax.set_xlim(*(float(v) for v in spec.study.params[spec.x].range))
+    ax.set_ylim(*(float(v) for v in spec.study.params[spec.y].range))
     text = ", ".join(f"{f}={exact_str(v)}" for f, v in fixed.items())
     ax.set_title(f"max_cusps over ({spec.x}, {spec.y}); sigma={spec.sigma:+d}\n{text}",
                  fontsize=9)
     if handles:
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), fontsize=8,
                   frameon=False)
+    if caption:
+        ax.figure.supxlabel(caption, fontsize=6.5, wrap=True).set_gid("caption")
+
+
+def _colour(count) -> str:
+    return PALETTE[min(int(count) // 2, len(PALETTE) - 1)]
+
+
+def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame):
+    """The chart of a map drawn from its boundaries (a matplotlib Figure, no pyplot): its
+    regions filled by count (discrete legend; hatched where the count is unknown or the region
+    disagrees with a seed line), the traced curves through their vertices (swap solid, fold
+    dashed), certified vertices as dots and others as crosses, the known designs; an inset
+    zoom on the thinnest region when it is narrower than 2% of the frame.  The caption says
+    what can be missed: a region that crosses no seed line."""
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from matplotlib.patches import Polygon as PolygonPatch
+
+    fig = Figure(figsize=(7.2, 5.6), layout="constrained")
+    ax = fig.add_subplot()
+    (x0, x1), (y0, y1) = ((float(a), float(b)) for a, b in
+                          (spec.study.params[spec.x].range, spec.study.params[spec.y].range))
+    geoms = [shapely.from_wkt(w) for w in regions["polygon"]] if len(regions) else []
+
+    def draw(axes, lw=0.4, ms=1.5):
+        for (_, r), g in zip(regions.iterrows(), geoms):
+            known = r["max_cusps"] is not None and not pd.isna(r["max_cusps"])
+            for part in getattr(g, "geoms", [g]):
+                axes.add_patch(PolygonPatch(
+                    list(part.exterior.coords), closed=True, gid=f"region-{r['region']}",
+                    facecolor=_colour(r["max_cusps"]) if known else "white",
+                    edgecolor="none", hatch=None if known and r["agrees"] else "////"))
+                for hole in part.interiors:
+                    axes.add_patch(PolygonPatch(list(hole.coords), closed=True,
+                                                facecolor="none", edgecolor="none"))
+        for (curve, kind), part in (vertices.groupby(["curve", "kind"]) if len(vertices)
+                                    else []):
+            part = part.sort_values("seq")
+            axes.plot(part["x_float"], part["y_float"], color="black", lw=lw,
+                      linestyle="-" if kind == "swap" else "--", gid=f"curve-{curve}")
+        if len(vertices):
+            good = vertices[vertices["certified"]]
+            bad = vertices[~vertices["certified"]]
+            axes.plot(good["x_float"], good["y_float"], linestyle="none", marker=".", ms=ms,
+                      color="crimson", mec="none", gid="certified-vertices")
+            if len(bad):
+                axes.plot(bad["x_float"], bad["y_float"], linestyle="none", marker="x",
+                          ms=2 * ms, color="black", gid="uncertified-vertices")
+
+    draw(ax)
+    counts = sorted({int(c) for c in regions["max_cusps"].dropna()}) if len(regions) else []
+    handles = [Patch(facecolor=_colour(c), edgecolor="0.5", label=f"{c} cusps") for c in counts]
+    handles += [Line2D([], [], color="black", lw=0.8, label="swap curve"),
+                Line2D([], [], color="black", lw=0.8, linestyle="--", label="fold curve"),
+                Line2D([], [], color="crimson", marker=".", linestyle="none",
+                       label="certified vertex (Krawczyk)")]
+    if len(vertices) and (~vertices["certified"]).any():
+        handles.append(Line2D([], [], color="black", marker="x", linestyle="none",
+                              label="vertex not certified"))
+    if len(regions) and ((regions["max_cusps"].isna()) | (~regions["agrees"])).any():
+        handles.append(Patch(facecolor="white", edgecolor="0.5", hatch="////",
+                             label="count unknown or disagreeing"))
+    handles += _known_designs(ax, spec)
+    thin = _thinnest(geoms, (x1 - x0, y1 - y0))
+    if thin is not None:
+        g = geoms[thin]
+        cx, cy = g.representative_point().coords[0]
+        unit = shapely.affinity.scale(g, 1 / (x1 - x0), 1 / (y1 - y0), origin=(0, 0))
+        w = min(max(12 * unit.area / unit.length, 0.03), 1.0) * (x1 - x0)
+        h = w * (y1 - y0) / (x1 - x0)
+        inset = ax.inset_axes([0.62, 0.62, 0.36, 0.36])
+        inset.set_gid("zoom")
+        draw(inset, lw=0.6, ms=3)
+        _known_designs(inset, spec, ms=8)
+        inset.set_xlim(cx - w / 2, cx + w / 2)
+        inset.set_ylim(cy - h / 2, cy + h / 2)
+        inset.tick_params(labelsize=5)
+        inset.set_title(f"zoom: the {int(regions.iloc[thin]['max_cusps'])} region "
+                        f"(x{(x1 - x0) / w:.0f})", fontsize=6)
+        ax.indicate_inset_zoom(inset, edgecolor="0.3")
+    caption = (f"Regions bounded by curves traced from the events of {spec.resolution + 1} + "
+               f"{spec.resolution + 1} seed lines 1/{spec.resolution} of each range apart, "
+               f"vertices certified every 1/{spec.finest}; a region that crosses no seed line "
+               "can be missed. Each region's count is an exact analysis at a point inside it.")
+    _frame(ax, spec, handles, caption)
     return fig
 
+
+def _thinnest(geoms, size) -> int | None:
+    """The thinnest region narrower than 2% of the frame (its mean width 2 area / perimeter,
+    in units of the frame), or None."""
+    best = None
+    for n, g in enumerate(geoms):
+        unit = shapely.affinity.scale(g, 1 / size[0], 1 / size[1], origin=(0, 0))
+        width = 2 * unit.area / max(unit.length, 1e-300)
+        if width < 0.02 and (best is None or width < best[0]):
+            best = (width, n)
+    return None if best is None else best[1]

@@ -424,9 +424,10 @@ def map_section(results: Path, df: pd.DataFrame) -> str:
     import tomllib
 
     from ..map.boundaries import load_boundaries
+    from ..map.regions import load_regions
     from ..map.spec import parse_map
     from ..study.spec import StudySpecError, parse_spec
-    from .map_chart import map_figure
+    from .map_chart import map_figure, regions_figure
     try:
         meta = json.loads((Path(results) / "_study.json").read_text())
         if meta.get("identity", {}).get("kind") != "map":
@@ -434,7 +435,14 @@ def map_section(results: Path, df: pd.DataFrame) -> str:
         spec = parse_map(parse_spec(tomllib.loads(meta["spec"]), meta.get("source", "")))
     except (OSError, ValueError, KeyError, StudySpecError, tomllib.TOMLDecodeError) as exc:
         return f'<p class="warn">the map chart cannot be drawn: {_esc(exc)}</p>'
-    b = load_boundaries(results)
+    b, regions = load_boundaries(results), load_regions(results)
+    if len(regions):
+        wrong = int((~regions["agrees"]).sum())
+        return ("<h2>The map</h2>" + _figure(regions_figure(spec, regions, b), f"max_cusps "
+                f"over ({spec.x}, {spec.y}), drawn from its boundaries: {len(regions)} regions "
+                f"(each count an exact analysis inside it; {wrong} disagreeing with a seed "
+                f"line), {len(b)} curve vertices ({int(b['certified'].sum())} certified by "
+                "Krawczyk boxes)", dpi=150))
     return ("<h2>The map</h2>" + _figure(map_figure(spec, df, b), f"max_cusps over "
             f"({spec.x}, {spec.y}): {len(df)} certified designs, {len(b)} boundary points "
             "(brackets between two certified designs of different counts)", dpi=150))

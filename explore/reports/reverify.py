@@ -8,12 +8,14 @@ import json
 import math
 from fractions import Fraction
 
+import pandas as pd
+
 import cuspcore.checks.verify
 from cuspcore import Geometry, GeometryError, analyze, ladder
 
 from ..study.spec import FIELDS
 
-__all__ = ["verify_rows", "compare_row", "refused_again", "check_boundaries"]
+__all__ = ["verify_rows", "compare_row", "refused_again", "check_boundaries", "check_drawn"]
 
 
 def compare_row(row: dict, analysis) -> list[str]:
@@ -144,3 +146,63 @@ def check_boundaries(rows, boundaries, families, axes) -> list[str]:
             out.append(f"boundary point {n}: no certified event of the family of its edge has "
                        "this enclosure and these counts")
     return out
+
+
+def check_drawn(m, rows, regions, vertices, *, sample: int, seed: int = 0,
+                analyse=None) -> tuple[list[str], int]:
+    """What is wrong with a map drawn from its boundaries against fresh analyses (empty: all
+    holds), and the number of analyses made.  Every region's count is its sample's row in the
+    dataset and a fresh ``cuspcore.analyze`` there; for ``sample`` certified vertices drawn at
+    random (not on the frame), fresh analyses on the vertex's lattice line just outside its
+    enclosure (the shortest rationals within 2^-40 of the range) have the counts
+    ``max_cusps_a`` and ``max_cusps_b`` it states."""
+    import random
+
+    from cuspcore import Geometry, analyze
+    from cuspcore.arith.exact import simplest_between
+
+    analyse = analyse or (lambda g: analyze(g, workers=1).max_cusps)
+    fixed = m.design(0, 0)
+
+    def count_at(x, y):
+        values = dict(fixed)
+        values[m.x], values[m.y] = Fraction(x), Fraction(y)
+        return analyse(Geometry(*(values[f] for f in Geometry.FIELDS), sigma=m.sigma))
+
+    by_id = {r["geometry_id"]: r for r in rows.to_dict("records")}
+    out, n = [], 0
+    for r in regions.to_dict("records"):
+        if r["status"] != "ok":
+            continue
+        row = by_id.get(r["geometry_id"])
+        if row is None or row["status"] != "ok" or row["max_cusps"] != r["max_cusps"]:
+            out.append(f"region {r['region']}: its sample is not an ok row of the dataset with "
+                       f"{r['max_cusps']} cusps")
+            continue
+        fresh = count_at(r["sample_x"], r["sample_y"])
+        n += 1
+        if fresh != r["max_cusps"]:
+            out.append(f"region {r['region']}: {r['max_cusps']} stored, a fresh analysis at "
+                       f"its sample gives {fresh}")
+    # the vertices on the frame have no region on their outer side: not sampled
+    certified = [v for v in vertices.to_dict("records") if v["certified"]
+                 and not pd.isna(v["max_cusps_a"]) and not pd.isna(v["max_cusps_b"])]
+    rng = random.Random(seed)
+    for v in rng.sample(certified, min(sample, len(certified))):
+        lo = [Fraction(v["x_lo"]), Fraction(v["y_lo"])]
+        hi = [Fraction(v["x_hi"]), Fraction(v["y_hi"])]
+        k = 0 if lo[0] != hi[0] else 1                 # the coordinate that moves on the line
+        span = m.study.params[m.x if k == 0 else m.y].range
+        step = (span[1] - span[0]) / 2 ** 40
+        below, above = list(lo), list(hi)
+        # the shortest rationals just outside (the enclosure's ends have ~30 digits)
+        below[k] = simplest_between(lo[k] - step, lo[k])
+        above[k] = simplest_between(hi[k], hi[k] + step)
+        got = (count_at(*below), count_at(*above))
+        n += 2
+        stated = (int(v["max_cusps_a"]), int(v["max_cusps_b"]))
+        if got != stated:
+            out.append(f"vertex {v['curve']}.{v['seq']}: counts {stated[0]} / {stated[1]} "
+                       f"stated, fresh analyses just outside its enclosure give {got[0]} / "
+                       f"{got[1]}")
+    return out, n

@@ -208,14 +208,21 @@ def test_a_family_with_a_fold_and_swaps():
 
 
 @pytest.mark.slow
-def test_a_birth_the_tracking_does_not_follow_sends_the_segments_to_exact_analyses():
-    """The same segment backwards: a pair of DV points is born near its end, which the tracking
-    from t = 0 cannot follow; the exact analysis at t = 1 shows 22 DV points where 20 tracks
-    end, so the family says so and re-derives every segment by exact analyses (and the birth
-    is reported, bracketed by two of them)."""
-    g0 = SegmentSystem.between(PAPER_ROBOT, TWELVE).geometry(Fraction(73, 1000))
+def test_a_birth_is_found_from_the_end_and_certified():
+    """The same segment backwards: the pair of DV points is born near its end, which the
+    tracking from t = 0 cannot see; the two DV points of t = 1 that no forward track reaches
+    are tracked back from t = 1 until they merge: the birth, certified by the same fold
+    system at the same t* (mirrored), and every ladder by arithmetic (the birth inserts an
+    adjacent (+2, -2) pair) equal to an exact analysis inside its segment."""
+    seg = SegmentSystem.between(PAPER_ROBOT, TWELVE)
+    g0 = seg.geometry(Fraction(73, 1000))
     fam = family(g0, PAPER_ROBOT)
-    assert len(fam.notes) == 1 and "segments by exact analyses" in fam.notes[0]
-    assert all(s.counts_by.startswith("exact analysis at t=") for s in fam.segments)
+    assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
     assert fam.segments[0].dv_points == 20 and fam.segments[-1].dv_points == 22
-    assert any(e.kind == "fold" and not e.certified for e in fam.events)
+    folds = [e for e in fam.events if e.kind == "fold"]
+    assert len(folds) == 1 and folds[0].certified
+    # t on the reversed segment: s = 1 - t' / (73/1000), t' the forward fold's
+    t_fwd = (1 - folds[0].t_hi) * Fraction(73, 1000)
+    assert Fraction(716889, 10 ** 7) < t_fwd < Fraction(716891, 10 ** 7)
+    assert all(e.certified for e in fam.events)
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, PAPER_ROBOT))

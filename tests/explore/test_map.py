@@ -47,6 +47,7 @@ x = "A2x"
 y = "A3y"
 resolution = {resolution}
 finest = {finest}
+method = "quadtree"
 {extra}"""
 
 

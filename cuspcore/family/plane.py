@@ -1,0 +1,334 @@
+"""The events of a plane of designs, as curves: where two DV points swap or fold while two design
+parameters move.
+
+A plane is p(t, u) = p0 + t dx + u dy, (t, u) in [0, 1]^2 (a map's frame: t along its x axis,
+u along its y axis).  With both parameters free, the swap system of
+``cuspcore.family.events`` (11 equations) has 12 unknowns (X_i, X_j, b, b3x, t, u) and the fold
+system (7 equations) 8 (X, b, b3x, t, u): their solutions are curves of the plane, the
+boundaries where a map's count can change.  ``trace_curve`` follows one of them from a point in
+floats (pseudo-arclength predictor-corrector) and returns the points where it crosses the
+lattice lines t = t_i and u = u_j it is given: each such point is an event of the family along
+that line, which ``certify_crossing`` proves with the Krawczyk test of the line's own event
+system (``certify_swap`` / ``certify_fold`` on ``PlaneSystem.line``), an exact enclosure of the
+crossing on the line.  Floats only steer: between two certified crossings the curve is what the
+tracking followed, not a proof; what ends a curve (the frame, a fold, a stall) is said.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+
+import flint
+import numpy as np
+
+from ..arith.balls import fmpq as _q
+from ..arith.floats import FloatPolynomials
+from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
+from .events import EventCertificate, certify_fold, certify_swap
+from .system import PARAMS, SegmentSystem, design_vector, gradient
+
+__all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Curve", "trace_curve",
+           "certify_crossing", "line_unknowns"]
+
+PLANE_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t", "u")
+
+
+class PlaneSystem:
+    """The exact polynomials of the designs p(t, u) = p0 + t dx + u dy in
+    Q[x, y, c, s, b, b3x, t, u] (the local systems G_k of ``SegmentSystem``, with two
+    parameters), their float evaluators, and the lattice lines as ``SegmentSystem``."""
+
+    def __init__(self, p0, dx, dy, sigma: int):
+        self.p0 = tuple(Fraction(v) for v in p0)
+        self.dx = tuple(Fraction(v) for v in dx)
+        self.dy = tuple(Fraction(v) for v in dy)
+        self.sigma = sigma
+        ctx = flint.fmpq_mpoly_ctx.get(PLANE_VARIABLES, "degrevlex")
+        x, y, c, s, b, bx, t, u = ctx.gens()
+        A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(e) * t + _q(f) * u
+                                     for a, e, f in zip(self.p0, self.dx, self.dy))
+        E = legs((x, y, c, s), Coefficients(A2x, A3x, A3y, d1, bx, b))
+        J, M, grads = cusp_determinants(E, gradient)
+        self.E, self.J, self.M = E, J, M
+        self.D = tuple(dv_determinant(grads, J, M[k], gradient) for k in range(4))
+        self.BX = 2 * d1 * bx - (d1 ** 2 + d3 ** 2 - d2 ** 2)
+        self.B = b ** 2 + bx ** 2 - d3 ** 2
+        self._float: dict[int, FloatPolynomials] = {}
+
+    @classmethod
+    def frame(cls, base: Geometry, x: str, x_range, y: str, y_range) -> "PlaneSystem":
+        """The plane of ``base`` where ``x`` runs over ``x_range`` (t = 0 .. 1) and ``y`` over
+        ``y_range`` (u = 0 .. 1), the other parameters those of ``base``."""
+        if x not in PARAMS or y not in PARAMS or x == y:
+            raise ValueError(f"a plane needs two distinct design parameters, got {x!r}, {y!r}")
+        p0 = list(design_vector(base))
+        (xlo, xhi), (ylo, yhi) = (tuple(map(Fraction, r)) for r in (x_range, y_range))
+        p0[PARAMS.index(x)], p0[PARAMS.index(y)] = xlo, ylo
+        dx = [Fraction(0)] * 6
+        dy = [Fraction(0)] * 6
+        dx[PARAMS.index(x)], dy[PARAMS.index(y)] = xhi - xlo, yhi - ylo
+        return cls(p0, dx, dy, base.sigma)
+
+    def design(self, t, u) -> tuple[Fraction, ...]:
+        t, u = Fraction(t), Fraction(u)
+        return tuple(a + t * e + u * f for a, e, f in zip(self.p0, self.dx, self.dy))
+
+    def geometry(self, t, u) -> Geometry:
+        """The exact design p(t, u) (validated: ``GeometryError`` when it is not a robot)."""
+        return Geometry(*self.design(t, u), self.sigma)
+
+    def local(self, k: int) -> tuple:
+        return (self.E[3], self.J, self.M[k], self.D[k], self.BX, self.B)
+
+    def floats(self, k: int) -> FloatPolynomials:
+        """G_k in floats (values and the 6 x 8 Jacobian)."""
+        if k not in self._float:
+            self._float[k] = FloatPolynomials(self.local(k))
+        return self._float[k]
+
+    def line(self, axis: str, value) -> SegmentSystem:
+        """The lattice line u = value (``axis`` "u": a horizontal line, its own parameter is t)
+        or t = value (``axis`` "t": a vertical line, its own parameter is u), as the segment
+        system of the designs along it (parameter 0 .. 1 across the frame)."""
+        value = Fraction(value)
+        if axis == "u":
+            return SegmentSystem(self.design(0, value), self.dx, self.sigma)
+        if axis == "t":
+            return SegmentSystem(self.design(value, 0), self.dy, self.sigma)
+        raise ValueError(f"axis: 't' or 'u', got {axis!r}")
+
+
+# -- the curve systems, in floats -----------------------------------------------------------
+
+class _Swap:
+    """w = (X_i, X_j, b, b3x, t, u): 11 equations (those of ``events._SwapSystem``)."""
+    n = 12
+
+    def __init__(self, plane: PlaneSystem, ki: int, kj: int):
+        self.fi, self.fj = plane.floats(ki), plane.floats(kj)
+
+    def __call__(self, w):
+        zi = [*w[0:4], *w[8:12]]
+        zj = [*w[4:8], *w[8:12]]
+        vi, Ji = self.fi(zi)
+        vj, Jj = self.fj(zj)
+        f = np.concatenate([vi[:4], vj[:4], vi[4:6], [w[0] ** 2 + w[1] ** 2 - w[4] ** 2
+                                                      - w[5] ** 2]])
+        A = np.zeros((11, 12))
+        ci, cj = [0, 1, 2, 3, 8, 9, 10, 11], [4, 5, 6, 7, 8, 9, 10, 11]
+        A[np.ix_(range(4), ci)] = Ji[:4]
+        A[np.ix_(range(4, 8), cj)] = Jj[:4]
+        A[np.ix_(range(8, 10), ci)] = Ji[4:6]
+        A[10, [0, 1, 4, 5]] = [2 * w[0], 2 * w[1], -2 * w[4], -2 * w[5]]
+        return f, A
+
+    @staticmethod
+    def points(w):
+        return [w[0:2], w[4:6]]
+
+
+class _Fold:
+    """w = (X, b, b3x, t, u): G_k and det F_X (its gradient by central differences of the
+    float Jacobian: steering only)."""
+    n = 8
+
+    def __init__(self, plane: PlaneSystem, k: int):
+        self.fl = plane.floats(k)
+
+    def __call__(self, w):
+        v, J = self.fl(w)
+        row = np.empty(8)
+        for a in range(8):
+            h = 1e-7 * (1 + abs(w[a]))
+            up, dn = np.array(w, float), np.array(w, float)
+            up[a] += h
+            dn[a] -= h
+            row[a] = (np.linalg.det(self.fl(up)[1][:4, :4])
+                      - np.linalg.det(self.fl(dn)[1][:4, :4])) / (2 * h)
+        return np.concatenate([v, [np.linalg.det(J[:4, :4])]]), np.vstack([J, row])
+
+    @staticmethod
+    def points(w):
+        return [w[0:2]]
+
+
+def _system(plane: PlaneSystem, kind: str, minors):
+    if kind == "swap":
+        return _Swap(plane, *minors)
+    if kind == "fold":
+        return _Fold(plane, *minors)
+    raise ValueError(f"kind: 'swap' or 'fold', got {kind!r}")
+
+
+# -- tracing --------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Crossing:
+    """A point where a traced curve crosses the lattice line ``axis`` = ``index`` (its value
+    ``value`` in [0, 1]: ``axis`` "u" a horizontal line, "t" a vertical one), with the floats
+    ``w`` of the curve's unknowns there (``line_unknowns`` gives the line system's)."""
+    axis: str
+    index: int
+    value: float
+    w: tuple
+
+    @property
+    def tu(self) -> tuple[float, float]:
+        return self.w[-2], self.w[-1]
+
+
+@dataclass(frozen=True)
+class Curve:
+    """A curve traced in floats: its ``kind`` and ``minors``, its ``crossings`` of the lattice
+    lines in order along it, the ``path`` followed (the (t, u) of every accepted step, for
+    display), whether it ``closed`` on itself, and why each end stopped (``ends``: "frame",
+    "stalled", "points meet", "steps", "time")."""
+    kind: str
+    minors: tuple
+    crossings: tuple
+    path: tuple
+    closed: bool
+    ends: tuple
+
+
+def _tangent(A, previous=None):
+    """The unit null vector of the n-1 x n Jacobian A (oriented like ``previous``)."""
+    _, _, vt = np.linalg.svd(A)
+    v = vt[-1]
+    if previous is not None and v @ previous < 0:
+        v = -v
+    return v / np.linalg.norm(v)
+
+
+def _correct(system, w, normal, target, scale, iters=8, tol=1e-12):
+    """Newton on {system(w) = 0, normal . (w - target) = 0} from w: w or None."""
+    w = np.array(w, float)
+    for it in range(iters):
+        f, A = system(w)
+        F = np.append(f, normal @ (w - target))
+        M = np.vstack([A, normal])
+        try:
+            dw = np.linalg.solve(M, F)
+        except np.linalg.LinAlgError:
+            return None
+        w = w - dw
+        if not np.all(np.isfinite(w)):
+            return None
+        if np.max(np.abs(dw) / scale) < tol:
+            return w
+    return w if np.max(np.abs(dw) / scale) < 1e-8 else None
+
+
+def _on_line(system, w, axis: str, value: float, scale, iters=8):
+    """Newton with the coordinate ``axis`` fixed at ``value``: the crossing's w, or None."""
+    col = system.n - 2 if axis == "t" else system.n - 1
+    normal = np.zeros(system.n)
+    normal[col] = 1.0
+    target = np.array(w, float)
+    target[col] = value
+    w = np.array(w, float)
+    w[col] = value
+    return _correct(system, w, normal, target, scale, iters=iters)
+
+
+def _crossed(lines, a: float, b: float):
+    """The (index, value) of the lines met going from a to b (a excluded, b included), in the
+    order met."""
+    out = [(i, v) for i, v in lines if a < v <= b or b <= v < a]
+    return sorted(out, key=lambda iv: abs(iv[1] - a))
+
+
+def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
+    """One direction of ``trace_curve`` (the initial tangent ``tau0``): (crossings, path,
+    closed, end)."""
+    scale = 1 + np.abs(np.asarray(w0, float))
+    scale[-2:] = 1.0
+    w, tau = np.array(w0, float), np.asarray(tau0, float)
+    start = w[-2:].copy()
+    h, out, path, travelled = h0, [], [tuple(float(v) for v in w[-2:])], 0.0
+    for _ in range(max_steps):
+        if deadline is not None and time.monotonic() > deadline:
+            return out, path, False, "time"
+        step = h / max(np.linalg.norm(tau[-2:]), 1e-12)
+        target = w + step * tau
+        new = _correct(system, target, tau, target, scale)
+        new_tau = None
+        if new is not None and np.linalg.norm((new - target) / scale) < 0.5 * np.linalg.norm(
+                step * tau / scale):
+            _, A = system(new)
+            new_tau = _tangent(A, tau)
+            if new_tau @ tau < 0.9:                     # a sharp turn: a jump to a branch
+                new_tau = None
+        if new_tau is None:
+            h /= 2
+            if h < h_min:
+                return out, path, False, "stalled"
+            continue
+        pts = system.points(new)
+        if len(pts) == 2 and np.linalg.norm(np.subtract(*pts)) < 1e-6:
+            return out, path, False, "points meet"
+        (t0, u0), (t1, u1) = w[-2:], new[-2:]
+        met = []
+        for axis, lines, a, b in (("t", lines_t, t0, t1), ("u", lines_u, u0, u1)):
+            for i, v in _crossed(lines, a, b):
+                f = (v - a) / (b - a)
+                c = _on_line(system, w + f * (new - w), axis, v, scale)
+                other = None if c is None else c[-1] if axis == "t" else c[-2]
+                if c is not None and 0 <= other <= 1:          # on the frame's part of it
+                    met.append((f, Crossing(axis, i, v, tuple(float(x) for x in c))))
+        out += [c for _, c in sorted(met, key=lambda fc: fc[0])]
+        travelled += math.hypot(t1 - t0, u1 - u0)
+        w, tau = new, new_tau
+        path.append((float(t1), float(u1)))
+        if not (0 <= t1 <= 1 and 0 <= u1 <= 1):
+            return out, path, False, "frame"
+        if travelled > 4 * h0 and math.hypot(t1 - start[0], u1 - start[1]) < 1.5 * h0:
+            return out, path, True, "closed"
+        h = min(2 * h, h0)
+    return out, path, False, "steps"
+
+
+def trace_curve(plane: PlaneSystem, kind: str, minors, w0, start: Crossing | None,
+                lines_t, lines_u, *, h: float, h_min: float | None = None,
+                max_steps: int = 20000, timeout: float | None = None) -> Curve:
+    """The swap (``minors`` = (k_i, k_j)) or fold (``minors`` = (k,)) curve of ``plane``
+    through w0 (floats: (X_i, X_j, b, b3x, t, u) or (X, b, b3x, t, u)), followed both ways with
+    steps of at most ``h`` in (t, u) until the frame, a stall (steps below ``h_min``), the
+    two DV points of a swap meeting, or its return to w0.  ``lines_t``, ``lines_u``: the
+    (index, value) of the lattice lines whose crossings are returned (``start``: the crossing
+    of w0 itself, if it lies on one).  Floats: a tracking, not a proof."""
+    system = _system(plane, kind, minors)
+    deadline = None if timeout is None else time.monotonic() + timeout
+    h_min = h / 2 ** 12 if h_min is None else h_min
+    _, A = system(np.asarray(w0, float))
+    tau = _tangent(A)
+    fwd, path_f, closed, end_f = _half(system, w0, tau, lines_t, lines_u, h, h_min, max_steps,
+                                       deadline)
+    first = [start] if start is not None else []
+    if closed:
+        return Curve(kind, tuple(minors), tuple(first + fwd), tuple(path_f), True,
+                     ("closed", "closed"))
+    back, path_b, _, end_b = _half(system, w0, -tau, lines_t, lines_u, h, h_min, max_steps,
+                                   deadline)
+    return Curve(kind, tuple(minors), tuple(back[::-1] + first + fwd),
+                 tuple(path_b[::-1] + path_f[1:]), False, (end_b, end_f))
+
+
+def line_unknowns(c: Crossing) -> tuple:
+    """The unknowns of the event system of the crossing's line (``events``: (X..., b, b3x,
+    s), s the line's own parameter) from the curve's w."""
+    own = c.w[-2] if c.axis == "u" else c.w[-1]
+    return (*c.w[:-2], own)
+
+
+def certify_crossing(line: SegmentSystem, kind: str, minors, c: Crossing
+                     ) -> EventCertificate | None:
+    """The Krawczyk certificate of the crossing ``c`` as an event of its lattice line
+    (``PlaneSystem.line``), or None.  Proven when returned: as ``certify_swap`` /
+    ``certify_fold``, on that line; its last interval encloses the line's parameter there."""
+    u0 = line_unknowns(c)
+    if kind == "swap":
+        return certify_swap(line, *minors, u0)
+    return certify_fold(line, *minors, u0)

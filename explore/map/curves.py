@@ -1,0 +1,355 @@
+"""The boundary curves of a map drawn from its boundaries: traced from the events of the seed
+lines, their crossings of the lattice lines certified line by line.
+
+Three kinds of task, each run sandboxed through the study's backend and stored as it arrives
+in ``results/NAME/traces/`` (sealed files: a killed map resumes without tracing or certifying
+again what is stored):
+
+* the seed lines: a family (``cuspcore.family.family``) along each of the ``resolution + 1``
+  horizontal and vertical lines of the starting grid, rows in ``families/`` (``explore.family``);
+* ``TraceTask``: from a certified event of a seed line that changes max_cusps, its curve in the
+  plane (``cuspcore.family.plane.trace_curve``, floats) and its crossings of the lattice lines;
+  one file ``traces/curve-<key>.parquet`` per curve;
+* ``LineTask``: the crossings of one lattice line, each certified as an event of that line (the
+  Krawczyk test of ``certify_crossing``: an exact enclosure of the crossing on the line); one
+  file ``traces/line-<axis><index>-<hash>.parquet`` per task.
+
+A curve keeps a vertex at least every 1/finest of the ranges (the crossings of the lines the
+curve is steepest across, plus those needed to keep the gaps below 1/finest), every crossing of
+a seed line (where it meets the seed family's events) and of the frame.  Curves are matched to
+the seed lines' events by the DV points that meet: a crossing on a seed line within 1e-7 (t)
+and 1e-6 (pose) of an event of that line's family is that event (floats: steering).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+
+import pyarrow as pa
+
+from ..dataset.sealed import Damaged, read_sealed, write_sealed
+from ..engine.backends import Lost, execute
+from ..engine.sandbox import call_in_child
+from ..study.design import exact_str
+from ..study.spec import FIELDS
+
+__all__ = ["Plane", "TraceTask", "LineTask", "trace_work", "certify_work", "seed_starts",
+           "keep_vertices", "covers", "start_of", "CURVE_SCHEMA", "LINE_SCHEMA", "stored_curves", "stored_lines",
+           "run_tasks"]
+
+DIRECTORY = "traces"
+TRACE_FACTOR = 4            # a trace may take this many times the study's timeout
+CURVE_SCHEMA = pa.schema([
+    ("key", pa.string()), ("status", pa.string()), ("error", pa.string()),
+    ("kind", pa.string()), ("minors", pa.string()), ("start", pa.string()),
+    ("closed", pa.bool_()), ("ends", pa.string()), ("crossings", pa.string()),
+    ("path", pa.string()), ("elapsed_s", pa.float64()), ("row_digest", pa.string())],
+    metadata={b"explore.curve_schema": b"1"})
+LINE_SCHEMA = pa.schema([
+    ("vertex", pa.string()), ("status", pa.string()), ("error", pa.string()),
+    ("axis", pa.string()), ("index", pa.int32()), ("certified", pa.bool_()),
+    ("lo", pa.string()), ("hi", pa.string()), ("certificate", pa.string()),
+    ("row_digest", pa.string())], metadata={b"explore.line_schema": b"1"})
+
+
+@dataclass(frozen=True)
+class Plane:
+    """What a worker needs to rebuild the map's plane (``cuspcore.family.plane.PlaneSystem``):
+    the exact corner design (t = u = 0), the axes and their ranges, sigma, and the lattice
+    values of both axes (exact strings, index 0 .. finest)."""
+    corner: tuple           # ((field, exact string), ...)
+    x: str
+    x_range: tuple
+    y: str
+    y_range: tuple
+    sigma: int
+    t_values: tuple         # the lattice lines t_i (exact strings)
+    u_values: tuple
+
+    @classmethod
+    def of(cls, m) -> "Plane":
+        """The plane of a ``MapSpec``: t_i = (value(x, i) - lo) / (hi - lo), likewise u_j."""
+        corner = m.design(0, 0)
+        frac = []
+        for axis in (m.x, m.y):
+            lo, hi = m.study.params[axis].range
+            frac.append(tuple(exact_str((m.value(axis, k) - lo) / (hi - lo))
+                              for k in range(m.finest + 1)))
+        return cls(tuple((f, exact_str(corner[f])) for f in FIELDS), m.x,
+                   tuple(exact_str(v) for v in m.study.params[m.x].range), m.y,
+                   tuple(exact_str(v) for v in m.study.params[m.y].range), m.sigma, *frac)
+
+    def system(self):
+        from cuspcore import Geometry
+        from cuspcore.family.plane import PlaneSystem
+        base = Geometry(*(Fraction(v) for _, v in self.corner), sigma=self.sigma)
+        return PlaneSystem.frame(base, self.x, self.x_range, self.y, self.y_range)
+
+    def lines(self, axis: str) -> list[tuple[int, float]]:
+        values = self.t_values if axis == "t" else self.u_values
+        return [(i, float(Fraction(v))) for i, v in enumerate(values)]
+
+    def value(self, axis: str, index: int) -> Fraction:
+        return Fraction((self.t_values if axis == "t" else self.u_values)[index])
+
+    def point(self, t, u) -> tuple[Fraction, Fraction]:
+        """The exact (x, y) of the plane's (t, u)."""
+        (xlo, xhi), (ylo, yhi) = ((Fraction(a), Fraction(b)) for a, b in
+                                  (self.x_range, self.y_range))
+        return xlo + Fraction(t) * (xhi - xlo), ylo + Fraction(u) * (yhi - ylo)
+
+    def to_xy(self, t: float, u: float) -> tuple[float, float]:
+        (xlo, xhi), (ylo, yhi) = ((float(Fraction(a)), float(Fraction(b))) for a, b in
+                                  (self.x_range, self.y_range))
+        return xlo + t * (xhi - xlo), ylo + u * (yhi - ylo)
+
+
+def _key(*parts) -> str:
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:16]
+
+
+# -- tracing ----------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class TraceTask:
+    """Trace the ``kind`` curve (0-based ``minors``) through ``w0`` (floats, on the seed line
+    ``start`` = (axis, index)); steps of at most 1/finest; ``timeout`` the study's."""
+    plane: Plane
+    kind: str
+    minors: tuple
+    w0: tuple
+    start: tuple
+    timeout: float | None
+
+    @property
+    def key(self) -> str:
+        return _key(self.kind, list(self.minors), [round(v, 9) for v in self.w0],
+                    list(self.start), self.plane.t_values[1], self.plane.u_values[1])
+
+    @property
+    def limit(self) -> float | None:
+        return None if self.timeout is None else self.timeout * TRACE_FACTOR
+
+
+def _trace(task: TraceTask) -> dict:
+    from cuspcore.family.plane import Crossing, trace_curve
+    plane = task.plane.system()
+    axis, index = task.start
+    start = Crossing(axis, index, float(task.plane.value(axis, index)), tuple(task.w0))
+    finest = len(task.plane.t_values) - 1
+    cv = trace_curve(plane, task.kind, task.minors, task.w0, start, task.plane.lines("t"),
+                     task.plane.lines("u"), h=1 / finest, timeout=task.limit)
+    return {"closed": cv.closed, "ends": list(cv.ends),
+            "crossings": [{"axis": c.axis, "index": c.index, "w": list(c.w)}
+                          for c in cv.crossings],
+            "path": [list(p) for p in cv.path]}
+
+
+def trace_work(task: TraceTask) -> dict:
+    """The stored row of a trace (computed in a sandboxed child): status ok with the curve's
+    crossings and path, or error / timeout with why."""
+    out = call_in_child(_trace, task, timeout=task.limit)
+    row = {"key": task.key, "kind": task.kind, "minors": json.dumps(list(task.minors)),
+           "start": json.dumps({"axis": task.start[0], "index": task.start[1],
+                                "w0": list(task.w0)}),
+           "elapsed_s": out.elapsed, "status": "ok", "error": None, "closed": None,
+           "ends": None, "crossings": None, "path": None}
+    if out.kind == "ok":
+        v = out.value
+        row.update(closed=v["closed"], ends=json.dumps(v["ends"]),
+                   crossings=json.dumps(v["crossings"]), path=json.dumps(v["path"]))
+    else:
+        row.update(status="timeout" if out.kind == "timeout" else "error",
+                   error=f"the trace exceeded {task.limit:g} s (killed)"
+                   if out.kind == "timeout" else str(out.value)[:500])
+    return row
+
+
+# -- certifying ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class LineTask:
+    """Certify the crossings ``vertices`` ((vertex key, kind, minors, w), ...) of the lattice
+    line ``axis`` = ``index`` as events of that line."""
+    plane: Plane
+    axis: str
+    index: int
+    vertices: tuple
+    timeout: float | None
+
+    @property
+    def key(self) -> str:
+        return f"{self.axis}{self.index}-" + _key(sorted(v[0] for v in self.vertices))
+
+    @property
+    def limit(self) -> float | None:
+        return None if self.timeout is None else self.timeout * TRACE_FACTOR
+
+
+def _certify(task: LineTask) -> list[dict]:
+    from cuspcore.family.plane import Crossing, certify_crossing
+    plane = task.plane.system()
+    line = plane.line(task.axis, task.plane.value(task.axis, task.index))
+    value = float(task.plane.value(task.axis, task.index))
+    out = []
+    for vkey, kind, minors, w in task.vertices:
+        cert = certify_crossing(line, kind, tuple(minors), Crossing(task.axis, task.index,
+                                                                    value, tuple(w)))
+        out.append({"vertex": vkey, "certified": cert is not None,
+                    "lo": None if cert is None else exact_str(cert.t[0]),
+                    "hi": None if cert is None else exact_str(cert.t[1]),
+                    "certificate": None if cert is None else json.dumps(cert.to_dict())})
+    return out
+
+
+def certify_work(task: LineTask) -> list[dict]:
+    """The stored rows of a line's crossings (computed in a sandboxed child): each certified
+    (its exact enclosure lo..hi of the line's parameter, the certificate) or not (no
+    certificate found), or the task's error / timeout on every row."""
+    out = call_in_child(_certify, task, timeout=task.limit)
+    base = {"axis": task.axis, "index": task.index}
+    if out.kind == "ok":
+        return [{**base, **r, "status": "ok", "error": None} for r in out.value]
+    why = (f"the certification exceeded {task.limit:g} s (killed)" if out.kind == "timeout"
+           else str(out.value)[:500])
+    return [{**base, "vertex": v[0], "status": "timeout" if out.kind == "timeout" else "error",
+             "error": why, "certified": False, "lo": None, "hi": None, "certificate": None}
+            for v in task.vertices]
+
+
+# -- storage ----------------------------------------------------------------------------------
+
+def _scan(path: Path, prefix: str, schema) -> tuple[list[dict], list[str]]:
+    folder = Path(path) / DIRECTORY
+    rows, damaged = [], []
+    for f in sorted(folder.glob(f"{prefix}-*.parquet")) if folder.is_dir() else []:
+        try:
+            rows += read_sealed(f, schema)
+        except Damaged as exc:
+            damaged.append(f"{f}: {exc}")
+    return rows, damaged
+
+
+def stored_curves(path) -> tuple[dict, list[str]]:
+    """key -> curve row of the traces stored, and one line per file left out (damaged)."""
+    rows, damaged = _scan(path, "curve", CURVE_SCHEMA)
+    return {r["key"]: r for r in rows}, damaged
+
+
+def stored_lines(path) -> tuple[dict, list[str]]:
+    """vertex key -> certification row of the lines stored, and the files left out."""
+    rows, damaged = _scan(path, "line", LINE_SCHEMA)
+    return {r["vertex"]: r for r in rows}, damaged
+
+
+def run_tasks(path: Path, tasks, work, backend, *, kind: str) -> dict:
+    """Every task of ``tasks`` (curves: ``kind`` "curve", lines: "line") computed on
+    ``backend`` through ``work`` (replaceable for tests) and written as it arrives; returns the
+    rows by task key (a lost task becomes rows with status error / timeout)."""
+    folder = Path(path) / DIRECTORY
+    out = {}
+    for task, result in execute(list(tasks), work, backend):
+        if isinstance(result, Lost):
+            result = (_lost_curve(task, result) if kind == "curve"
+                      else [{"vertex": v[0], "axis": task.axis, "index": task.index,
+                             "status": result.status, "error": result.message,
+                             "certified": False, "lo": None, "hi": None, "certificate": None}
+                            for v in task.vertices])
+        rows = [result] if kind == "curve" else result
+        write_sealed(folder / f"{kind}-{task.key}.parquet", rows,
+                     CURVE_SCHEMA if kind == "curve" else LINE_SCHEMA)
+        out[task.key] = result
+    return out
+
+
+def _lost_curve(task: TraceTask, lost: Lost) -> dict:
+    return {"key": task.key, "kind": task.kind, "minors": json.dumps(list(task.minors)),
+            "start": json.dumps({"axis": task.start[0], "index": task.start[1],
+                                 "w0": list(task.w0)}),
+            "status": lost.status, "error": lost.message, "closed": None, "ends": None,
+            "crossings": None, "path": None, "elapsed_s": lost.elapsed}
+
+
+# -- from the seed lines to the curves --------------------------------------------------------
+
+def seed_starts(plane: Plane, axis: str, index: int, row: dict) -> list[dict]:
+    """The events of the seed family ``row`` (the line ``axis`` = ``index``) that change
+    max_cusps, each as a start: kind, 0-based minors, w0 (floats: the certificate's centre,
+    with the line's fixed coordinate), its t on the line, its counts; uncertified ones with
+    ``w0`` None (they cannot start a trace: said)."""
+    out = []
+    fixed = float(plane.value(axis, index))
+    for e in json.loads(row["events"]):
+        if e["max_cusps_before"] == e["max_cusps_after"]:
+            continue
+        start = {"kind": e["kind"], "axis": axis, "index": index, "t": e["t"],
+                 "t_lo": e["t_lo"], "t_hi": e["t_hi"], "certified": e["certified"],
+                 "max_cusps_before": e["max_cusps_before"],
+                 "max_cusps_after": e["max_cusps_after"], "w0": None, "minors": None}
+        cert = e.get("certificate")
+        if e["certified"] and cert is not None:
+            box = [(Fraction(lo) + Fraction(hi)) / 2 for lo, hi in cert["box"].values()]
+            own = float(box[-1])
+            t, u = (own, fixed) if axis == "u" else (fixed, own)
+            start["w0"] = [float(v) for v in box[:-1]] + [t, u]
+            start["minors"] = [k - 1 for k in cert["minors"]]
+        out.append(start)
+    return out
+
+
+def start_of(curve: dict) -> dict:
+    """The start of a stored curve, as ``seed_starts`` gives one (for ``covers``)."""
+    return json.loads(curve["start"]) | {"kind": curve["kind"]}
+
+
+def covers(curve: dict, start: dict, tol_t: float = 1e-7, tol_x: float = 1e-6) -> bool:
+    """Whether the traced ``curve`` (a stored row, status ok) passes through the seed event
+    ``start``: a crossing of the same line, within ``tol_t`` on the line and ``tol_x`` in the
+    DV points' (x, y) (floats: the matching of curves to events)."""
+    if curve["status"] != "ok" or curve["kind"] != start["kind"] or start["w0"] is None:
+        return False
+    col = -2 if start["axis"] == "u" else -1
+    for c in json.loads(curve["crossings"]):
+        if c["axis"] != start["axis"] or c["index"] != start["index"]:
+            continue
+        w = c["w"]
+        if abs(w[col] - start["w0"][col]) < tol_t and _same_points(w, start["w0"], start["kind"],
+                                                                   tol_x):
+            return True
+    return False
+
+
+def _same_points(w, v, kind: str, tol: float) -> bool:
+    if kind == "fold":
+        return max(abs(w[0] - v[0]), abs(w[1] - v[1])) < tol
+    a = max(abs(w[i] - v[i]) for i in (0, 1, 4, 5))
+    b = max(abs(w[i] - v[j]) for i, j in ((0, 4), (1, 5), (4, 0), (5, 1)))
+    return min(a, b) < tol
+
+
+def keep_vertices(crossings: list[dict], spacing: float, plane: Plane, seeds: set,
+                  finest: int) -> list[int]:
+    """The indices of the crossings a curve keeps as vertices: every crossing of a seed line
+    (``seeds``: (axis, index)) or of the frame, and enough others that consecutive vertices are
+    at most ``spacing`` apart in each of t and u (the curve's own tracked crossings between
+    them being closer)."""
+    def tu(c):
+        w = c["w"]
+        return w[-2], w[-1]
+
+    def far(a, b):
+        (t0, u0), (t1, u1) = tu(a), tu(b)
+        return max(abs(t1 - t0), abs(u1 - u0)) > spacing * (1 + 1e-9)
+
+    n = len(crossings)
+    kept: list[int] = []
+    for i, c in enumerate(crossings):
+        must = (c["axis"], c["index"]) in seeds or c["index"] in (0, finest) or i in (0, n - 1)
+        if must or (kept and i + 1 < n and far(crossings[kept[-1]], crossings[i + 1])):
+            kept.append(i)
+        elif not kept:
+            kept.append(i)
+    return kept

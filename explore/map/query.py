@@ -1,0 +1,118 @@
+"""What a stored map says at one point of its plane (``explore map FILE --query x=V,y=W``).
+
+Answers from the stored regions and vertices only (nothing is computed): the region holding the
+point, its count and how that count is known, and the nearest boundary vertex.  ``verify``
+adds an exact analysis at the point and whether it agrees.
+"""
+from __future__ import annotations
+
+from fractions import Fraction
+from pathlib import Path
+
+import shapely
+from shapely.geometry import Point
+
+from ..dataset.sealed import Damaged
+from ..study.design import exact_str
+from .regions import read_regions, read_vertices
+
+__all__ = ["MapNotDrawn", "parse_point", "query", "format_query"]
+
+
+class MapNotDrawn(LookupError):
+    """The map has no stored regions (not run yet, quadtree, or damaged files)."""
+
+
+def parse_point(text: str, m) -> dict[str, Fraction]:
+    """``x=V,y=W`` (the map's axes, exact decimals or p/q) as exact values; ``ValueError``
+    naming what is wrong."""
+    out = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in (m.x, m.y):
+            raise ValueError(f"--query: expected {m.x}=V,{m.y}=W, got {item.strip()!r}")
+        try:
+            out[name] = Fraction(value.strip())
+        except (ValueError, ZeroDivisionError):
+            raise ValueError(f"--query: {name}: not a number: {value.strip()!r}") from None
+    missing = [a for a in (m.x, m.y) if a not in out]
+    if missing:
+        raise ValueError(f"--query: {missing[0]} is missing (expected {m.x}=V,{m.y}=W)")
+    for a in (m.x, m.y):
+        lo, hi = m.study.params[a].range
+        if not lo <= out[a] <= hi:
+            raise ValueError(f"--query: {a}={float(out[a]):g} is outside the map's range "
+                             f"[{float(lo):g}, {float(hi):g}]")
+    return out
+
+
+def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
+          timeout: float | None = None) -> dict:
+    """The stored map's answer at ``point`` ({x: V, y: W}): ``max_cusps`` (None on a boundary
+    or in a region without a count), ``region``, ``how`` (what establishes the count),
+    ``thin``, ``agrees`` (the region against its seed lines), the nearest boundary vertex and
+    its distance (in the plane's units); with ``verify`` also the exact analysis there
+    (``exact_max_cusps``, ``verified``).  ``MapNotDrawn`` when there is no stored map."""
+    try:
+        regions, vertices = read_regions(path), read_vertices(path)
+    except Damaged as exc:
+        raise MapNotDrawn(f"{Path(path)}: the stored map cannot be used ({exc}); run `explore "
+                          "map` again") from None
+    if not regions:
+        raise MapNotDrawn(f"{Path(path)}: no map drawn from its boundaries here yet (run "
+                          "`explore map` first)")
+    x, y = float(point[m.x]), float(point[m.y])
+    p = Point(x, y)
+    hit, on_edge = None, False
+    for r in regions:
+        g = shapely.from_wkt(r["polygon"])
+        if g.covers(p):
+            if g.boundary.distance(p) <= 1e-12 * (1 + abs(x) + abs(y)):
+                on_edge = True
+            elif hit is None:
+                hit = r
+    out = {m.x: exact_str(point[m.x]), m.y: exact_str(point[m.y])}
+    if hit is None:
+        out.update(max_cusps=None, region=None, how="on a boundary of the stored regions"
+                   if on_edge else "in no stored region (a face without a sample point)")
+    else:
+        out.update(max_cusps=hit["max_cusps"], region=hit["region"], how=hit["certified_by"],
+                   thin=hit["thin"], agrees=hit["agrees"])
+    if vertices:
+        near = min(vertices, key=lambda v: (v["x_float"] - x) ** 2 + (v["y_float"] - y) ** 2)
+        out["nearest_vertex"] = {k: near[k] for k in ("curve", "seq", "x", "y", "kind",
+                                                      "certified")}
+        out["distance_to_vertex"] = float(((near["x_float"] - x) ** 2
+                                           + (near["y_float"] - y) ** 2) ** 0.5)
+    if verify:
+        from cuspcore import Geometry, analyze
+        values = {f: v for f, v in m.design(0, 0).items()}
+        values.update(point)
+        a = analyze(Geometry(*(values[f] for f in Geometry.FIELDS), sigma=m.sigma),
+                    timeout=timeout, workers=1)
+        out["exact_max_cusps"] = a.max_cusps
+        out["verified"] = out["max_cusps"] == a.max_cusps
+    return out
+
+
+def format_query(answer: dict) -> str:
+    """The answer as a few lines of text."""
+    lines = [f"{k} = {answer[k]}" for k in list(answer)[:2]]
+    if answer["max_cusps"] is None:
+        lines.append(f"max_cusps: unknown ({answer['how']})")
+    else:
+        lines.append(f"max_cusps = {answer['max_cusps']} (region {answer['region']}"
+                     + (", thin" if answer.get("thin") else "")
+                     + ("" if answer.get("agrees", True) else
+                        ", disagrees with a seed line") + ")")
+        lines.append(f"  known by: {answer['how']}")
+    if "nearest_vertex" in answer:
+        v = answer["nearest_vertex"]
+        lines.append(f"nearest boundary vertex: curve {v['curve']} #{v['seq']} ({v['kind']}, "
+                     f"{'certified' if v['certified'] else 'not certified'}), "
+                     f"{answer['distance_to_vertex']:.3g} away")
+    if "exact_max_cusps" in answer:
+        lines.append(f"exact analysis here: {answer['exact_max_cusps']} -> "
+                     + ("agrees" if answer["verified"] else "DISAGREES"))
+    return "\n".join(lines)

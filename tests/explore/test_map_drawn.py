@@ -1,0 +1,366 @@
+"""explore map drawn from its boundaries (method "boundaries"): seed lines, traced curves,
+certified vertices, regions, queries, resume and damage.
+
+The analyses, seed families, traces and certificates are stand-ins with known boundaries, in
+the plane's unit coordinates (t, u) = ((A2x - 5) / 3, (A3y - 4) / 2): a disc (+2), a band
+thinner than the seed spacing crossing the lines obliquely (+4), an island that crosses one
+seed line (+2) and a smaller one that crosses none (+2, which the map cannot see: its
+documented limit).  They run through the real engine, sandbox and stores, so what is checked
+is the drawing: which curves are traced, the vertices, the regions and their counts, the
+checks against the seed lines, and the files.  The real map is in the slow suite.
+"""
+import functools
+import json
+import math
+import random
+from fractions import Fraction
+
+import pytest
+
+import explore
+from explore.engine.evaluate import evaluate
+from explore.map.curves import Plane
+from explore.map.query import MapNotDrawn, parse_point, query
+from explore.map.run import run_map
+from explore.map.spec import load_map
+
+MAP = """
+name = "drawn"
+decimals = 4
+sigma = 1
+timeout = 60
+workers = 1
+batch_size = 8
+[params]
+A2x = {{ range = [5, 8] }}
+A3x = 1
+A3y = {{ range = [4, 6] }}
+d1 = 3.7
+d2 = 3.3
+d3 = 3.8
+[map]
+x = "A2x"
+y = "A3y"
+resolution = 4
+finest = {finest}
+"""
+
+# the stand-in's curves: circles (centre, radius) and lines u = a t + b
+CIRCLES = {1: ((0.5, 0.5), 0.3), 3: ((0.15, 0.78), 0.04), 4: ((0.4, 0.1), 0.03)}
+LINES = {2: (0.6, 0.1), 5: (0.6, 0.12)}           # the band between them
+
+
+def count(t, u) -> int:
+    disc = math.hypot(t - 0.5, u - 0.5) < 0.3
+    band = 0.6 * t + 0.1 < u < 0.6 * t + 0.12
+    islands = sum(math.hypot(t - c[0], u - c[1]) < r for k, (c, r) in CIRCLES.items() if k > 2)
+    return 8 + 2 * disc + 4 * band + 2 * islands
+
+
+def unit(values) -> tuple[float, float]:
+    return (float(Fraction(values["A2x"]) - 5) / 3, float(Fraction(values["A3y"]) - 4) / 2)
+
+
+def distance_to_curve(k, t, u) -> float:
+    if k in CIRCLES:
+        (a, b), r = CIRCLES[k]
+        return abs(math.hypot(t - a, u - b) - r)
+    a, b = LINES[k]
+    return abs(u - a * t - b) / math.hypot(a, 1)
+
+
+def crossings_of_segment(p, q):
+    """(s, curve) where the segment p -> q (unit coordinates) crosses a curve, s in (0, 1)."""
+    out = []
+    d = (q[0] - p[0], q[1] - p[1])
+    for k, ((a, b), r) in CIRCLES.items():
+        fx, fy = p[0] - a, p[1] - b
+        A, B, C = d[0] ** 2 + d[1] ** 2, 2 * (fx * d[0] + fy * d[1]), fx * fx + fy * fy - r * r
+        disc = B * B - 4 * A * C
+        if disc > 0:
+            out += [((-B + sg * math.sqrt(disc)) / (2 * A), k) for sg in (-1, 1)]
+    for k, (a, b) in LINES.items():
+        den = d[1] - a * d[0]
+        if den:
+            out.append(((a * p[0] + b - p[1]) / den, k))
+    return sorted((s, k) for s, k in out if 0 < s < 1)
+
+
+def _w(k, t, u):
+    return [float(k), 0, 0, 0, float(k), 0, 0, 0, 0, 0, t, u]
+
+
+def fake_seed(task):
+    """The stand-in family of a seed line: its crossings of the curves, certified, the counts
+    between them."""
+    p, q = unit(dict(task.start)), unit(dict(task.end))
+    at = lambda s: (p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1]))  # noqa: E731
+    cuts = crossings_of_segment(p, q)
+    ts = [0.0] + [s for s, _ in cuts] + [1.0]
+    counts = [count(*at((a + b) / 2)) for a, b in zip(ts, ts[1:])]
+    events = []
+    for n, (s, k) in enumerate(cuts):
+        lo, hi = Fraction(s) - Fraction(1, 2 ** 50), Fraction(s) + Fraction(1, 2 ** 50)
+        names = ("x_i", "y_i", "c_i", "s_i", "x_j", "y_j", "c_j", "s_j", "b", "b3x")
+        box = {v: [str(x), str(x)] for v, x in zip(names, _w(k, 0, 0)[:10])}
+        box["t"] = [str(lo), str(hi)]
+        events.append({"kind": "swap", "t": s, "t_lo": str(lo), "t_hi": str(hi),
+                       "certified": True, "max_cusps_before": counts[n],
+                       "max_cusps_after": counts[n + 1],
+                       "certificate": {"kind": "swap", "minors": [1, 1], "box": box}})
+    segments = [{"t_lo": str(Fraction(a)), "t_hi": str(Fraction(b)), "max_cusps": c,
+                 "counts_by": "arithmetic"} for a, b, c in zip(ts, ts[1:], counts)]
+    return task.row("ok", None, {"events": events, "segments": segments,
+                                 "n_events": len(events), "n_certified": len(events),
+                                 "max_cusps_from": counts[0], "max_cusps_to": counts[-1],
+                                 "max_cusps_min": min(counts), "max_cusps_max": max(counts)},
+                    0.0)
+
+
+def _polyline(k, start):
+    """The curve k as a dense polyline through ``start``, in order, a little past the frame at
+    both ends (as a real trace's last steps); closed circles return to their start."""
+    if k in CIRCLES:
+        (a, b), r = CIRCLES[k]
+        th0 = math.atan2(start[1] - b, start[0] - a)
+        pts = [(a + r * math.cos(th0 + 2 * math.pi * i / 20000),
+                b + r * math.sin(th0 + 2 * math.pi * i / 20000)) for i in range(20001)]
+        return pts, True
+    a, b = LINES[k]
+    return [(t, a * t + b) for t in (-0.01 + 1.02 * i / 20000 for i in range(20001))], False
+
+
+def crossed(lines, a, b):
+    """The lattice lines (index, value) met going from a to b (a excluded, b included)."""
+    return [(i, v) for i, v in lines if (a < v <= b) or (b <= v < a)]
+
+
+def fake_trace(task):
+    """The stand-in trace: the curve of the start's id, its crossings of the lattice lines."""
+    k = round(task.w0[0])
+    pts, closed = _polyline(k, task.w0[-2:])
+    cross = [{"axis": task.start[0], "index": task.start[1],
+              "w": _w(k, *task.w0[-2:])}] if closed else []
+    lines = {"t": task.plane.lines("t"), "u": task.plane.lines("u")}
+    for p, q in zip(pts, pts[1:]):
+        met = []
+        for axis, col in (("t", 0), ("u", 1)):
+            for i, v in crossed(lines[axis], p[col], q[col]):
+                f = (v - p[col]) / (q[col] - p[col])
+                tu = (p[0] + f * (q[0] - p[0]), p[1] + f * (q[1] - p[1]))
+                tu = (v, tu[1]) if axis == "t" else (tu[0], v)
+                if 0 <= tu[0] <= 1 and 0 <= tu[1] <= 1:
+                    met.append((f, {"axis": axis, "index": i, "w": _w(k, *tu)}))
+        cross += [c for _, c in sorted(met, key=lambda fc: fc[0])]
+    if closed:
+        cross = cross[:-1] if cross[-1]["index"] == task.start[1] else cross
+    inside = [p for p in pts if -0.02 <= p[0] <= 1.02]
+    return {"key": task.key, "status": "ok", "error": None, "kind": task.kind,
+            "minors": json.dumps(list(task.minors)),
+            "start": json.dumps({"axis": task.start[0], "index": task.start[1],
+                                 "w0": list(task.w0)}),
+            "closed": closed, "ends": json.dumps(["closed"] * 2 if closed else ["frame"] * 2),
+            "crossings": json.dumps(cross), "path": json.dumps(inside[::50] + inside[-1:]),
+            "elapsed_s": 0.0}
+
+
+def fake_certify(task):
+    """The stand-in certificate: the exact crossing of the vertex's curve with its line."""
+    value = float(task.plane.value(task.axis, task.index))
+    out = []
+    for vkey, kind, minors, w in task.vertices:
+        k = round(w[0])
+        own = w[-2] if task.axis == "u" else w[-1]
+        big = 10.0
+        p, q = ((-big, value), (big, value)) if task.axis == "u" else ((value, -big), (value, big))
+        hits = [p[0] + s * (q[0] - p[0]) if task.axis == "u" else p[1] + s * (q[1] - p[1])
+                for s, c in crossings_of_segment(p, q) if c == k]
+        exact = Fraction(min(hits, key=lambda h: abs(h - own)))
+        out.append({"vertex": vkey, "axis": task.axis, "index": task.index, "status": "ok",
+                    "error": None, "certified": True,
+                    "lo": str(exact - Fraction(1, 2 ** 60)), "hi": str(exact + Fraction(1, 2 ** 60)),
+                    "certificate": json.dumps({"stand-in": True})})
+    return out
+
+
+def fake_analysis(values, sigmas, timeout):
+    c = count(*unit(values))
+    for _ in sigmas:
+        yield {"status": "ok", "error": None, "max_cusps": c, "n_boundaries": 1,
+               "boundaries": [1.0], "boundaries_exact": [{"lo": "1", "hi": "1"}],
+               "intervals": [{"lo": 0.0, "hi": 1.0, "cusps": 0},
+                             {"lo": 1.0, "hi": None, "cusps": c}]}
+
+
+def failing(task):
+    raise AssertionError(f"{task} computed again")
+
+
+def run(spec, results, **kw):
+    work = functools.partial(evaluate, work=fake_analysis)
+    kw = {"_edge_work": fake_seed, "_trace_work": fake_trace, "_certify_work": fake_certify,
+          "echo": lambda line: None, **kw}
+    return run_map(spec, results=results, progress=False, _evaluate=work, **kw)
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("drawn")
+    spec = tmp / "drawn.toml"
+    spec.write_text(MAP.format(finest=32))
+    return spec, run(spec, tmp / "results")
+
+
+def test_the_curves_are_the_true_ones_and_every_vertex_is_certified(drawn):
+    spec, report = drawn
+    assert report.drawn.seed_failed == 0 and report.drawn.uncovered == 0
+    v = explore.load_boundaries(report.path)
+    assert len(v) == report.drawn.vertices == report.drawn.certified > 0
+    m = load_map(spec)
+    plane = Plane.of(m)
+    for r in v.to_dict("records"):
+        t, u = ((Fraction(r["x"]) - 5) / 3, (Fraction(r["y"]) - 4) / 2)
+        assert min(distance_to_curve(k, float(t), float(u)) for k in (1, 2, 3, 5)) < 1e-12
+        # the enclosure is on a lattice line: one of its coordinates is a lattice value
+        assert r["x_lo"] == r["x_hi"] or r["y_lo"] == r["y_hi"]
+    # the disc, the band's two lines and the island that crosses a seed line: 4 curves (the
+    # smaller island crosses none and is not traced)
+    assert report.drawn.curves == 4
+    # consecutive vertices of a curve at most 1/finest apart in each unit coordinate
+    for _, part in v.groupby("curve"):
+        tu = [((Fraction(a) - 5) / 3, (Fraction(b) - 4) / 2)
+              for a, b in part.sort_values("seq")[["x", "y"]].itertuples(index=False)]
+        gaps = [max(abs(p[0] - q[0]), abs(p[1] - q[1])) for p, q in zip(tu, tu[1:])]
+        assert max(gaps) <= Fraction(1, 32) * Fraction(1001, 1000)
+    del plane
+
+
+def test_the_regions_have_the_right_counts_away_from_the_curves(drawn):
+    spec, report = drawn
+    m = load_map(spec)
+    regions = explore.load_regions(report.path)
+    assert len(regions) == report.drawn.regions and regions["agrees"].all()
+    assert set(regions["status"]) == {"ok"}
+    rng = random.Random(7)
+    checked = 0
+    for _ in range(300):
+        t, u = rng.random(), rng.random()
+        # the polylines are chords of the circles: within their sagitta of a curve, skip
+        if min(distance_to_curve(k, t, u) for k in (1, 2, 3, 5)) < 2e-3 or \
+                distance_to_curve(4, t, u) < 2e-3:
+            continue
+        point = {"A2x": Fraction(5) + 3 * Fraction(t), "A3y": Fraction(4) + 2 * Fraction(u)}
+        answer = query(report.path, m, point)
+        truth = count(t, u)
+        if math.hypot(t - 0.4, u - 0.1) < 0.03:
+            truth -= 2        # the island that crosses no seed line: missed, as documented
+        assert answer["max_cusps"] == truth, (t, u, answer)
+        checked += 1
+    assert checked > 200
+    # the thin band (+4) and the island on one seed line (+2) are regions of their own
+    band = query(report.path, m, parse_point("A2x=6.5,A3y=4.82", m))   # t 0.5, u 0.41
+    assert band["max_cusps"] == 14 and band["thin"]
+    island = query(report.path, m, parse_point("A2x=5.45,A3y=5.56", m))
+    assert island["max_cusps"] == 10
+    # the island that crosses no seed line is not seen (the documented limit)
+    assert query(report.path, m, parse_point("A2x=6.2,A3y=4.2", m))["max_cusps"] == 8
+
+
+def test_a_resumed_map_computes_nothing_again(drawn, tmp_path):
+    spec, report = drawn
+    before = explore.load_regions(report.path)
+    again = run(spec, report.path.parent, _edge_work=failing, _trace_work=failing,
+                _certify_work=failing)
+    assert again.computed == 0
+    assert explore.load_regions(report.path).equals(before)
+
+
+def test_a_damaged_regions_file_is_said_and_written_again(drawn, tmp_path):
+    import shutil
+    spec, report = drawn
+    copy = tmp_path / "r"
+    shutil.copytree(report.path, copy / report.path.name, ignore=shutil.ignore_patterns("_lock"))
+    target = copy / report.path.name / "regions" / "part-0.parquet"
+    target.write_bytes(target.read_bytes()[:200])
+    with pytest.warns(explore.dataset.store.DatasetWarning, match="left out"):
+        assert explore.load_regions(copy / report.path.name).empty
+    lines = []
+    run(spec, copy, _edge_work=failing, _trace_work=failing, _certify_work=failing,
+        echo=lines.append)
+    assert any("regions" in line and "moved to _damaged" in line for line in lines)
+    assert explore.load_regions(copy / report.path.name).equals(
+        explore.load_regions(report.path))
+
+
+def test_a_query_without_a_map_says_so(tmp_path, drawn):
+    spec, _ = drawn
+    with pytest.raises(MapNotDrawn, match="no map drawn"):
+        query(tmp_path / "drawn", load_map(spec), parse_point("A2x=6,A3y=5", load_map(spec)))
+    with pytest.raises(ValueError, match="outside the map's range"):
+        parse_point("A2x=9,A3y=5", load_map(spec))
+    with pytest.raises(ValueError, match="A3y is missing"):
+        parse_point("A2x=6", load_map(spec))
+
+
+def test_the_chart_draws_regions_curves_vertices_and_a_zoom(drawn, tmp_path):
+    from explore.reports.map_chart import regions_figure
+    spec, report = drawn
+    fig = regions_figure(load_map(spec), explore.load_regions(report.path),
+                         explore.load_boundaries(report.path))
+    out = tmp_path / "map.svg"
+    fig.savefig(out)
+    svg = out.read_text()
+    assert 'id="region-0"' in svg and 'id="certified-vertices"' in svg
+    assert 'id="zoom"' in svg               # the band is thinner than 2% of the frame
+    assert "can be missed" in svg
+
+
+REAL = """
+name = "record14_plane"
+decimals = 4
+sigma = 1
+timeout = 300
+workers = 2
+batch_size = 4
+[params]
+A2x = "24.47"
+A3x = "17.26"
+A3y = "21.73"
+d1 = { range = [10.2, 11.0] }
+d2 = { range = [3.6, 4.2] }
+d3 = "8.02"
+[map]
+x = "d1"
+y = "d2"
+resolution = 4
+finest = 16
+method = "{method}"
+"""
+
+
+@pytest.mark.slow
+def test_the_plane_of_the_14_cusp_design_drawn_from_its_boundaries(tmp_path):
+    """The plane of studies/map_record14.toml at resolution 4: a region of 14 holds the design
+    (10.63, 3.9), the query there says 14 (and a fresh analysis agrees), and every node of a
+    quadtree map of the same plane (its rows, in the same dataset) lies in a region of its own
+    count or on a boundary."""
+    spec = tmp_path / "drawn.toml"
+    spec.write_text(REAL.format(method="boundaries"))
+    report = run_map(spec, results=tmp_path / "results", progress=False,
+                     echo=lambda line: None)
+    assert report.drawn.seed_failed == 0
+    m = load_map(spec)
+    answer = query(report.path, m, parse_point("d1=10.63,d2=3.9", m), verify=True)
+    assert answer["max_cusps"] == 14 and answer["verified"]
+    quad = tmp_path / "quad.toml"
+    quad.write_text(REAL.format(method="quadtree"))
+    run_map(quad, results=tmp_path / "results", progress=False, echo=lambda line: None)
+    rows = explore.load(report.path)
+    lattice = {(Fraction(r["d1"]), Fraction(r["d2"])): r["max_cusps"]
+               for r in rows.to_dict("records") if r["status"] == "ok"}
+    wrong = []
+    for (x, y), c in lattice.items():
+        got = query(report.path, m, {"d1": x, "d2": y})["max_cusps"]
+        if got is not None and got != c:
+            wrong.append((float(x), float(y), c, got))
+    assert not wrong, wrong
