@@ -133,6 +133,37 @@ def stream_in_child(fn: Callable, *args, timeout: float | None = None) -> Outcom
     return _run(fn, args, timeout, stream=True)
 
 
+_swept = False
+
+
+def _sweep_orphans() -> None:
+    """Once per process: remove the sandbox directories (``explore-<pid>-*`` in the temporary
+    directory, ours) whose process is gone: a worker killed with SIGKILL cannot remove its own
+    (a live process's directories, or a reused pid's, are left alone)."""
+    global _swept
+    if _swept:
+        return
+    _swept = True
+    root = tempfile.gettempdir()
+    try:
+        names = os.listdir(root)
+    except OSError:
+        return
+    for name in names:
+        parts = name.split("-")
+        if len(parts) < 3 or parts[0] != "explore" or not parts[1].isdigit():
+            continue
+        path = os.path.join(root, name)
+        try:
+            if os.stat(path).st_uid != os.getuid():
+                continue
+            os.kill(int(parts[1]), 0)
+        except ProcessLookupError:
+            shutil.rmtree(path, ignore_errors=True)
+        except (OSError, PermissionError):
+            continue
+
+
 def _run(fn, args, timeout, stream: bool) -> Outcome:
     t0 = time.monotonic()
     if not CAN_FORK:
@@ -147,9 +178,10 @@ def _run(fn, args, timeout, stream: bool) -> Outcome:
         except Exception as exc:                        # noqa: BLE001
             return Outcome("raised", f"{type(exc).__name__}: {exc}", time.monotonic() - t0,
                            tuple(items), tuple(times))
-    tmp = tempfile.mkdtemp(prefix="explore-")
-    read_fd, write_fd = os.pipe()
     parent = os.getpid()
+    _sweep_orphans()
+    tmp = tempfile.mkdtemp(prefix=f"explore-{parent}-")
+    read_fd, write_fd = os.pipe()
     pid = os.fork()
     if pid == 0:
         os.close(read_fd)

@@ -48,3 +48,26 @@ def test_sandbox_timeout_kills_the_whole_group(tmp_path):
     except FileNotFoundError:
         state = "gone"
     assert state in ("gone", "Z")
+
+
+def test_a_killed_workers_sandbox_directories_are_swept(tmp_path, monkeypatch):
+    """A worker killed with SIGKILL cannot remove its ``explore-<pid>-*`` directory; the next
+    process that runs a sandbox removes those whose process is gone, not a live one's."""
+    import subprocess
+    import tempfile
+
+    from explore.engine import sandbox
+    dead = subprocess.Popen(["true"])
+    dead.wait()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(sandbox, "_swept", False)
+    orphan = tmp_path / f"explore-{dead.pid}-abc"
+    (orphan / "cuspcore-msolve-x").mkdir(parents=True)
+    alive = tmp_path / f"explore-{os.getpid()}-def"
+    alive.mkdir()
+    other = tmp_path / "explore-pg-xyz"           # not a sandbox directory
+    other.mkdir()
+    assert call_in_child(int, "7").value == 7
+    assert not orphan.exists() and alive.is_dir() and other.is_dir()
+    # the call's own directory is gone too: only the planted live one is left
+    assert [p.name for p in tmp_path.glob(f"explore-{os.getpid()}-*")] == [alive.name]
