@@ -304,9 +304,23 @@ def _cmd_family(ns) -> int:
 
 
 def _cmd_motion(ns) -> int:
-    from .motion import motion
+    from .motion import motion, motions, motions_table
+    if ns.all and (ns.plot or ns.animate):
+        raise GeometryError("--plot and --animate draw one motion: give --cusp K, not --all")
     g = geometry_from_args(ns)
     points = cusps(g, ns.rho1, workers=ns.workers or 1, timeout=ns.timeout)
+    if ns.all:
+        found = motions(g, ns.rho1, points=points, timeout=ns.timeout)
+        if ns.format == "json":
+            print(json.dumps([m.to_dict() for m in found]))
+        else:
+            print(motions_table(found))
+        refused = [m.cusp_index for m in found if not m.certified]
+        if refused:
+            # every cusp was tried and is in the output; the status says not all are certified
+            raise CertificationError(f"no certified motion around cusp(s) "
+                                     f"{', '.join(f'#{k}' for k in refused)} (reasons above)")
+        return 0
     m = motion(g, ns.rho1, ns.cusp, points=points, timeout=ns.timeout)   # CertificationError: 3
     if ns.format == "json":
         print(json.dumps(m.to_dict()))
@@ -506,12 +520,18 @@ def build_parser() -> argparse.ArgumentParser:
                                       "around one cusp of the slice rho1, free of singularities")
     _geometry_args(p)
     _slice_args(p, "motion")
-    p.add_argument("--cusp", required=True, type=positive_int, metavar="K",
-                   help="the K-th cusp of the slice, numbered as `cuspcore cusps` lists them")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--cusp", type=positive_int, metavar="K",
+                       help="the K-th cusp of the slice, numbered as `cuspcore cusps` lists them")
+    which.add_argument("--all", action="store_true",
+                       help="a motion around every cusp of the slice: one table (or JSON list), "
+                            "each cusp certified or refused with the reason (exit 3 if any is "
+                            "refused)")
     p.add_argument("--plot", metavar="FILE.png", type=plot_file,
-                   help="also save the slice with the loop and the robot at poses along it")
+                   help="also save the slice with the loop and the robot at poses along it "
+                        "(with --cusp)")
     p.add_argument("--animate", metavar="FILE.gif", type=animation_file,
-                   help="also save an animation of the robot along the loop (GIF)")
+                   help="also save an animation of the robot along the loop (GIF; with --cusp)")
     p.set_defaults(func=_cmd_motion)
     p = sub.add_parser("modes", help="the assembly modes at one leg-length point of the slice "
                                      "rho1 and which of them the loops around its cusps join "

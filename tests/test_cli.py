@@ -345,6 +345,7 @@ def test_format_vocabulary():
                     ("cuspcore", "modes"): ("table", "json"),
                     ("cuspcore", "family"): ("table", "json"),
                     ("explore", "families"): ("table", "json"),
+                    ("explore", "map"): ("table", "json"),
                     ("explore", "records"): ("table", "json"),
                     ("explore", "top"): ("table", "csv", "json"),
                     ("explore", "summary"): ("table", "json")}

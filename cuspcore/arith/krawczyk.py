@@ -21,7 +21,8 @@ import flint
 
 from .balls import ball
 
-__all__ = ["preconditioner", "krawczyk", "inside"]
+__all__ = ["preconditioner", "krawczyk", "inside", "affine_matrix", "preconditioned",
+           "krawczyk_affine"]
 
 
 def _arb(v) -> flint.arb:
@@ -69,3 +70,56 @@ def krawczyk(centre, f_centre, A, offset, *, Y=None, params=()):
 def inside(K, lo, hi) -> bool:
     """Every ball K_i strictly inside ]lo_i, hi_i[ (balls or exact bounds)."""
     return all(k.lower() > _arb(a) and k.upper() < _arb(b) for k, a, b in zip(K, lo, hi))
+
+
+def affine_matrix(A0, dA, U) -> flint.arb_mat:
+    """The interval matrix A0 + sum_k U_k dA_k: an enclosure of {A0 + sum_k u_k dA_k : u in U}
+    (``dA``: n point or ball matrices, ``U``: n balls)."""
+    A = _mat(A0)
+    for Uk, D in zip(U, dA):
+        A = A + _mat(D) * _arb(Uk)
+    return A
+
+
+def preconditioned(Y, A0, dA, U) -> flint.arb_mat:
+    """I - Y (A0 + sum_k U_k dA_k), with the point products Y dA_k formed before the balls
+    U_k multiply them: the rows of Y that are large (a weak direction of A0) then meet the
+    cancellations inside Y dA_k, which an interval matrix A0 + sum_k U_k dA_k has lost."""
+    Y = _mat(Y)
+    n = Y.nrows()
+    G = flint.arb_mat([[1 if i == j else 0 for j in range(n)] for i in range(n)]) - Y * _mat(A0)
+    for Uk, D in zip(U, dA):
+        G = G - (Y * _mat(D)) * _arb(Uk)
+    return G
+
+
+def krawczyk_affine(f_centre, A0, dA, U, *, Y=None, params=(), moving=()):
+    """The Krawczyk image of a parallelepiped, in its coordinates: ``(K, Y)``, or None when no
+    preconditioner exists.
+
+    For the box X = m + V U (V the matrix of the box axes, U a box of coordinates u around 0)
+    and a system whose matrix over X, in the frame, is affine in u: A(u) = A0 + sum_k u_k dA_k
+    (for a quadratic F, the slope F'(m + V u / 2) V: A0 = F'(m) V and dA_k = L(V e_k) V / 2,
+    L the linear part of F').  ``moving``: pairs (D, t) of parameter balls t entering the
+    matrix as t D (a centre that moves with the parameters).  The operator is
+
+        K = -Y F(m) - sum (Y v) tau + (I - Y A0 - sum_k U_k (Y dA_k) - sum t (Y D)) U,
+
+    the preconditioner applied to each point matrix before any ball multiplies it
+    (``preconditioned``), never through the axis hull of X: a thin parallelepiped stays thin
+    and an ill-conditioned A0 does not blow the image up.  It holds the Krawczyk operator of
+    ``krawczyk`` for G(u) = F(m + V u) on U, for every value of the parameters, so its
+    conclusions (module docstring) hold.  ``Y`` defaults to the preconditioner of A0 (the
+    inverse Jacobian at the centre, in the frame); ``f_centre`` holds F(m) and ``params`` are
+    as in ``krawczyk``."""
+    if Y is None:
+        Y = preconditioner(A0)
+        if Y is None:
+            return None
+    Y = _mat(Y)
+    G = preconditioned(Y, A0, [D for D, _ in moving] + list(dA), [t for _, t in moving] + list(U))
+    col = lambda v: flint.arb_mat([[_arb(x)] for x in v])  # noqa: E731
+    K = G * col(U) - Y * col(f_centre)
+    for v, tau in params:
+        K = K - (Y * col(v)) * _arb(tau)
+    return [K[i, 0] for i in range(len(U))], Y

@@ -1,5 +1,11 @@
-"""The assembly modes at one leg-length point of a slice, joined by certified motions along
-loops around the slice's cusps (``mode_graph``; docs/design.md section 10)."""
+"""The assembly modes at one leg-length point of a slice, joined by certified motions through
+loops around the slice's cusps (``mode_graph``; docs/design.md section 10).
+
+For each cusp, the leg lengths go from the graph's point to the loop's first vertex along a
+path planned around the singular curve (``approach``), around the loop, and back: a closed
+path.  Every mode at the point is followed along it (certified); where the path avoids the
+singular curve every mode reaches the cusp region, and the two that arrive as the cusp's outer
+local modes are exchanged by the loop."""
 from __future__ import annotations
 
 import time
@@ -14,19 +20,23 @@ from ..arith.exact import to_str
 from ..errors import CertificationError, GeometryError
 from ..kinematics import FloatDK
 from ..model import Geometry
-from .loops import _decimal, loop_around
+from .approach import approach_path, slice_regions
+from .branches import trace_branches
+from .loops import _decimal, loop_motion
 from .path import MAX_PIECES, assembly_modes, follow_path, parse_positive
 from .pose import SliceModel
 from .results import Mode, Motion
+from .torus import SliceTorus, aspects
 
-__all__ = ["ModeEdge", "ModeGraph", "mode_graph", "base_point"]
+__all__ = ["ModeEdge", "ModePair", "ModeGraph", "mode_graph", "base_point"]
 
 
 @dataclass(frozen=True)
 class ModeEdge:
-    """The certified motion ``motion`` from mode ``start`` of the graph's point, along the
-    segment to the start of the loop around cusp ``cusp``, around the loop and back, ending on
-    mode ``end`` (the same mode if the loop does not change it)."""
+    """The certified closed motion ``motion`` from mode ``start`` of the graph's point: along
+    the approach path to the loop around cusp ``cusp``, around the loop, and back (along the
+    approach path, or along another certified path back), ending on mode ``end`` (the same
+    mode if the loop does not change it)."""
     cusp: int
     start: int
     end: int
@@ -40,22 +50,41 @@ class ModeEdge:
 
 
 @dataclass(frozen=True)
+class ModePair:
+    """Two modes of the graph's point: ``joined`` (proven: a chain of certified edges, or
+    ``apart``: proven never joined, their det J having opposite signs) and why."""
+    a: int
+    b: int
+    joined: bool
+    apart: bool
+    reason: str
+
+    def to_dict(self) -> dict:
+        return {"modes": [self.a, self.b], "joined": self.joined, "apart": self.apart,
+                "reason": self.reason}
+
+
+@dataclass(frozen=True)
 class ModeGraph:
     """The assembly modes at the leg lengths (rho1, ``at``) and, for each cusp of the slice and
-    each of those modes, the certified motion along the closed path ``at`` -> loop start ->
-    loop around the cusp -> ``at`` (``edges``), or why it could not be certified
-    (``failures``: (cusp, mode or None when no loop was found, reason); typically the mode meets
-    the singular curve on the segment to the loop, where it ceases to exist).
+    each of those modes, the certified closed motion through the loop around the cusp
+    (``edges``), or why it could not be certified (``failures``: (cusp, mode or None when the
+    loop itself was refused, reason)).  ``aspects``: for each mode, its aspect in the float
+    picture of the slice's torus (a component of det J != 0; None when undecided), used only
+    to explain the pairs that are not joined.
 
     An edge from mode i to mode j != i proves that i and j are joined by a non-singular motion
-    of the slice (``components``: the classes of that relation).  Modes in different
-    components are *not* proven disconnected: other paths may join them."""
+    of the slice (``components``: the classes of that relation).  Two modes whose det J have
+    opposite signs are proven never joined (det J keeps its sign along a non-singular motion;
+    the signs are certified).  Other modes in different components are *not* proven apart
+    (``pairs``)."""
     geometry: Geometry
     rho1: Fraction
     at: tuple[Fraction, Fraction]
     modes: tuple[Mode, ...]
     edges: tuple[ModeEdge, ...]
     failures: tuple[tuple[int, int | None, str], ...] = field(default=())
+    aspects: tuple[int | None, ...] = field(default=())
     elapsed_s: float = 0.0
 
     def components(self) -> list[list[int]]:
@@ -74,18 +103,56 @@ class ModeGraph:
             groups.setdefault(find(i), []).append(i)
         return sorted(sorted(g) for g in groups.values())
 
+    def pairs(self) -> list[ModePair]:
+        """Every pair of modes: joined (proven), apart (proven) or neither, with the reason."""
+        comp = {i: k for k, c in enumerate(self.components()) for i in c}
+        via: dict[tuple[int, int], list[int]] = {}
+        for e in self.edges:
+            if e.start != e.end:
+                via.setdefault(tuple(sorted((e.start, e.end))), []).append(e.cusp)
+        out = []
+        for m in self.modes:
+            for n in self.modes:
+                if n.index <= m.index:
+                    continue
+                a, b = m.index, n.index
+                if comp[a] == comp[b]:
+                    cusps = via.get((a, b))
+                    why = (f"a certified motion through the loop around cusp #{cusps[0]}"
+                           if cusps else "a chain of certified motions through the loops")
+                    out.append(ModePair(a, b, True, False, why))
+                elif m.detJ_sign != n.detJ_sign:
+                    out.append(ModePair(a, b, False, True, "det J has opposite signs at the two "
+                                        "modes (certified) and keeps its sign along any "
+                                        "non-singular motion"))
+                else:
+                    sa, sb = (self.aspects[i - 1] if self.aspects else None for i in (a, b))
+                    if sa is not None and sb is not None and sa != sb:
+                        why = ("not proven apart; in the float picture of the slice's torus "
+                               "they lie in different aspects (components of det J != 0), so "
+                               "no non-singular motion of the slice is expected to join them")
+                    else:
+                        why = ("not proven either way: no certified motion through these loops "
+                               "joins them" + (" (in the float picture they lie in the same "
+                                              "aspect of the slice's torus)"
+                                              if sa is not None and sa == sb else ""))
+                    out.append(ModePair(a, b, False, False, why))
+        return out
+
     def to_dict(self) -> dict:
         return {"geometry": self.geometry.as_strings(), "rho1": to_str(self.rho1),
                 "at": [to_str(self.at[0]), to_str(self.at[1])],
                 "modes": [m.to_dict() for m in self.modes],
                 "edges": [e.to_dict() for e in self.edges],
                 "components": self.components(),
+                "pairs": [p.to_dict() for p in self.pairs()],
                 "failures": [{"cusp": k, "mode": i, "error": e} for k, i, e in self.failures],
                 "certified": True,
                 "proven": "each edge: a certified non-singular motion (Krawczyk boxes, as for "
                           "one motion) from its mode to its end mode at the same leg lengths; "
-                          "components: modes joined by such motions (not proven disconnected "
-                          "otherwise)",
+                          "components: modes joined by such motions; pairs with apart = true: "
+                          "certified opposite signs of det J, never joined; other pairs: not "
+                          "proven either way",
                 "elapsed_s": self.elapsed_s}
 
     def table(self) -> str:
@@ -104,6 +171,10 @@ class ModeGraph:
         for k, i, err in self.failures:
             who = f"mode {i}" if i is not None else "no loop"
             lines.append(f"  not certified: cusp #{k}, {who}: {err[:160]}")
+        lines.append("pairs of modes:")
+        for p in self.pairs():
+            word = "joined" if p.joined else "apart" if p.apart else "open"
+            lines.append(f"  {p.a} - {p.b}  {word}: {p.reason}")
         comps = " ".join("{" + ", ".join(map(str, c)) + "}" for c in self.components())
         lines.append(f"joined by certified motions: {comps}  ({self.elapsed_s:.1f} s)")
         return "\n".join(lines)
@@ -142,10 +213,14 @@ def base_point(g: Geometry, rho1, points, *, grid: int = 41, _dk: FloatDK | None
 def mode_graph(g: Geometry, rho1, *, at=None, points=None, cusps=None,
                timeout: float | None = None, max_pieces: int = MAX_PIECES) -> ModeGraph:
     """The ``ModeGraph`` of the slice rho1 at the leg lengths ``at`` = (rho2, rho3) (exact, or
-    ``base_point``'s choice): every mode there is tracked (``track``, certified) along
-    ``at`` -> the start of the loop around each cusp (``loop_around``) -> the loop -> ``at``.
-    ``cusps``: the 1-based indices of the cusps to use (default all); ``points``: the slice's
-    cusps, if already computed.  A motion that cannot be certified is a failure, not an edge."""
+    ``base_point``'s choice).  For each cusp (``cusps``: 1-based indices, default all): its
+    certified loop (``loops.loop_motion``), an approach path from ``at`` to the loop's first
+    vertex planned around the singular curve (``approach.approach_path``), and for every mode
+    at ``at`` the certified motion along the approach (``follow_path``), then around the loop
+    (the loop's own motion, reversed, or certified from the mode reached), then back along the
+    approach of the mode that arrived there (reversed), else along the approach reversed
+    (certified again).  ``points``: the slice's cusps, if already computed.  A motion that
+    cannot be certified is a failure with its reason, not an edge."""
     t0 = time.perf_counter()
     v = parse_rho1(rho1)
     if points is None:
@@ -162,21 +237,64 @@ def mode_graph(g: Geometry, rho1, *, at=None, points=None, cusps=None,
     at = (parse_positive(at[0], "rho2"), parse_positive(at[1], "rho3"))
     model = SliceModel(g, v)
     modes = assembly_modes(g, v, *at, timeout=timeout, _model=model)
+    regions = slice_regions(dk, [(float(at[0]), float(at[1]))] + [(p.rho2, p.rho3)
+                                                                  for p in points])
+    kw = dict(modes=modes, max_pieces=max_pieces, _model=model)
     edges, failures = [], []
     for k in which:
         try:
-            loop, _, _ = loop_around(g, v, points, k, _dk=dk)
+            loop, design, _ = loop_motion(g, v, k, points=points, timeout=timeout,
+                                                 max_pieces=max_pieces, _model=model, _dk=dk)
         except CertificationError as exc:
             failures.append((k, None, str(exc)))
             continue
-        path = (at,) + loop + (at,)
+        # the approach enters the cusp region through its mouth: trace its branches that far
+        far = trace_branches(g, v, points[k - 1], regions.extent)
+        path = approach_path(at, design, far, regions)
+        arrived = {}                          # mode at `at` -> its certified approach
         for m in modes:
             try:
-                mo = follow_path(g, v, path, m.index, modes=modes, max_pieces=max_pieces,
-                           _model=model)
+                arrived[m.index] = follow_path(g, v, path, m.index, end_modes=loop.modes,
+                                               **kw)
             except CertificationError as exc:
-                failures.append((k, m.index, str(exc)))
-                continue
-            edges.append(ModeEdge(k, mo.start_mode, mo.end_mode, mo))
-    return ModeGraph(g, v, at, modes, tuple(edges), tuple(failures),
+                failures.append((k, m.index, f"on the approach to the loop: {exc}"))
+        by_end = {a.end_mode: a for a in arrived.values()}
+        for i, a in arrived.items():
+            try:
+                edges.append(ModeEdge(k, i, *_through_loop(g, v, a, loop, by_end, kw)))
+            except CertificationError as exc:
+                failures.append((k, i, str(exc)))
+    labels = aspects(SliceTorus(g, v), [list(m.tight.pose.values()) for m in modes])
+    return ModeGraph(g, v, at, modes, tuple(edges), tuple(failures), tuple(labels),
                      time.perf_counter() - t0)
+
+
+def _through_loop(g, v, approach: Motion, loop: Motion, by_end: dict, kw) -> tuple[int, Motion]:
+    """The mode the certified ``approach`` reaches at the loop's first vertex, followed around
+    ``loop`` and back to the graph's point: (end mode, the whole closed motion)."""
+    e = approach.end_mode
+    if e == loop.start_mode:
+        around = loop
+    elif e == loop.end_mode:
+        around = loop.reversed()
+    else:
+        try:
+            around = follow_path(g, v, loop.path, e, modes=loop.modes, _model=kw["_model"],
+                                 max_pieces=kw["max_pieces"])
+        except CertificationError as exc:
+            raise CertificationError(f"reaches mode {e} at the loop's start (not one of the two "
+                                     f"outer local modes {loop.start_mode}, {loop.end_mode}), "
+                                     f"whose loop meets the singular curve: {exc}") from None
+    back = by_end.get(around.end_mode)
+    if back is not None:
+        back = back.reversed()
+    else:
+        try:
+            back = follow_path(g, v, approach.path[::-1], around.end_mode, modes=loop.modes,
+                               end_modes=kw["modes"], _model=kw["_model"],
+                               max_pieces=kw["max_pieces"])
+        except CertificationError as exc:
+            raise CertificationError(f"after the loop (mode {around.end_mode} at its start) the "
+                                     f"way back meets the singular curve: {exc}") from None
+    whole = approach.then(around).then(back)
+    return whole.end_mode, whole

@@ -3,16 +3,19 @@ views; docs/design.md section 10)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 
+import flint
 import numpy as np
 
 from ..analysis.cusp import CuspPoint
+from ..arith.balls import PRECISION, arb_precision, ball
 from ..arith.exact import Bounds, to_str
 from ..model import POSE, Geometry
 
-__all__ = ["Box4", "PoseBox", "Mode", "Piece", "Motion", "box_inside", "boxes_disjoint"]
+__all__ = ["Box4", "PoseBox", "Mode", "Frame", "Piece", "Motion", "Refusal", "box_inside",
+           "boxes_disjoint", "frame_holds", "motions_table"]
 
 
 Box4 = tuple[Bounds, Bounds, Bounds, Bounds]
@@ -29,6 +32,33 @@ def box_inside(a, b) -> bool:
 
 def boxes_disjoint(a, b) -> bool:
     return any(x[1] < y[0] or y[1] < x[0] for x, y in zip(a, b))
+
+
+def frame_holds(frame, box, tau=0) -> bool:
+    """The axis box ``box`` (exact bounds) lies in the parallelepiped of ``frame`` at ``tau``
+    (a ``Frame``, or any object with its fields, numbers taken exactly): decided in arb, the
+    coordinates axes^-1 (box - centre - tau drift - tau^2 bend) enclosed inside [lo, hi]."""
+    tau = Fraction(tau)
+    centre = [Fraction(c) + tau * Fraction(p) + tau * tau * Fraction(b) if p or b else c
+              for c, p, b in zip(frame.centre, frame.drift, frame.bend)]
+    if all(frame.axes[i][k] == (i == k) for i in range(4) for k in range(4)):
+        q = Fraction
+        return all(q(lo) + q(c) <= q(a) and q(b) <= q(hi) + q(c) for (a, b), c, lo, hi in
+                   zip(box, centre, frame.lo, frame.hi))
+    with arb_precision(PRECISION["motion"]):
+        V = flint.arb_mat([[_arb(v) for v in row] for row in frame.axes])
+        try:
+            W = V.inv()
+        except ZeroDivisionError:
+            return False
+        d = flint.arb_mat([[ball(a, b) - _arb(c)] for (a, b), c in zip(box, centre)])
+        u = W * d
+        return all(u[k, 0].lower() >= _arb(lo) and u[k, 0].upper() <= _arb(hi)
+                   for k, (lo, hi) in enumerate(zip(frame.lo, frame.hi)))
+
+
+def _arb(v) -> flint.arb:
+    return v if isinstance(v, flint.arb) else ball(v)
 
 
 @dataclass(frozen=True)
@@ -64,20 +94,58 @@ class Mode:
 
 
 @dataclass(frozen=True)
+class Frame:
+    """The box of poses of a piece, exact: at the piece's parameter tau in [-1/2, 1/2], the
+    parallelepiped {centre + tau drift + tau^2 bend + V u : lo <= u <= hi} (V = ``axes``, its
+    columns the box's axes; an axis box has V = I, no drift and no bend)."""
+    centre: tuple[Fraction, ...]
+    axes: tuple[tuple[Fraction, ...], ...]     # axes[i][k]: component i of axis k
+    lo: tuple[Fraction, ...]
+    hi: tuple[Fraction, ...]
+    drift: tuple[Fraction, ...] = (Fraction(0),) * 4
+    bend: tuple[Fraction, ...] = (Fraction(0),) * 4
+
+    def hull(self) -> Box4:
+        """An exact axis box holding the box at every tau."""
+        out = []
+        for i, c in enumerate(self.centre):
+            zero = Fraction(0)
+            lo = c - abs(self.drift[i]) / 2 + min(self.bend[i], zero) / 4
+            hi = c + abs(self.drift[i]) / 2 + max(self.bend[i], zero) / 4
+            for v, a, b in zip(self.axes[i], self.lo, self.hi):
+                lo += min(v * a, v * b)
+                hi += max(v * a, v * b)
+            out.append((lo, hi))
+        return tuple(out)
+
+    def to_dict(self) -> dict:
+        return {"centre": [to_str(v) for v in self.centre],
+                "axes": [[to_str(v) for v in row] for row in self.axes],
+                "lo": [to_str(v) for v in self.lo], "hi": [to_str(v) for v in self.hi],
+                "drift": [to_str(v) for v in self.drift], "bend": [to_str(v) for v in self.bend]}
+
+
+@dataclass(frozen=True)
 class Piece:
     """One certified piece: the path from ``a`` to ``b`` (points (rho2, rho3), exact) and the
-    box holding exactly one solution for every leg lengths of the piece."""
+    parallelepiped ``frame`` holding exactly one solution for every leg lengths of the piece."""
     edge: int
     a: tuple[Fraction, Fraction]
     b: tuple[Fraction, Fraction]
-    box: Box4                      # the Krawczyk box B (K(B) inside its interior)
-    enclosure: Box4                # the hull of K(B): holds the pose; det J != 0 on it
-    detJ: tuple[float, float]      # det J at the box's centre (its sign holds on the enclosure)
+    frame: Frame                   # the Krawczyk box (K inside its interior, in its coordinates)
+    enclosure: Box4                # the axis hull of centre + V K: holds the pose; det J != 0
+    detJ: tuple[float, float]      # det J at a point of the enclosure (its sign holds on it)
+
+    @property
+    def box(self) -> Box4:
+        """The axis hull of the piece's parallelepiped (it holds the pose)."""
+        return self.frame.hull()
 
     def to_dict(self) -> dict:
         return {"edge": self.edge, "from": [to_str(v) for v in self.a],
-                "to": [to_str(v) for v in self.b], "box": _box_str(self.box),
-                "enclosure": _box_str(self.enclosure), "detJ": list(self.detJ)}
+                "to": [to_str(v) for v in self.b], "frame": self.frame.to_dict(),
+                "box": _box_str(self.box), "enclosure": _box_str(self.enclosure),
+                "detJ": list(self.detJ)}
 
 
 @dataclass(frozen=True)
@@ -100,12 +168,54 @@ class Motion:
     pieces: tuple[Piece, ...]
     detJ_sign: int
     mode_changed: bool
+    end_modes: tuple[Mode, ...] | None = None    # an open path: the modes at its last vertex
     cusp_index: int | None = None
     cusp: CuspPoint | None = None
     radius: float | None = None
     crossings: int | None = None     # float observation: real-mode count changes along the loop
+    region_width: float | None = None  # the cusp region's angle at the loop's radius (floats)
     elapsed_s: float = 0.0
     certified: bool = True
+
+    def reversed(self) -> "Motion":
+        """The same certified pieces read from the end to the start: the motion back along
+        the reversed path (each box at tau is the box at -tau: the drift changes sign)."""
+        n = len(self.path) - 1
+        pieces = tuple(Piece(n + 1 - p.edge, p.b, p.a, replace(p.frame, drift=tuple(
+            -v for v in p.frame.drift)), p.enclosure, p.detJ) for p in reversed(self.pieces))
+        closed = self.end_modes is None
+        modes = self.modes if closed else self.end_modes
+        return replace(self, path=self.path[::-1], start=self.end, end=self.start,
+                       modes=modes, start_mode=self.end_mode, end_mode=self.start_mode,
+                       pieces=pieces, end_modes=None if closed else self.modes,
+                       cusp_index=None, cusp=None, radius=None, crossings=None,
+                       region_width=None)
+
+    def then(self, other: "Motion") -> "Motion":
+        """This motion followed by ``other``, which starts where this one ends (the same leg
+        lengths and the same tight box of the same mode: both motions' boxes hold it, so the
+        pose is the same there).  A path that ends where it began ends among its first
+        modes."""
+        if self.path[-1] != other.path[0] or self.end.box != other.start.box:
+            raise ValueError("the motions do not meet: another point or another mode")
+        if self.detJ_sign != other.detJ_sign:
+            raise ValueError("the motions have opposite signs of det J")
+        offset = len(self.path) - 1
+        pieces = self.pieces + tuple(replace(p, edge=p.edge + offset) for p in other.pieces)
+        path = self.path + other.path[1:]
+        last = other.end_modes if other.end_modes is not None else other.modes
+        closed = path[0] == path[-1]
+        end_mode = other.end_mode
+        if closed:
+            match = [m.index for m in self.modes if m.tight.box == other.end.box]
+            if len(match) != 1:
+                raise ValueError("the end pose is not one of the start modes' boxes")
+            end_mode = match[0]
+        return Motion(self.geometry, self.rho1, path, self.start, other.end, self.modes,
+                      self.start_mode, end_mode, pieces, self.detJ_sign,
+                      closed and end_mode != self.start_mode,
+                      end_modes=None if closed else last,
+                      elapsed_s=self.elapsed_s + other.elapsed_s)
 
     def to_dict(self, boxes: bool = False) -> dict:
         """The JSON contract of issue 16 (``boxes``: also every piece's box)."""
@@ -124,7 +234,7 @@ class Motion:
                                       to_str(self.path[0][1])],
                       "count": len(self.modes), "start": self.start_mode, "end": self.end_mode,
                       "list": [m.to_dict() for m in self.modes]},
-            "crossings": self.crossings,
+            "crossings": self.crossings, "region_width": self.region_width,
             "proven": self.claim(),
             "elapsed_s": self.elapsed_s})
         if boxes:
@@ -137,6 +247,12 @@ class Motion:
                 f"arb), consecutive boxes holding the same pose at their common point, det J "
                 f"{'> 0' if self.detJ_sign > 0 else '< 0'} on the enclosure of that pose "
                 "(no singularity)")
+        if self.cusp_index is not None:
+            what += (f"; the loop winds once around cusp #{self.cusp_index} and around no other "
+                     "cusp of the slice (exact, with the cusps' certified boxes)")
+        if self.end_modes is not None:
+            return what + (f"; it ends, at the other end of the path, in mode {self.end_mode} "
+                           "of the modes there")
         if self.mode_changed:
             return what + (f"; the end pose (mode {self.end_mode}) differs from the start pose "
                            f"(mode {self.start_mode}): disjoint boxes at the same leg lengths")
@@ -168,7 +284,7 @@ class Motion:
         """Float poses along the motion (centres of the piece boxes, start and end included),
         ``n`` of them evenly spread over the pieces if given."""
         X = [list(self.start.pose.values())]
-        X += [[float((lo + hi) / 2) for lo, hi in p.box] for p in self.pieces]
+        X += [[float(c) for c in p.frame.centre] for p in self.pieces]
         X.append(list(self.end.pose.values()))
         X = np.array(X)
         if n is not None and n < len(X):
@@ -180,3 +296,46 @@ class Motion:
         pts = [[float(p.a[0]), float(p.a[1])] for p in self.pieces]
         pts.append([float(self.path[-1][0]), float(self.path[-1][1])])
         return np.array(pts)
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """No certified motion around cusp ``cusp_index`` of the slice rho1, and why (every
+    reason tried; the CLI's exit status 3)."""
+    geometry: Geometry
+    rho1: Fraction
+    cusp_index: int
+    cusp: CuspPoint
+    reason: str
+    elapsed_s: float = 0.0
+    certified: bool = False
+
+    def to_dict(self) -> dict:
+        return {"geometry": self.geometry.as_strings(), "rho1": to_str(self.rho1),
+                "cusp": {"index": self.cusp_index, "rho2": self.cusp.rho2,
+                         "rho3": self.cusp.rho3},
+                "certified": False, "reason": self.reason, "elapsed_s": self.elapsed_s}
+
+
+def motions_table(found) -> str:
+    """One line per cusp of a slice (``loops.motions``): certified with its pieces, loop depth,
+    modes and seconds, or refused with the reason."""
+    if not found:
+        return "no cusps"
+    first = found[0]
+    lines = [f"Robot {first.geometry}", f"slice rho1 = {to_str(first.rho1)}: {len(found)} cusps",
+             f"  {'cusp':>4}  {'rho2':>10}  {'rho3':>10}  {'certified':>9}  {'pieces':>6}  "
+             f"{'depth':>8}  {'modes':>7}  {'s':>6}"]
+    for m in found:
+        head = f"  {m.cusp_index:4d}  {m.cusp.rho2:10.5f}  {m.cusp.rho3:10.5f}"
+        if m.certified:
+            lines.append(f"{head}  {'yes':>9}  {len(m.pieces):6d}  {m.radius:8.2g}  "
+                         f"{f'{m.start_mode}->{m.end_mode}/{len(m.modes)}':>7}  "
+                         f"{m.elapsed_s:6.2f}")
+        else:
+            lines.append(f"{head}  {'NO':>9}  {'-':>6}  {'-':>8}  {'-':>7}  {m.elapsed_s:6.2f}"
+                         f"  {m.reason[:300]}")
+    ok = sum(1 for m in found if m.certified)
+    lines.append(f"certified {ok} of {len(found)}: each a loop winding once around its cusp alone, "
+                 "every piece a Krawczyk box (docs/design.md section 10)")
+    return "\n".join(lines)

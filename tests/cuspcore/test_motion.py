@@ -1,11 +1,13 @@
-"""cuspcore.motion: certified assembly-mode changing motions around cusps (issue 16,
+"""cuspcore.motion: certified assembly-mode changing motions around cusps (issues 16 and 25,
 docs/design.md section 10).
 
 The independent reference: along the certified path, sampled densely, the direct kinematics is
 solved with the degree-6 polynomial of ``cuspcore.checks.verify`` (t = tan(a/2), Cramer's rule for
 x, y: a route that shares nothing with the Krawczyk boxes), the solution nearest the previous
-one is followed, and it must end at the certified end mode, with det J keeping its sign.
+one is followed (the step is halved until that solution is unambiguous), and it must end at
+the certified end mode, with det J keeping its sign.
 """
+import json
 import math
 from fractions import Fraction
 
@@ -13,22 +15,31 @@ import flint
 import numpy as np
 import pytest
 
-from cuspcore import PAPER_ROBOT, CertificationError, GeometryError, cusps
+from cuspcore import PAPER_ROBOT, CertificationError, Geometry, GeometryError, cusps
 from cuspcore import motion as motion_module
-from cuspcore.model import POSE, gradient
-from cuspcore.model import Coefficients, leg_jacobian, legs
-from cuspcore.motion import assembly_modes, follow_path, motion
+from cuspcore.arith.balls import arb_precision
+from cuspcore.arith.exact import to_str
+from cuspcore.arith.krawczyk import inside, krawczyk_affine
+from cuspcore.checks.verify import dk_polynomial
+from cuspcore.model import POSE, Coefficients, gradient, leg_jacobian, legs
+from cuspcore.motion import assembly_modes, follow_path, motion, motions
 from cuspcore.motion import loops as motion_loops
 from cuspcore.motion import results as motion_results
-from cuspcore.arith.exact import to_str
-from cuspcore.checks.verify import dk_polynomial
 
 RHO1 = "14.98"
+FOURTEEN = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", 1)
+SLICES = {"paper": (PAPER_ROBOT, "14.98"), "paper28": (PAPER_ROBOT, "28.10"),
+          "fourteen": (FOURTEEN, "95/3")}
 
 
 @pytest.fixture(scope="module")
-def paper_cusps():
-    return cusps(PAPER_ROBOT, RHO1)
+def slice_cusps():
+    return {name: cusps(g, rho1) for name, (g, rho1) in SLICES.items()}
+
+
+@pytest.fixture(scope="module")
+def paper_cusps(slice_cusps):
+    return slice_cusps["paper"]
 
 
 @pytest.fixture(scope="module")
@@ -86,65 +97,89 @@ def _detJ(g, X):
                                         dtype=float)))
 
 
-def independent_end(g, rho1, m, per_edge=250):
-    """Follow the nearest DK-sextic solution along the path from the start pose: (end pose,
-    signs of det J seen, largest jump relative to the step)."""
+def independent_end(g, rho1, m, per_edge=40, depth=24):
+    """Follow the nearest DK-sextic solution along the path from the start pose, halving a
+    step until the nearest solution is at most a quarter as far as the second: (end pose,
+    signs of det J seen).  Raises AssertionError when the followed pose disappears (no real
+    solution stays unambiguous: the path meets the singular curve for it)."""
     dk = _Sextic(g, rho1)
-    X = np.array(list(m.start.pose.values()))
     w = np.array([1 / float(Fraction(rho1))] * 2 + [1.0, 1.0])
     signs = set()
-    worst = 0.0
+
+    def go(X, p, q, t0, t1, level):
+        r2 = float(p[0]) + t1 * float(q[0] - p[0])
+        r3 = float(p[1]) + t1 * float(q[1] - p[1])
+        sols = dk.poses(r2, r3)
+        dist = sorted((float(np.linalg.norm((S - X) * w)), i) for i, S in enumerate(sols))
+        if not dist or (len(dist) > 1 and dist[0][0] > 0.25 * dist[1][0]):
+            assert level < depth, f"the followed pose is lost near (rho2, rho3) = ({r2}, {r3})"
+            mid = (t0 + t1) / 2
+            return go(go(X, p, q, t0, mid, level + 1), p, q, mid, t1, level + 1)
+        X = sols[dist[0][1]]
+        signs.add(int(np.sign(_detJ(g, X))))
+        return X
+
+    X = np.array(list(m.start.pose.values()))
     for p, q in zip(m.path, m.path[1:]):
-        for t in np.linspace(0, 1, per_edge + 1)[1:]:
-            r2 = float(p[0]) + t * float(q[0] - p[0])
-            r3 = float(p[1]) + t * float(q[1] - p[1])
-            sols = dk.poses(r2, r3)
-            dist = [float(np.linalg.norm((S - X) * w)) for S in sols]
-            i = int(np.argmin(dist))
-            worst = max(worst, dist[i])
-            X = sols[i]
-            signs.add(int(np.sign(_detJ(g, X))))
-    return X, signs, worst
+        ts = np.linspace(0, 1, per_edge + 1)
+        for t0, t1 in zip(ts, ts[1:]):
+            X = go(X, p, q, t0, t1, 0)
+    return X, signs
+
+
+def check_independently(g, rho1, m):
+    """The sextic route ends at the certified end mode, det J keeping the motion's sign."""
+    end, signs = independent_end(g, rho1, m)
+    assert signs == {m.detJ_sign}
+    modes = m.end_modes if m.end_modes is not None else m.modes
+    ends = [np.array(list(md.tight.pose.values())) for md in modes]
+    assert int(np.argmin([np.abs(e - end).max() for e in ends])) + 1 == m.end_mode
+    assert np.abs(end - ends[m.end_mode - 1]).max() < 1e-6
+
+
+def check_structure(g, rho1, m, points):
+    """What a certified motion around a cusp claims, re-checked: a closed rational path that
+    winds once around its cusp alone (exact), starts inside the cusp region (msolve: two modes
+    more at its first vertex than at its farthest vertex behind the cusp), pieces joined end to
+    end with one sign of det J, the start and end tight boxes disjoint and inside the first and
+    last parallelepipeds."""
+    assert m.certified and m.mode_changed and m.start_mode != m.end_mode
+    assert m.path[0] == m.path[-1] and len(m.path) >= 4
+    assert all(isinstance(v, Fraction) for pt in m.path for v in pt)
+    for i, q in enumerate(points, 1):
+        w = motion_loops.winding(m.path, (q.rho2_box, q.rho3_box))
+        assert (abs(w) == 1) if i == m.cusp_index else (w == 0), (i, w)
+    behind = max(m.path, key=lambda p: math.hypot(float(p[0]) - m.cusp.rho2,
+                                                   float(p[1]) - m.cusp.rho3))
+    assert len(assembly_modes(g, rho1, *behind)) == len(m.modes) - 2
+    for a, b in zip(m.pieces, m.pieces[1:]):
+        assert a.b == b.a
+    assert m.pieces[0].a == m.path[0] and m.pieces[-1].b == m.path[-1]
+    assert all((p.detJ[0] > 0) == (m.detJ_sign > 0) and p.detJ[0] * p.detJ[1] > 0
+               for p in m.pieces)
+    half = Fraction(1, 2)
+    assert motion_results.boxes_disjoint(m.start.box, m.end.box)
+    assert motion_results.frame_holds(m.pieces[0].frame, m.start.box, -half)
+    assert motion_results.frame_holds(m.pieces[-1].frame, m.end.box, half)
+    # the singular frame: the boxes are thin across the pose's motion, not cubes
+    assert any(p.frame.axes != tuple(tuple(int(i == j) for j in range(4)) for i in range(4))
+               for p in m.pieces)
 
 
 # -- the paper's robot, every cusp of rho1 = 14.98 ----------------------------------------------
 
-def test_six_cusps_each_give_a_certified_mode_change(paper_motions):
+def test_six_cusps_each_give_a_certified_mode_change(paper_motions, paper_cusps):
     assert len(paper_motions) == 6
-    for k, m in paper_motions.items():
-        assert m.certified and m.mode_changed
-        assert m.start_mode != m.end_mode
-        assert m.path[0] == m.path[-1] and len(m.path) >= 9
-        assert all(isinstance(v, Fraction) for pt in m.path for v in pt)
-        # the loop is small: inside a quarter of the distance to the other cusps
-        c = m.cusp
-        for p in m.path:
-            assert math.hypot(float(p[0]) - c.rho2, float(p[1]) - c.rho3) < 1.01 * m.radius
-        # its first vertex lies in the cusp region: 2 more modes than on the other side
-        assert m.crossings == 2
-        # consecutive pieces join: the end of one is the start of the next
-        for a, b in zip(m.pieces, m.pieces[1:]):
-            assert a.b == b.a
-        assert m.pieces[0].a == m.path[0] and m.pieces[-1].b == m.path[-1]
-        # det J has one sign on every box
-        assert all((p.detJ[0] > 0) == (m.detJ_sign > 0) and p.detJ[0] * p.detJ[1] > 0
-                   for p in m.pieces)
-        # the end box is disjoint from the start box, both inside the first / last piece's box
-        assert motion_results.boxes_disjoint(m.start.box, m.end.box)
-        assert motion_results.box_inside(m.start.box, m.pieces[0].box)
-        assert motion_results.box_inside(m.end.box, m.pieces[-1].box)
+    for m in paper_motions.values():
+        check_structure(PAPER_ROBOT, RHO1, m, paper_cusps)
+        assert m.crossings == 2 and 0 < m.region_width < math.pi
 
 
 def test_the_sextic_along_the_path_finds_the_same_end_mode(paper_motions):
     """The independent route of issue 16: dense sampling, nearest DK solution, same end mode,
     det J never changes sign."""
-    for k, m in paper_motions.items():
-        end, signs, worst = independent_end(PAPER_ROBOT, RHO1, m)
-        assert signs == {m.detJ_sign}, (k, signs)
-        ends = [np.array(list(md.tight.pose.values())) for md in m.modes]
-        nearest = int(np.argmin([np.abs(e - end).max() for e in ends])) + 1
-        assert nearest == m.end_mode != m.start_mode, k
-        assert np.abs(end - ends[m.end_mode - 1]).max() < 1e-6
+    for m in paper_motions.values():
+        check_independently(PAPER_ROBOT, RHO1, m)
 
 
 def test_modes_are_all_the_real_solutions(paper_motions):
@@ -156,59 +191,130 @@ def test_modes_are_all_the_real_solutions(paper_motions):
         for md in m.modes:
             X = np.array(list(md.tight.pose.values()))
             assert min(np.abs(S - X).max() for S in sextic) < 1e-8
+            # the certified sign of det J is the sign at the sextic's pose
+            assert md.detJ_sign == np.sign(_detJ(PAPER_ROBOT, X))
 
 
-def test_json_contract(paper_motions, paper_cusps):
-    import json
-    m = paper_motions[2]
-    d = json.loads(json.dumps(m.to_dict()))
-    for key in ("geometry", "rho1", "cusp", "path", "start", "end", "pieces", "certified", "modes"):
-        assert key in d
-    assert d["cusp"]["index"] == 2
-    assert abs(d["cusp"]["rho2"] - paper_cusps[1].rho2) < 1e-12
-    assert d["path"][0] == d["path"][-1] and all(isinstance(v, str) for p in d["path"] for v in p)
-    assert [Fraction(a) for a in d["path"][0]] == list(m.path[0])
-    for end in ("start", "end"):
-        assert set(POSE) <= set(d[end]) and set(d[end]["box"]) == set(POSE)
-        for v in POSE:
-            lo, hi = (Fraction(s) for s in d[end]["box"][v])
-            assert lo <= Fraction(d[end][v]) <= hi or abs(float(lo) - d[end][v]) < 1e-15
-    assert d["pieces"] == len(m.pieces) and d["certified"] is True
-    assert d["modes"]["start"] == m.start_mode and d["modes"]["end"] == m.end_mode
-    assert d["modes"]["count"] == len(d["modes"]["list"]) == len(m.modes)
-    assert "piece_boxes" in m.to_dict(boxes=True)
-    assert "cusp #2" in m.table()
+# -- flat and clustered cusps: a sample here, every cusp in the slow suite ----------------------
+
+FAST_SAMPLE = [("paper28", 1), ("paper28", 8), ("fourteen", 6)]
+
+
+@pytest.mark.parametrize("name, k", FAST_SAMPLE)
+def test_flat_and_clustered_cusps_are_certified(slice_cusps, name, k):
+    """28.10 cusp 1 (flat: condition ~1e7 at the old loop's start, next to the slice's
+    boundary), cusp 8 (0.013 from cusp 9, its region 1e-3 rad wide), the 14-cusp design's cusp 6
+    (0.019 from cusp 5): certified, and re-followed by the sextic."""
+    g, rho1 = SLICES[name]
+    m = motion(g, rho1, k, points=slice_cusps[name])
+    check_structure(g, rho1, m, slice_cusps[name])
+    check_independently(g, rho1, m)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, count", [("paper", 6), ("paper28", 10), ("fourteen", 14)])
+def test_every_cusp_of_the_three_slices(slice_cusps, name, count):
+    g, rho1 = SLICES[name]
+    points = slice_cusps[name]
+    assert len(points) == count
+    found = motions(g, rho1, points=points)
+    assert [m.cusp_index for m in found] == list(range(1, count + 1))
+    for m in found:
+        assert m.certified, m.reason
+        check_structure(g, rho1, m, points)
+        check_independently(g, rho1, m)
+
+
+# -- the parallelepiped test ---------------------------------------------------------------------
+
+def test_krawczyk_affine_proves_a_thin_tilted_box():
+    """A linear system A x = b with A of condition ~4e8: in the frame of A's singular vectors a
+    box 2e-6 long and 2e-12 thin about the float solution is proven to hold the solution, which
+    (exact, by Fractions) lies in it; moved along its long axis off the solution, it is not."""
+    A = np.array([[1.0, 1.0], [1.0, 1.0 + 1e-8]])
+    b = np.array([2.0, 2.0 + 3e-8])
+    V = np.linalg.svd(A)[2].T                # columns: the strong, then the weak direction
+    x = np.linalg.solve(A, b)
+    Aq, bq = [[Fraction(v) for v in row] for row in A], [Fraction(v) for v in b]
+    det = Aq[0][0] * Aq[1][1] - Aq[0][1] * Aq[1][0]
+    exact = np.array([float((bq[0] * Aq[1][1] - Aq[0][1] * bq[1]) / det),
+                      float((Aq[0][0] * bq[1] - bq[0] * Aq[1][0]) / det)])
+    half = (1e-12, 1e-6)
+
+    def proven(centre):
+        with arb_precision(128):
+            Va = flint.arb_mat([[flint.arb(v) for v in row] for row in V])
+            Aa = flint.arb_mat([[flint.arb(v) for v in row] for row in A])
+            F = Aa * flint.arb_mat([[flint.arb(v)] for v in centre])
+            F = [F[i, 0] - flint.arb(b[i]) for i in range(2)]
+            K, _ = krawczyk_affine(F, Aa * Va, [], [flint.arb(0, h) for h in half])
+            return inside(K, [-h for h in half], half)
+    assert proven(x)
+    u = np.linalg.solve(V, exact - x)
+    assert all(abs(ui) < h for ui, h in zip(u, half))
+    assert not proven(x + 3e-6 * V[:, 1])
+
+
+def test_the_singular_frame_certifies_where_axis_boxes_need_tiny_pieces(slice_cusps):
+    """The flat cusp 1 at 28.10: along the same loop, the axis-box way (frame="axes") needs many
+    times the pieces of the singular frame (capped here: refused beyond the cap)."""
+    points = slice_cusps["paper28"]
+    m = motion(PAPER_ROBOT, "28.10", 1, points=points)
+    cap = 5 * len(m.pieces)
+    with pytest.raises(CertificationError, match="pieces"):
+        follow_path(PAPER_ROBOT, "28.10", m.path, m.start_mode, modes=m.modes, frame="axes",
+                    max_pieces=cap)
 
 
 # -- controls ------------------------------------------------------------------------------------
 
-def _circle(c, r, n=8):
-    pts = [(Fraction(round(c[0] + r * math.cos(2 * math.pi * k / n), 6)).limit_denominator(10 ** 6),
-            Fraction(round(c[1] + r * math.sin(2 * math.pi * k / n), 6)).limit_denominator(10 ** 6))
-           for k in range(n)]
-    return pts + pts[:1]
+def test_a_loop_that_would_cross_another_branch_is_refused(slice_cusps):
+    """Negative control: around cusp 9 at 28.10, the slice's boundary fold (where the last two
+    modes vanish) passes 2e-5 from the cusp; a loop 0.00357 deep crosses it (the float count
+    changes 4 times along it): refused with the reason, never a motion.  The sextic confirms
+    that every mode at the loop's start is lost on the way around (it meets the singular
+    curve); the default loop (shallower, crossed by the cusp's own branches only) is certified."""
+    g, rho1 = SLICES["paper28"]
+    points = slice_cusps["paper28"]
+    with pytest.raises(CertificationError) as refused:
+        motion(g, rho1, 9, points=points, radius=0.00357)
+    why = str(refused.value)
+    assert "changes 4 times along the loop" in why and "cannot be certified" in why
+    loop = motion_loops.loop_around(g, rho1, points, 9, radius=0.00357)
+    modes = assembly_modes(g, rho1, *loop.path[0])
+    for md in modes:
+        fake = motion_results.Motion(g, Fraction(rho1), loop.path, md.tight, md.tight, modes,
+                                     md.index, md.index, (), md.detJ_sign, False)
+        with pytest.raises(AssertionError, match="lost"):
+            independent_end(g, rho1, fake)
+    assert motion(g, rho1, 9, points=points).certified
+
+
+def test_a_loop_around_two_cusps_is_refused(slice_cusps):
+    """A loop that would reach past the neighbour (cusp 9 is 0.013 from cusp 8, whose branches
+    end there) is refused, with the reason."""
+    with pytest.raises(CertificationError, match="reach"):
+        motion(PAPER_ROBOT, "28.10", 8, points=slice_cusps["paper28"], radius=0.02)
 
 
 def test_a_loop_not_around_a_cusp_returns_to_its_mode(paper_motions):
-    """Negative control: a loop of the same size, moved away from the cusp onto the side with
-    fewer modes (no singular curve inside), brings every mode back to itself."""
+    """Negative control: a loop of the same size, moved away from the cusp behind it (no
+    singular curve inside), brings every mode back to itself."""
     m = paper_motions[2]
-    c = m.cusp
-    # the centre: opposite the start vertex, 3 radii from the cusp
-    sx, sy = (float(v) for v in m.path[0])
-    ux, uy = c.rho2 - sx, c.rho3 - sy
-    n = math.hypot(ux, uy)
-    centre = (c.rho2 + 3 * m.radius * ux / n, c.rho3 + 3 * m.radius * uy / n)
-    path = _circle(centre, m.radius)
-    counts = motion_module.real_mode_count(PAPER_ROBOT, RHO1,
-                                           motion_loops._sample_path(path, 60))
+    c = np.array([m.cusp.rho2, m.cusp.rho3])
+    start = np.array([float(v) for v in m.path[0]])
+    away = c - 3 * (start - c)
+    path = [(Fraction(round(float(x), 6)).limit_denominator(10 ** 6),
+             Fraction(round(float(y), 6)).limit_denominator(10 ** 6))
+            for x, y in (away + np.array([float(p[0]), float(p[1])]) - c for p in m.path[:-1])]
+    path = path + path[:1]
+    counts = motion_module.real_mode_count(PAPER_ROBOT, RHO1, motion_loops._sample_path(path, 60))
     assert len(set(counts)) == 1          # the loop meets no singular curve (floats)
     modes = assembly_modes(PAPER_ROBOT, RHO1, *path[0])
     for md in modes:
         t = follow_path(PAPER_ROBOT, RHO1, path, md.index, modes=modes)
         assert t.certified and not t.mode_changed and t.end_mode == t.start_mode == md.index
-        end, signs, _ = independent_end(PAPER_ROBOT, RHO1, t, per_edge=100)
-        assert len(signs) == 1 and np.abs(end - np.array(list(md.tight.pose.values()))).max() < 1e-6
+        check_independently(PAPER_ROBOT, RHO1, t)
 
 
 def test_a_path_through_the_singular_curve_is_refused(paper_motions):
@@ -227,6 +333,20 @@ def test_a_path_through_the_singular_curve_is_refused(paper_motions):
     other = [md for md in local if md is not middle[0] and md.index != m.start_mode]
     with pytest.raises(CertificationError, match="cannot be certified"):
         follow_path(PAPER_ROBOT, RHO1, m.path, other[0].index, modes=m.modes)
+
+
+def test_reversed_and_joined_motions(paper_motions):
+    """A motion read backwards is the certified motion back (the sextic agrees), and a motion
+    followed by its reverse returns to its start mode."""
+    m = paper_motions[3]
+    back = m.reversed()
+    assert back.start_mode == m.end_mode and back.end_mode == m.start_mode
+    assert back.path == m.path[::-1] and len(back.pieces) == len(m.pieces)
+    check_independently(PAPER_ROBOT, RHO1, back)
+    there_and_back = m.then(back)
+    assert there_and_back.end_mode == m.start_mode and not there_and_back.mode_changed
+    with pytest.raises(ValueError):
+        m.then(m)
 
 
 def test_the_written_out_equations_are_the_models(paper_cusps):
@@ -253,13 +373,116 @@ def test_bad_input_is_refused(paper_cusps):
     with pytest.raises(GeometryError, match="cusp"):
         motion(PAPER_ROBOT, RHO1, 0, points=paper_cusps)
     with pytest.raises(GeometryError, match="path"):
-        follow_path(PAPER_ROBOT, RHO1, [("1", "2"), ("1", "3")], 1)
+        follow_path(PAPER_ROBOT, RHO1, [("1", "2"), ("1", "2")], 1)
+    with pytest.raises(GeometryError, match="frame"):
+        follow_path(PAPER_ROBOT, RHO1, [("1", "2"), ("1", "3")], 1, frame="cube")
+
+
+# -- outputs -------------------------------------------------------------------------------------
+
+def test_json_contract(paper_motions, paper_cusps):
+    m = paper_motions[2]
+    d = json.loads(json.dumps(m.to_dict()))
+    for key in ("geometry", "rho1", "cusp", "path", "start", "end", "pieces", "certified",
+                "modes", "radius", "region_width", "proven"):
+        assert key in d
+    assert d["cusp"]["index"] == 2
+    assert abs(d["cusp"]["rho2"] - paper_cusps[1].rho2) < 1e-12
+    assert d["path"][0] == d["path"][-1] and all(isinstance(v, str) for p in d["path"] for v in p)
+    assert [Fraction(a) for a in d["path"][0]] == list(m.path[0])
+    for end in ("start", "end"):
+        assert set(POSE) <= set(d[end]) and set(d[end]["box"]) == set(POSE)
+        for v in POSE:
+            lo, hi = (Fraction(s) for s in d[end]["box"][v])
+            assert lo <= Fraction(d[end][v]) <= hi or abs(float(lo) - d[end][v]) < 1e-15
+    assert d["pieces"] == len(m.pieces) and d["certified"] is True
+    assert d["modes"]["start"] == m.start_mode and d["modes"]["end"] == m.end_mode
+    assert d["modes"]["count"] == len(d["modes"]["list"]) == len(m.modes)
+    assert "winds once around cusp #2" in d["proven"]
+    boxes = m.to_dict(boxes=True)["piece_boxes"]
+    frame = motion_results.Frame(*(tuple(Fraction(v) for v in boxes[0]["frame"][k])
+                                   for k in ("centre",)),
+                                 tuple(tuple(Fraction(v) for v in row)
+                                       for row in boxes[0]["frame"]["axes"]),
+                                 *(tuple(Fraction(v) for v in boxes[0]["frame"][k])
+                                   for k in ("lo", "hi", "drift", "bend")))
+    assert frame == m.pieces[0].frame                  # the frames are written exactly
+    assert "cusp #2" in m.table()
+
+
+def test_motion_all_command(capsys, monkeypatch, paper_motions, paper_cusps):
+    """`cuspcore motion --all`: one JSON list (or table) with every cusp, exit 0 when all are
+    certified; a refused cusp is listed with its reason and the status is 3."""
+    import cuspcore.cli
+    import cuspcore.motion
+    from cuspcore.cli import main
+    found = tuple(paper_motions[k] for k in sorted(paper_motions))
+    monkeypatch.setattr(cuspcore.cli, "cusps", lambda *a, **k: paper_cusps)
+    monkeypatch.setattr(cuspcore.motion, "motions", lambda *a, **k: found)
+    argv = ["motion", "--robot", "paper", "--rho1", RHO1, "--all"]
+    assert main([*argv, "--format", "json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert [x["cusp"]["index"] for x in d] == [1, 2, 3, 4, 5, 6]
+    assert all(x["certified"] for x in d)
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "certified 6 of 6" in out and out.count(" yes ") == 6
+    refused = motion_results.Refusal(PAPER_ROBOT, Fraction(RHO1), 2, paper_cusps[1],
+                                     "a reason")
+    monkeypatch.setattr(cuspcore.motion, "motions",
+                        lambda *a, **k: (found[0], refused) + found[2:])
+    assert main([*argv, "--format", "json"]) == 3
+    captured = capsys.readouterr()
+    d = json.loads(captured.out)
+    assert d[1] == {**d[1], "certified": False, "reason": "a reason"}
+    assert "cusp(s) #2" in captured.err
+    with pytest.raises(SystemExit) as stop:
+        main(["motion", "--robot", "paper", "--rho1", RHO1, "--all", "--cusp", "1"])
+    assert stop.value.code == 2
+    capsys.readouterr()
+    assert main([*argv, "--plot", "m.png"]) == 2
+    assert "--plot" in capsys.readouterr().err
+
+
+def test_motions_table_lists_every_cusp(paper_motions, paper_cusps):
+    refused = motion_results.Refusal(PAPER_ROBOT, Fraction(RHO1), 2, paper_cusps[1], "why not")
+    table = motion_results.motions_table((paper_motions[1], refused, paper_motions[3]))
+    assert "certified 2 of 3" in table and "why not" in table and table.count(" NO ") == 1
+
+
+# -- mode graphs ---------------------------------------------------------------------------------
+
+def check_graph(g, rho1, graph, cusps_used):
+    """Every (cusp, mode) pair ends as an edge or a failure with its reason: none dropped;
+    edges keep the sign of det J; the mode-changing edges are re-followed by the sextic; every
+    pair of modes is said joined, apart or open."""
+    pairs = {(e.cusp, e.start) for e in graph.edges} | {(k, i) for k, i, _ in graph.failures
+                                                         if i is not None}
+    loops_refused = {k for k, i, _ in graph.failures if i is None}
+    assert pairs | {(k, m.index) for k in loops_refused for m in graph.modes} == \
+        {(k, m.index) for k in cusps_used for m in graph.modes}
+    sign = {m.index: m.detJ_sign for m in graph.modes}
+    for e in graph.edges:
+        m = e.motion
+        assert m.certified and m.path[0] == m.path[-1] == graph.at and m.modes == graph.modes
+        assert sign[e.start] == sign[e.end] == m.detJ_sign
+    for e in graph.edges:
+        if e.start != e.end:
+            check_independently(g, rho1, e.motion)
+    comps = graph.components()
+    assert sorted(i for c in comps for i in c) == [m.index for m in graph.modes]
+    pairs = graph.pairs()
+    assert len(pairs) == len(graph.modes) * (len(graph.modes) - 1) // 2
+    for p in pairs:
+        assert p.joined == any(p.a in c and p.b in c for c in comps)
+        assert p.apart == (not p.joined and sign[p.a] != sign[p.b])
+    return pairs
 
 
 @pytest.fixture(scope="module")
 def paper_graph(paper_cusps):
-    """Modes at one leg-length point, joined by the loops around cusps 3 and 4."""
-    return motion_module.mode_graph(PAPER_ROBOT, RHO1, points=paper_cusps, cusps=[3, 4])
+    """Modes at one leg-length point, joined by the loops around cusps 2 and 3."""
+    return motion_module.mode_graph(PAPER_ROBOT, RHO1, points=paper_cusps, cusps=[2, 3])
 
 
 def test_mode_graph_at_one_point(paper_graph):
@@ -271,44 +494,35 @@ def test_mode_graph_at_one_point(paper_graph):
     for md in g.modes:
         X = np.array(list(md.tight.pose.values()))
         assert min(np.abs(S - X).max() for S in sextic) < 1e-8
-    # every (cusp, mode) pair ends as an edge or a failure with its reason: none dropped
-    pairs = {(e.cusp, e.start) for e in g.edges} | {(k, i) for k, i, _ in g.failures}
-    assert pairs == {(k, m.index) for k in (3, 4) for m in g.modes}
-    assert not {(e.cusp, e.start) for e in g.edges} & {(k, i) for k, i, _ in g.failures}
-    changed = [e for e in g.edges if e.start != e.end]
-    assert changed, "no mode-changing motion from the graph's point"
-    sign = {m.index: m.detJ_sign for m in g.modes}
-    for e in g.edges:
-        m = e.motion
-        assert m.certified and m.path[0] == m.path[-1] == g.at and m.modes == g.modes
-        # a motion free of singularities keeps the sign of det J
-        assert sign[e.start] == sign[e.end] == m.detJ_sign
-    for e in changed:
-        # the independent route: the DK sextic followed densely along the edge's whole path
-        end, signs, _ = independent_end(PAPER_ROBOT, RHO1, e.motion, per_edge=600)
-        assert signs == {sign[e.start]}
-        ends = [np.array(list(md.tight.pose.values())) for md in g.modes]
-        assert int(np.argmin([np.abs(x - end).max() for x in ends])) + 1 == e.end
-    # components: the classes of the mode-changing edges
-    comps = g.components()
-    assert sorted(i for c in comps for i in c) == [m.index for m in g.modes]
-    for e in changed:
-        assert any(e.start in c and e.end in c for c in comps)
+    check_graph(PAPER_ROBOT, RHO1, g, (2, 3))
+    # the planned approaches bring a pair of modes into each cusp region as its outer modes
+    for k in (2, 3):
+        assert any(e.cusp == k and e.start != e.end for e in g.edges), k
     d = g.to_dict()
-    assert d["at"] == [to_str(v) for v in g.at] and d["components"] == comps
+    assert d["at"] == [to_str(v) for v in g.at] and d["components"] == g.components()
     assert len(d["edges"]) == len(g.edges) and d["certified"] is True
-    assert "joined by certified motions" in g.table()
+    assert len(d["pairs"]) == len(g.pairs())
+    assert "joined by certified motions" in g.table() and "pairs of modes" in g.table()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper", "paper28", "fourteen"])
+def test_mode_graphs_of_the_three_slices(slice_cusps, name):
+    """Every pair of modes at the graph's point is proven joined or proven apart."""
+    g, rho1 = SLICES[name]
+    graph = motion_module.mode_graph(g, rho1, points=slice_cusps[name])
+    pairs = check_graph(g, rho1, graph, range(1, len(slice_cusps[name]) + 1))
+    assert all(p.joined or p.apart for p in pairs), [p for p in pairs if not (p.joined or p.apart)]
 
 
 def test_modes_command(capsys):
-    import json
-
     from cuspcore.cli import main
     argv = ["modes", "--robot", "paper", "--rho1", RHO1, "--at", "18.4064,18.1414", "--cusp", "3"]
     assert main([*argv, "--format", "json"]) == 0
     d = json.loads(capsys.readouterr().out)
     assert d["at"] == ["18.4064", "18.1414"] and {e["cusp"] for e in d["edges"]} <= {3}
     assert len(d["edges"]) + len(d["failures"]) == len(d["modes"])
+    assert any(e["mode_changed"] for e in d["edges"])
     with pytest.raises(SystemExit) as exit_:
         main(["modes", "--robot", "paper", "--rho1", RHO1, "--at", "18.4"])
     assert exit_.value.code == 2
