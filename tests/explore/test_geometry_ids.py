@@ -27,6 +27,10 @@ SEED_IDS = [("4097c28457dd523d", "676709de65194421"), ("72b5dbf00fa5cb53", "1767
 # the hunt's seeds: the two 14-cusp designs, then the two 12-cusp designs of SEED_IDS again
 HUNT_SEED_IDS = [("76aff3f2f238da9d", "f6aa9f542066ec86"), ("4f461eff342d7447", "d3d2a12100a05449"),
                  *SEED_IDS]
+# the second stage's seeds, the scale fixed (A2x = 10): the first stage's best, the two 14s
+SCALED_SEED_IDS = [("cb83bc0f2b5baa7b", "901ae2e78b49e342"),
+                   ("0a1373656f330008", "1244ada1a2f17c74"),
+                   ("ccd3c077bdbf3345", "964781c8393f70dc")]
 
 
 MAP_IDS = {"map_paper.toml": ["91b15b62f3a62508", "105f4879fa8004ee", "598648af9f032d19"],
@@ -37,7 +41,8 @@ def test_every_study_file_is_pinned():
     tables = {p.name: set(load_spec(p).tables) for p in STUDIES.glob("*.toml")}
     assert {n for n, t in tables.items() if not t} == set(FIRST_IDS)
     assert {n for n, t in tables.items() if "search" in t} == {"search_many_cusps.toml",
-                                                                "hunt16.toml"}
+                                                                "hunt16.toml",
+                                                                "hunt16_scaled.toml"}
     assert {n for n, t in tables.items() if "map" in t} == set(MAP_IDS)
 
 
@@ -59,7 +64,8 @@ def test_first_design_ids_of_the_study_files(name):
 
 
 @pytest.mark.parametrize("name, ids", [("search_many_cusps.toml", SEED_IDS),
-                                       ("hunt16.toml", HUNT_SEED_IDS)])
+                                       ("hunt16.toml", HUNT_SEED_IDS),
+                                       ("hunt16_scaled.toml", SCALED_SEED_IDS)])
 def test_seed_ids_of_the_search_files(name, ids):
     search = load_search(STUDIES / name)
     assert [(geometry_id(s, 1), geometry_id(s, -1)) for s in search.seeds] == ids

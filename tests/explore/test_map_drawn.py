@@ -292,6 +292,43 @@ def test_a_damaged_regions_file_is_said_and_written_again(drawn, tmp_path):
         explore.load_regions(report.path))
 
 
+def test_damaged_traces_are_said_and_computed_again(drawn, tmp_path):
+    """Hostile files in traces/: a truncated curve, a curve with an edited value (its digest
+    no longer matches) and garbage under a line file's name are each said in one line, left
+    out and computed again; the regions and vertices come out as before."""
+    import shutil
+    spec, report = drawn
+    copy = tmp_path / "r"
+    shutil.copytree(report.path, copy / report.path.name, ignore=shutil.ignore_patterns("_lock"))
+    traces = copy / report.path.name / "traces"
+    curve_a, curve_b = sorted(traces.glob("curve-*.parquet"))[:2]
+    line = sorted(traces.glob("line-*.parquet"))[0]
+    curve_a.write_bytes(curve_a.read_bytes()[:300])
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    table = pq.read_table(curve_b)
+    edited = table.set_column(table.schema.get_field_index("closed"), "closed",
+                              pa.array([not v for v in table.column("closed").to_pylist()]))
+    pq.write_table(edited, curve_b)
+    line.write_bytes(b"not a parquet file")
+    lines = []
+    run(spec, copy, _edge_work=failing, echo=lines.append)
+    said = [x for x in lines if "left out" in x]
+    assert len(said) == 3, lines
+    assert any(curve_a.name in x for x in said) and any(curve_b.name in x for x in said)
+    assert any(line.name in x for x in said)
+    # computed again (in the sandbox's children) and written whole: the files read sealed
+    from explore.map.curves import CURVE_SCHEMA, LINE_SCHEMA
+    from explore.dataset.sealed import read_sealed
+    for f, schema in ((curve_a, CURVE_SCHEMA), (curve_b, CURVE_SCHEMA), (line, LINE_SCHEMA)):
+        assert read_sealed(f, schema)
+    assert explore.load_regions(copy / report.path.name).drop(columns="elapsed_s",
+                                                             errors="ignore").equals(
+        explore.load_regions(report.path).drop(columns="elapsed_s", errors="ignore"))
+    assert explore.load_boundaries(copy / report.path.name).equals(
+        explore.load_boundaries(report.path))
+
+
 def test_a_query_without_a_map_says_so(tmp_path, drawn):
     spec, _ = drawn
     with pytest.raises(MapNotDrawn, match="no map drawn"):
