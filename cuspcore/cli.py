@@ -310,6 +310,10 @@ def _cmd_motion(ns) -> int:
     g = geometry_from_args(ns)
     points = cusps(g, ns.rho1, workers=ns.workers or 1, timeout=ns.timeout)
     if ns.all:
+        if not points:
+            # as with --cusp K and `cuspcore modes`: nothing to move around is bad input
+            raise GeometryError(f"rho1: the slice rho1={ns.rho1} has no cusps (a motion goes "
+                                "around one of the slice's cusps)")
         found = motions(g, ns.rho1, points=points, timeout=ns.timeout)
         if ns.format == "json":
             print(json.dumps([m.to_dict() for m in found]))

@@ -281,7 +281,7 @@ def _map_query(a) -> int:
         print(f"explore map: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(answer, indent=2) if a.format == "json" else format_query(answer))
-    return 0 if answer.get("verified", True) else 1
+    return 0 if answer.get("verified", True) is not False else 1
 
 
 def families_table(rows, start: dict) -> str:

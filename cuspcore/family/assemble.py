@@ -39,9 +39,9 @@ from ..analysis.counting import Analysis, analyze
 from ..arith.exact import check_timeout, simplest_between, to_str
 from ..errors import DegenerateGeometry, MsolveTimeout, TimeLimit
 from ..model import Geometry
-from .events import EventCertificate, certify_fold, certify_swap
+from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import Change, Inconsistent, replay
-from .local import box_points, choose_minor
+from .local import box_points, choose_minor, polish
 from .system import SegmentSystem, similar_designs
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
                        track)
@@ -198,8 +198,9 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
        ``DegenerateGeometry`` naming it);
     2. float tracking of every DV point of t = 0 (``track``), and backward from t = 1 of the
        DV points of t = 1 that no forward track reaches (born along the segment: where they
-       merge is a birth), guessing events, each certified (``certify_swap`` /
-       ``certify_fold``; one that is not is reported ``certified=False``);
+       merge is a birth), and from each fold that only one tracked point reaches, its partner
+       (``_partners``: a pair living inside the segment), guessing events, each certified
+       (``certify_swap`` / ``certify_fold``; one that is not is reported ``certified=False``);
     3. every segment's ladder by arithmetic from the ladder at t = 0 and the events
        (``cuspcore.family.ladders``), checked against the exact analysis at t = 1 (its ladder,
        and the tracked points ending one to one at its DV points).  When that check fails (an
@@ -240,6 +241,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
         tr, born_origin = born
     else:
         born_origin = []
+    tr = _partners(seg, tr, hmax, deadline)
     seconds["tracking"] = tr.seconds
     clock = time.perf_counter()
     events = _certified_events(seg, tr, certify)
@@ -310,6 +312,80 @@ def _born(seg: SegmentSystem, tr: Tracking, a1: Analysis, g1: Geometry, hmax: fl
         for f in points[:shift]:
             cands += _crossings(f, b)
     return Tracking(points, cands, tr.steps + back.steps, tr.seconds + back.seconds), origin
+
+
+PARTNER_DT = 1e-6      # how far from a fold, in t, its partner's track starts
+PARTNER_ROUNDS = 4     # partners of partners: how many times the search is repeated
+FOLD_WINDOW = 1e-3     # no swap of a fold's two points is looked for this near it (in t)
+
+
+def _partners(seg: SegmentSystem, tr: Tracking, hmax: float, deadline) -> Tracking:
+    """The partners of folds seen from one side: a tracked point stopped at a fold that no
+    other tracked point reaches (a pair of DV points born inside the segment that dies there,
+    or born with a point tracked from one end and dying with one tracked from the other).
+    Near a fold the two branches are z* +- w sqrt|t - t*|: at PARTNER_DT from the fold point
+    z* (float Newton on the fold system), on the tracked point's side, the reflection of the
+    tracked point through z* is polished into the partner, which is tracked away from the fold
+    to its own end; it is kept only when that end is another fold inside the segment (every DV
+    point of t = 0 and t = 1 is tracked already) and it is none of the tracked points.  The
+    fold becomes a candidate of the pair, with swap candidates between the partner and every
+    other point.  Floats, steering: the events found are certified as the others."""
+    tried = set()
+    for _ in range(PARTNER_ROUNDS):
+        singles = [c for c in pair_folds(tr) if c.kind == "fold" and len(c.labels) == 1
+                   and c.labels not in tried]
+        if not singles:
+            break
+        points, cands, steps, secs = list(tr.points), list(tr.candidates), tr.steps, tr.seconds
+        for c in singles:
+            tried.add(c.labels)
+            p = points[c.labels[0]]
+            side = -1.0 if abs(p.ts[-1] - c.t) <= abs(p.ts[0] - c.t) else 1.0
+            u = fold_point(seg, p.k, c.u0)
+            if u is None or not 0 < u[6] < 1:
+                continue
+            ts = u[6] + side * PARTNER_DT
+            if not 0 < ts < 1:
+                continue
+            za = p.state_at(ts)
+            fs = seg.floats(p.k)
+            mine = polish(fs, za, ts)
+            guess = polish(fs, 2 * u[:6] - (za if mine is None else mine[0]), ts)
+            if guess is None or mine is None:
+                continue
+            zb, za = guess[0], mine[0]
+            near = float(np.max(np.abs(za - u[:6])))
+            scale = 1 + float(np.max(np.abs(zb[:4])))
+            if float(np.max(np.abs(zb - za))) < 0.1 * near or any(
+                    q.ts[0] <= ts <= q.ts[-1]
+                    and float(np.max(np.abs(q.state_at(ts) - zb))) < 1e-6 * scale
+                    for q in points if q is not p):
+                continue
+            time_left(deadline)
+            away = track(seg, [(p.k, zb)], ts, 0.0 if side < 0 else 1.0, hmax=hmax,
+                         deadline=deadline)
+            q = away.points[0]
+            if q.stopped not in ("fold", "collapse"):
+                continue        # it reached an end, whose DV points are all tracked: a jump
+            q.label = len(points)
+            if side < 0:
+                q.ts, q.zs, q.dets = q.ts[::-1], q.zs[::-1], q.dets[::-1]
+            points.append(q)
+            cands = [x for x in cands if not (x.kind == "fold" and x.labels == c.labels)]
+            cands.append(EventGuess("fold", (p.label, q.label), float(u[6]), u, (p.k,)))
+            cands += [EventGuess(x.kind, (q.label,), x.t, x.u0, x.minors)
+                      for x in away.candidates if x.kind == "fold"]
+            for other in points[:-1]:
+                cands += _crossings(other, q)
+            steps, secs = steps + away.steps, secs + away.seconds
+        # the two branches of a fold do not cross near it (their rho1 differ by ~ sqrt|t - t*|):
+        # a crossing there is the interpolated states meeting at the fold itself
+        folds = [(set(x.labels), x.t) for x in pair_folds(Tracking(points, cands, steps, secs))
+                 if x.kind == "fold" and len(x.labels) == 2]
+        cands = [x for x in cands if x.kind != "swap" or not any(
+            set(x.labels) == pair and abs(x.t - tf) < FOLD_WINDOW for pair, tf in folds)]
+        tr = Tracking(points, cands, steps, secs)
+    return tr
 
 
 def _crossings(f: TrackedPoint, b: TrackedPoint) -> list[EventGuess]:
@@ -385,21 +461,29 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
         if e["kind"] == "swap":
             changes.append(Change("swap", tuple(e["labels"])))
             continue
-        kinds = {n >= n0 for n in e["labels"]}
-        if kinds == {False}:
-            t = float(e["t_lo"]) - 1e-9
+        # a death when both points end at the fold, a birth when both start there
+        t_mid = float((e["t_lo"] + e["t_hi"]) / 2)
+        ends = {abs(tr.points[n].ts[-1] - t_mid) < 10 * PARTNER_DT for n in e["labels"]}
+        starts = {abs(tr.points[n].ts[0] - t_mid) < 10 * PARTNER_DT for n in e["labels"]}
+        # the pair's order is read FOLD_WINDOW / 2 away from the fold (no swap of the two is
+        # looked for nearer), where the interpolated states are apart
+        pair = [tr.points[n] for n in e["labels"]]
+        if ends == {True} and starts != {True}:
+            t = max(float(e["t_lo"]) - FOLD_WINDOW / 2, *(q.ts[0] for q in pair))
             lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
             changes.append(Change("death", (lo, hi)))
-        elif kinds == {True}:
-            t = float(e["t_hi"]) + 1e-9
+        elif starts == {True} and ends != {True}:
+            t = min(float(e["t_hi"]) + FOLD_WINDOW / 2, *(q.ts[-1] for q in pair))
             lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
+            # the points below the pair where it is born (at the fold's certified rho1)
+            t = float(e["t_hi"]) + 1e-9
             alive = [p.label for p in tr.points if p.label not in (lo, hi)
                      and p.ts[0] <= t <= p.ts[-1]]
-            below = [n for n in alive if rho(n, t) < rho(lo, t)]
+            below = [n for n in alive if rho(n, t) < e["rho1"][0]]
             changes.append(Change("birth", (lo, hi),
                                   after=max(below, key=lambda n: rho(n, t)) if below else None))
         else:
-            notes.append("a fold merges a point tracked from t = 0 with one tracked from t = 1: "
+            notes.append("a fold whose two points neither both end nor both start there: "
                          "segments by exact analyses")
             return None
     try:
@@ -442,7 +526,8 @@ def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
         if lo == 0 or hi == 1:
             s = Fraction(0) if lo == 0 else Fraction(1)
         else:   # overlapping brackets (uncertified events): the common end is analysed
-            s = _short(lo, hi) if lo < hi else lo
+            # (the shortest rational of the overlap: an end of a certificate has ~70 bits)
+            s = _short(lo, hi) if lo < hi else _short(hi, lo) if hi < lo else lo
         a = analysis(s)
         segments.append(Segment(lo, hi, s, a.max_cusps, _counts(a), len(a.dv_points),
                                 counts_by=f"exact analysis at t={to_str(s)}"))

@@ -39,7 +39,7 @@ from ..arith.exact import Bounds, to_str
 from ..arith.krawczyk import inside, krawczyk
 from .system import ExactLocal, SegmentSystem
 
-__all__ = ["EventCertificate", "certify_swap", "certify_fold", "on_curve"]
+__all__ = ["EventCertificate", "certify_swap", "certify_fold", "fold_point", "on_curve"]
 
 
 # -- exact enclosures ------------------------------------------------------------------------
@@ -275,6 +275,25 @@ def certify_swap(seg: SegmentSystem, ki: int, kj: int, u0) -> EventCertificate |
     same rho1; the system's Jacobian is invertible on the box (the solution is isolated: a
     transversal event of the square system)."""
     return _certify(_SwapSystem(seg, ki, kj), u0)
+
+
+def fold_point(seg: SegmentSystem, k: int, u0, steps: int = 12) -> np.ndarray | None:
+    """Newton in floats on the fold system of minor ``k`` from u0 = (X, b, b3x, t): the fold
+    point (7 floats), or None when Newton fails (steering only)."""
+    system = _FoldSystem(seg, k)
+    u = np.array(u0, dtype=float)
+    for _ in range(steps):
+        f, A = system.float_eval(u)
+        try:
+            du = np.linalg.solve(A, f)
+        except np.linalg.LinAlgError:
+            return None
+        u = u - du
+        if not np.all(np.isfinite(u)):
+            return None
+        if np.max(np.abs(du) / (1 + np.abs(u))) < 1e-14:
+            return u
+    return None
 
 
 def certify_fold(seg: SegmentSystem, k: int, u0) -> EventCertificate | None:

@@ -205,9 +205,10 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
 def pair_folds(tr: Tracking) -> list:
     """The candidates, with the fold candidates of two points that stopped together (within
     1e-6 in t, and nearer to each other than to any other point) merged into one, guessed at
-    the midpoint of the two (a pair of DV points merging)."""
-    folds = [c for c in tr.candidates if c.kind == "fold"]
-    out = [c for c in tr.candidates if c.kind != "fold"]
+    the midpoint of the two (a pair of DV points merging); fold candidates that already name
+    their pair are kept as they are."""
+    folds = [c for c in tr.candidates if c.kind == "fold" and len(c.labels) == 1]
+    out = [c for c in tr.candidates if c.kind != "fold" or len(c.labels) != 1]
     used = set()
     for a in folds:
         if a.labels in used:

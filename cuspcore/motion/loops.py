@@ -277,7 +277,7 @@ def _certify_loop(g, v, loop: Loop, p, model, errors: list, **kw) -> Motion | No
 def motions(g: Geometry, rho1, *, points=None, timeout: float | None = None,
             **kw) -> tuple[Motion | Refusal, ...]:
     """``motion`` around every cusp of the slice rho1, in the order of ``cusps``: a Motion, or
-    a ``Refusal`` with the reason (never a silent drop)."""
+    a ``Refusal`` with the reason (never a silent drop); empty for a slice without cusps."""
     v = parse_rho1(rho1)
     if points is None:
         points = slice_cusps(g, v, timeout=timeout)

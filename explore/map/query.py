@@ -49,8 +49,9 @@ def parse_point(text: str, m) -> dict[str, Fraction]:
 
 def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
           timeout: float | None = None) -> dict:
-    """The stored map's answer at ``point`` ({x: V, y: W}): ``max_cusps`` (None on a boundary
-    or in a region without a count), ``region``, ``how`` (what establishes the count),
+    """The stored map's answer at ``point`` ({x: V, y: W}): ``max_cusps`` (None on a boundary,
+    in a region without a count, or in a region that disagrees with its seed lines, whose
+    count is then ``region_max_cusps``), ``region``, ``how`` (what establishes the count),
     ``thin``, ``agrees`` (the region against its seed lines), the nearest boundary vertex and
     its distance (in the plane's units); with ``verify`` also the exact analysis there
     (``exact_max_cusps``, ``verified``).  ``MapNotDrawn`` when there is no stored map."""
@@ -76,9 +77,17 @@ def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
     if hit is None:
         out.update(max_cusps=None, region=None, how="on a boundary of the stored regions"
                    if on_edge else "in no stored region (a face without a sample point)")
+    elif not hit["agrees"]:
+        # a seed family contradicts the region somewhere: a boundary is missing inside it, so
+        # its count is known at its sample point only, not at this point
+        out.update(max_cusps=None, region=hit["region"], region_max_cusps=hit["max_cusps"],
+                   thin=hit["thin"], agrees=False,
+                   how=f"in region {hit['region']}, which disagrees with its seed lines (a "
+                       f"boundary is missing inside it): its count {hit['max_cusps']} holds at "
+                       "its sample point, not across it")
     else:
         out.update(max_cusps=hit["max_cusps"], region=hit["region"], how=hit["certified_by"],
-                   thin=hit["thin"], agrees=hit["agrees"])
+                   thin=hit["thin"], agrees=True)
     if vertices:
         near = min(vertices, key=lambda v: (v["x_float"] - x) ** 2 + (v["y_float"] - y) ** 2)
         out["nearest_vertex"] = {k: near[k] for k in ("curve", "seq", "x", "y", "kind",
@@ -92,7 +101,8 @@ def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
         a = analyze(Geometry(*(values[f] for f in Geometry.FIELDS), sigma=m.sigma),
                     timeout=timeout, workers=1)
         out["exact_max_cusps"] = a.max_cusps
-        out["verified"] = out["max_cusps"] == a.max_cusps
+        # None: the map claims no count here, so there is nothing to verify
+        out["verified"] = None if out["max_cusps"] is None else out["max_cusps"] == a.max_cusps
     return out
 
 
@@ -103,9 +113,7 @@ def format_query(answer: dict) -> str:
         lines.append(f"max_cusps: unknown ({answer['how']})")
     else:
         lines.append(f"max_cusps = {answer['max_cusps']} (region {answer['region']}"
-                     + (", thin" if answer.get("thin") else "")
-                     + ("" if answer.get("agrees", True) else
-                        ", disagrees with a seed line") + ")")
+                     + (", thin" if answer.get("thin") else "") + ")")
         lines.append(f"  known by: {answer['how']}")
     if "nearest_vertex" in answer:
         v = answer["nearest_vertex"]
@@ -114,5 +122,6 @@ def format_query(answer: dict) -> str:
                      f"{answer['distance_to_vertex']:.3g} away")
     if "exact_max_cusps" in answer:
         lines.append(f"exact analysis here: {answer['exact_max_cusps']} -> "
-                     + ("agrees" if answer["verified"] else "DISAGREES"))
+                     + ("the map claims no count here" if answer["verified"] is None else
+                        "agrees" if answer["verified"] else "DISAGREES"))
     return "\n".join(lines)

@@ -208,6 +208,29 @@ def test_a_family_with_a_fold_and_swaps():
 
 
 @pytest.mark.slow
+def test_a_pair_that_lives_inside_the_segment_is_followed_from_its_folds():
+    """A line of the 14-cusp design's plane (d2 = 3.75, d1 from 10.2 to 11.0): a pair of DV
+    points is born at t ~ 0.6346 with a point tracked back from t = 1, and its other point dies
+    at t ~ 0.7415 with a point tracked from t = 0, so neither end's tracking reaches it.  From
+    each fold seen from one side, its partner is tracked to its other fold: both folds
+    certified as pairs, every ladder by arithmetic (no exact analysis but the ends), each equal
+    to an exact analysis inside its segment (computed here), the DV count 18 -> 20 -> 18
+    there."""
+    g0 = Geometry("24.47", "17.26", "21.73", "10.2", "3.75", "8.02", 1)
+    g1 = Geometry("24.47", "17.26", "21.73", "11.0", "3.75", "8.02", 1)
+    fam = family(g0, g1)
+    assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
+    assert set(fam.analyses) == {0, 1} and all(e.certified for e in fam.events)
+    folds = [e for e in fam.events if e.kind == "fold"]
+    assert [len(f.labels) for f in folds] == [2, 2, 2]
+    inner = [f for f in folds if 0.6 < float(f.t_lo) < 0.75]
+    assert len(inner) == 2 and len(set(inner[0].labels) & set(inner[1].labels)) == 1
+    between = [s for s in fam.segments if inner[0].t_hi <= s.t_lo and s.t_hi <= inner[1].t_lo]
+    assert between and all(s.dv_points == 20 for s in between)
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+
+
+@pytest.mark.slow
 def test_a_birth_is_found_from_the_end_and_certified():
     """The same segment backwards: the pair of DV points is born near its end, which the
     tracking from t = 0 cannot see; the two DV points of t = 1 that no forward track reaches

@@ -442,6 +442,9 @@ def test_motion_all_command(capsys, monkeypatch, paper_motions, paper_cusps):
     capsys.readouterr()
     assert main([*argv, "--plot", "m.png"]) == 2
     assert "--plot" in capsys.readouterr().err
+    monkeypatch.setattr(cuspcore.cli, "cusps", lambda *a, **k: ())
+    assert main(argv) == 2                      # a slice without cusps, as with --cusp K
+    assert "has no cusps" in capsys.readouterr().err
 
 
 def test_motions_table_lists_every_cusp(paper_motions, paper_cusps):

@@ -38,6 +38,28 @@ def test_the_fourteen_cusp_record_holds_by_two_independent_routes():
     assert direct_count(g, Fraction(11, 3)) == 14
 
 
+def test_the_sixteen_cusp_design_holds_by_two_independent_routes():
+    """The first 16-cusp slice known, found by the ladder strategy (studies/hunt16_scaled.toml,
+    2026-12-18): 16 cusps on ]16.87583966, 16.87584376[.  At rho1 = 12505/741 inside it,
+    Krawczyk boxes and the direct solve of the 9-equation system both find 16."""
+    from cuspcore.checks.verify import direct_count
+    g = Geometry("10", "32.57", "42.929", "12.175", "31.951", "42.472", sigma=-1)
+    assert prove_cusps(g, "12505/741").count == 16
+    assert direct_count(g, Fraction(12505, 741)) == 16
+
+
+def test_the_eighteen_cusp_record_holds_by_two_independent_routes():
+    """The record (2026-12-18, the same search, 214 evaluations after the first 16): 18 cusps
+    on ]16.92961609, 16.92961888[ (2.8e-6 wide), between two 16 intervals.  At rho1 = 5773/341
+    inside it both routes find 18; at rational rho1 in the 16 intervals on its two sides, both
+    find 16."""
+    from cuspcore.checks.verify import direct_count
+    g = Geometry("10", "31.8687", "43.3534", "11.9577", "32.4115", "42.638", sigma=-1)
+    for rho1, n in (("5773/341", 18), ("18521/1094", 16), ("56528/3339", 16)):
+        assert prove_cusps(g, rho1).count == n, rho1
+        assert direct_count(g, Fraction(rho1)) == n, rho1
+
+
 def test_a_point_that_is_not_a_cusp_is_not_certified():
     points = list(cusps(PAPER_ROBOT, "14.98"))
     p = points[0]

@@ -363,8 +363,8 @@ batch_size = 4
 A2x = "24.47"
 A3x = "17.26"
 A3y = "21.73"
-d1 = { range = [10.2, 11.0] }
-d2 = { range = [3.6, 4.2] }
+d1 = {{ range = [10.2, 11.0] }}
+d2 = {{ range = [3.6, 4.2] }}
 d3 = "8.02"
 [map]
 x = "d1"
@@ -378,9 +378,10 @@ method = "{method}"
 @pytest.mark.slow
 def test_the_plane_of_the_14_cusp_design_drawn_from_its_boundaries(tmp_path):
     """The plane of studies/map_record14.toml at resolution 4: a region of 14 holds the design
-    (10.63, 3.9), the query there says 14 (and a fresh analysis agrees), and every node of a
-    quadtree map of the same plane (its rows, in the same dataset) lies in a region of its own
-    count or on a boundary."""
+    (10.63, 3.9), the query there says 14 (and a fresh analysis agrees), and at every node of a
+    quadtree map of the same plane (its rows, in the same dataset: exact analyses) the query
+    gives the node's count or no count (a boundary, or a region that disagrees with its seed
+    lines: docs/design.md section 18), never another count."""
     spec = tmp_path / "drawn.toml"
     spec.write_text(REAL.format(method="boundaries"))
     report = run_map(spec, results=tmp_path / "results", progress=False,
