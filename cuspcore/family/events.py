@@ -36,10 +36,12 @@ import numpy as np
 from ..arith.balls import PRECISION, arb_precision, ball, fmpq as _q
 from ..arith.enclosure import box_point, det3, minors
 from ..arith.exact import Bounds, to_str
+from ..arith.floats import newton
 from ..arith.krawczyk import inside, krawczyk
 from .system import ExactLocal, SegmentSystem
 
-__all__ = ["EventCertificate", "certify_swap", "certify_fold", "fold_point", "on_curve"]
+__all__ = ["EventCertificate", "certify_swap", "certify_fold", "fold_point", "fold_float_eval",
+           "on_curve"]
 
 
 # -- exact enclosures ------------------------------------------------------------------------
@@ -139,6 +141,20 @@ class _SwapSystem:
         return ok and any(abs(centre[a] - centre[a + 4]) > 2 * rho for a in range(4))
 
 
+def fold_float_eval(fl, u):
+    """The fold system in floats at u (the local system ``fl``, then det F_X): values and
+    Jacobian, the last row by central differences of the float Jacobian (steering only)."""
+    v, J = fl(u)
+    row = np.empty(len(u))
+    for a in range(len(u)):
+        h = 1e-7 * (1 + abs(u[a]))
+        up, dn = np.array(u, float), np.array(u, float)
+        up[a] += h
+        dn[a] -= h
+        row[a] = (np.linalg.det(fl(up)[1][:4, :4]) - np.linalg.det(fl(dn)[1][:4, :4])) / (2 * h)
+    return np.concatenate([v, [np.linalg.det(J[:4, :4])]]), np.vstack([J, row])
+
+
 class _FoldSystem:
     """u = (X, b, b3x, t): G_k (6) and det F_X."""
     kind = "fold"
@@ -149,19 +165,7 @@ class _FoldSystem:
         self.fl = seg.floats(k)
 
     def float_eval(self, u):
-        v, Jm = self.fl(u)
-        A = Jm[:4, :4]
-        det = np.linalg.det(A)
-        # d det / du_l by central differences of the float Jacobian (steering only)
-        row = np.empty(7)
-        for l in range(7):
-            h = 1e-7 * (1 + abs(u[l]))
-            up, dn = np.array(u, float), np.array(u, float)
-            up[l] += h
-            dn[l] -= h
-            row[l] = (np.linalg.det(self.fl(up)[1][:4, :4])
-                      - np.linalg.det(self.fl(dn)[1][:4, :4])) / (2 * h)
-        return np.concatenate([v, [det]]), np.vstack([Jm, row])
+        return fold_float_eval(self.fl, u)
 
     def exact_f(self, centre):
         E = self.seg.exact(self.minors[0])
@@ -277,23 +281,11 @@ def certify_swap(seg: SegmentSystem, ki: int, kj: int, u0) -> EventCertificate |
     return _certify(_SwapSystem(seg, ki, kj), u0)
 
 
-def fold_point(seg: SegmentSystem, k: int, u0, steps: int = 12) -> np.ndarray | None:
+def fold_point(seg: SegmentSystem, k: int, u0) -> np.ndarray | None:
     """Newton in floats on the fold system of minor ``k`` from u0 = (X, b, b3x, t): the fold
     point (7 floats), or None when Newton fails (steering only)."""
-    system = _FoldSystem(seg, k)
-    u = np.array(u0, dtype=float)
-    for _ in range(steps):
-        f, A = system.float_eval(u)
-        try:
-            du = np.linalg.solve(A, f)
-        except np.linalg.LinAlgError:
-            return None
-        u = u - du
-        if not np.all(np.isfinite(u)):
-            return None
-        if np.max(np.abs(du) / (1 + np.abs(u))) < 1e-14:
-            return u
-    return None
+    out = newton(_FoldSystem(seg, k).float_eval, u0, iters=12, tol=1e-14)
+    return None if out is None else out[0]
 
 
 def certify_fold(seg: SegmentSystem, k: int, u0) -> EventCertificate | None:

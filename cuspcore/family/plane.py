@@ -26,7 +26,7 @@ import numpy as np
 from ..arith.balls import fmpq as _q
 from ..arith.floats import FloatPolynomials
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
-from .events import EventCertificate, certify_fold, certify_swap
+from .events import EventCertificate, certify_fold, certify_swap, fold_float_eval
 from .system import PARAMS, SegmentSystem, design_vector, gradient
 
 __all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Curve", "trace_curve",
@@ -138,16 +138,7 @@ class _Fold:
         self.fl = plane.floats(k)
 
     def __call__(self, w):
-        v, J = self.fl(w)
-        row = np.empty(8)
-        for a in range(8):
-            h = 1e-7 * (1 + abs(w[a]))
-            up, dn = np.array(w, float), np.array(w, float)
-            up[a] += h
-            dn[a] -= h
-            row[a] = (np.linalg.det(self.fl(up)[1][:4, :4])
-                      - np.linalg.det(self.fl(dn)[1][:4, :4])) / (2 * h)
-        return np.concatenate([v, [np.linalg.det(J[:4, :4])]]), np.vstack([J, row])
+        return fold_float_eval(self.fl, w)
 
     @staticmethod
     def points(w):
