@@ -329,6 +329,20 @@ def test_damaged_traces_are_said_and_computed_again(drawn, tmp_path):
         explore.load_boundaries(report.path))
 
 
+def test_a_drawn_map_on_a_dask_cluster_is_the_same_map(drawn, tmp_path):
+    """A local dask cluster (a scheduler and 2 worker processes) runs the seed families, the
+    traces and the certificates: the same vertices and regions as the default backend."""
+    distributed = pytest.importorskip("dask.distributed")
+    spec, report = drawn
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        again = run(spec, tmp_path / "dask", scheduler=cluster.scheduler_address, workers=2)
+    assert again.drawn.regions == report.drawn.regions
+    assert explore.load_boundaries(again.path).equals(explore.load_boundaries(report.path))
+    cols = lambda p: explore.load_regions(p).drop(columns=["row_digest"])  # noqa: E731
+    assert cols(again.path).equals(cols(report.path))
+
+
 def test_a_query_without_a_map_says_so(tmp_path, drawn):
     spec, _ = drawn
     with pytest.raises(MapNotDrawn, match="no map drawn"):
