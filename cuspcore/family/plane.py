@@ -186,6 +186,10 @@ class Curve:
 
 def _tangent(A, previous=None):
     """The unit null vector of the n-1 x n Jacobian A (oriented like ``previous``)."""
+    # rows scaled to unit length first: the null vector does not change, but a fold's det row
+    # is ~1e29 against ~1 for the others, and the SVD of the raw matrix returns noise there
+    A = np.asarray(A, float)
+    A = A / np.maximum(np.linalg.norm(A, axis=1), 1e-300)[:, None]
     _, _, vt = np.linalg.svd(A)
     v = vt[-1]
     if previous is not None and v @ previous < 0:
@@ -236,7 +240,8 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
     closed, end)."""
     scale = 1 + np.abs(np.asarray(w0, float))
     scale[-2:] = 1.0
-    w, tau = np.array(w0, float), np.asarray(tau0, float)
+    tau0 = np.asarray(tau0, float)
+    w, tau = np.array(w0, float), tau0
     start = w[-2:].copy()
     h, out, path, travelled = h0, [], [tuple(float(v) for v in w[-2:])], 0.0
     for _ in range(max_steps):
@@ -275,7 +280,10 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
         path.append((float(t1), float(u1)))
         if not (0 <= t1 <= 1 and 0 <= u1 <= 1):
             return out, path, False, "frame"
-        if travelled > 4 * h0 and math.hypot(t1 - start[0], u1 - start[1]) < 1.5 * h0:
+        # back near the start heading the way it left: closed (a hairpin passing the start on
+        # a parallel arm, heading the other way, is not)
+        if travelled > 4 * h0 and math.hypot(t1 - start[0], u1 - start[1]) < 1.5 * h0 \
+                and float(np.dot(tau[-2:], tau0[-2:])) > 0:
             return out, path, True, "closed"
         h = min(2 * h, h0)
     return out, path, False, "steps"
