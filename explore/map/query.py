@@ -65,14 +65,11 @@ def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
                           "`explore map` first)")
     x, y = float(point[m.x]), float(point[m.y])
     p = Point(x, y)
-    hit, on_edge = None, False
-    for r in regions:
-        g = shapely.from_wkt(r["polygon"])
-        if g.covers(p):
-            if g.boundary.distance(p) <= 1e-12 * (1 + abs(x) + abs(y)):
-                on_edge = True
-            elif hit is None:
-                hit = r
+    # the regions tile the frame: a point inside one is covered by it alone, a point on a curve
+    # between two by both (on the frame's own edge, by one: it has that region's count)
+    covering = [r for r in regions if shapely.from_wkt(r["polygon"]).covers(p)]
+    hit = covering[0] if len(covering) == 1 else None
+    on_edge = len(covering) > 1
     out = {m.x: exact_str(point[m.x]), m.y: exact_str(point[m.y])}
     if hit is None:
         out.update(max_cusps=None, region=None, how="on a boundary of the stored regions"
