@@ -273,7 +273,7 @@ def _map_query(a) -> int:
     try:
         point = parse_point(a.query, m)
     except ValueError as exc:
-        raise SystemExit(f"explore map: {exc}") from None
+        raise BadInput(str(exc)) from None          # bad input: one line, exit 2
     try:
         answer = query(Path(a.results) / m.study.name, m, point, verify=a.verify,
                        timeout=m.study.timeout)

@@ -343,6 +343,19 @@ def test_a_drawn_map_on_a_dask_cluster_is_the_same_map(drawn, tmp_path):
     assert cols(again.path).equals(cols(report.path))
 
 
+def test_a_malformed_query_is_bad_input(drawn, capsys):
+    """`explore map FILE --query ...` with a malformed point: one line naming the field, exit 2
+    (the exit status of bad input)."""
+    import explore.cli
+    spec, report = drawn
+    for text, why in (("A2x=abc,A3y=5", "A2x: not a number"), ("A2x=6", "A3y is missing"),
+                      ("A2x=99,A3y=5", "outside the map's range")):
+        argv = ["map", str(spec), "--results", str(report.path.parent), "--query", text]
+        assert explore.cli.main(argv) == 2
+        err = capsys.readouterr().err
+        assert why in err and err.count("\n") == 1, err
+
+
 def test_a_query_without_a_map_says_so(tmp_path, drawn):
     spec, _ = drawn
     with pytest.raises(MapNotDrawn, match="no map drawn"):
