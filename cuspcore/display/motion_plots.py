@@ -74,26 +74,39 @@ def plot_motion_slice(motion, ax=None, points=None, *, zoom_ax=None, grid: int =
                  "pieces)", fontsize=9)
     if zoom_ax is None:
         zoom_ax = ax.inset_axes([0.62, 0.62, 0.36, 0.36])
-    # the zoom: the curve traced again, refined near the cusp (it is tiny at the slice's scale)
+    # the zoom, in the loop's own frame: along the cusp's tangent (cusp -> start vertex) and
+    # across it, stretched; the cusp region is a sector often 1e-3 rad wide, invisible at equal
+    # scales, so the loop would look like a segment
     pts = [motion.cusp] if motion.cusp is not None else []
     curve = singular_curve(motion.geometry, motion.rho1, pts, grid=grid, refine=256)
-    c = xy[:-1].mean(axis=0)
-    w = 1.6 * float(np.abs(xy - c).max())
-    for i, line in enumerate(curve.joint):
-        keep = (np.abs(line - c) < 2 * w).all(axis=1)
+    c = (np.array([motion.cusp.rho2, motion.cusp.rho3]) if motion.cusp is not None
+         else xy[:-1].mean(axis=0))
+    eu = xy[0] - c
+    eu = eu / np.linalg.norm(eu)
+    en = np.array([-eu[1], eu[0]])
+    local = lambda q: np.stack([(q - c) @ eu, (q - c) @ en], axis=-1)  # noqa: E731
+    lxy = local(xy)
+    wu = 1.3 * float(np.abs(lxy[:, 0]).max())
+    wn = 1.6 * max(float(np.abs(lxy[:, 1]).max()), 1e-300)
+    for line in curve.joint:
+        ll = local(line)
+        keep = (np.abs(ll[:, 0]) < 2 * wu) & (np.abs(ll[:, 1]) < 2 * wn)
         if keep.any():
-            seg = np.where(keep[:, None], line, np.nan)
-            zoom_ax.plot(seg[:, 0], seg[:, 1], color="#1f4e99", lw=1.0, gid="singular-curve-zoom")
-    zoom_ax.plot(xy[:, 0], xy[:, 1], "-o", color=PATH_COLOR, ms=3, lw=1.4, gid="motion-path-zoom")
-    zoom_ax.plot(xy[:1, 0], xy[:1, 1], "o", color=START_COLOR, ms=7, gid="motion-start-zoom")
+            seg = np.where(keep[:, None], ll, np.nan)
+            zoom_ax.plot(seg[:, 0], seg[:, 1] / wn, color="#1f4e99", lw=1.0,
+                         gid="singular-curve-zoom")
+    zoom_ax.plot(lxy[:, 0], lxy[:, 1] / wn, "-o", color=PATH_COLOR, ms=3, lw=1.4,
+                 gid="motion-path-zoom")
+    zoom_ax.plot(lxy[:1, 0], lxy[:1, 1] / wn, "o", color=START_COLOR, ms=7,
+                 gid="motion-start-zoom")
     if motion.cusp is not None:
-        zoom_ax.plot([motion.cusp.rho2], [motion.cusp.rho3], "o", mfc="none", mec="#c0392b",
-                     ms=8, mew=1.5, gid="cusps-zoom")
-    zoom_ax.set_xlim(c[0] - w, c[0] + w)
-    zoom_ax.set_ylim(c[1] - w, c[1] + w)
-    zoom_ax.set_aspect("equal", adjustable="box")
+        zoom_ax.plot([0], [0], "o", mfc="none", mec="#c0392b", ms=8, mew=1.5, gid="cusps-zoom")
+    zoom_ax.set_xlim(-wu, wu)
+    zoom_ax.set_ylim(-1, 1)
     zoom_ax.tick_params(labelsize=7)
-    zoom_ax.set_title(f"the loop (radius {motion.radius:.2g}); start vertex in the cusp region",
+    zoom_ax.set_xlabel("along the cusp's tangent (rho from the cusp)", fontsize=8)
+    zoom_ax.set_ylabel(f"across it (units of {wn:.2g}: stretched x{wu / wn:.2g})", fontsize=8)
+    zoom_ax.set_title(f"the loop (depth {motion.radius:.2g}); start vertex in the cusp region",
                       fontsize=8)
     zoom_ax.grid(True, lw=0.4, color="0.9")
     return ax

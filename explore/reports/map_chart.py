@@ -180,6 +180,7 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
     what can be missed: a region that crosses no seed line."""
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
     from matplotlib.patches import Patch
     from matplotlib.patches import Polygon as PolygonPatch
 
@@ -196,6 +197,9 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
                 axes.add_patch(PolygonPatch(
                     list(part.exterior.coords), closed=True, gid=f"region-{r['region']}",
                     facecolor=_colour(r["max_cusps"]) if known else "white",
+                    # a region that disagrees with a seed line: its count is not claimed
+                    # across it (explore map --query gives none), so its colour is pale
+                    alpha=1.0 if known and r["agrees"] else 0.35,
                     edgecolor="none", hatch=None if known and r["agrees"] else "////"))
                 for hole in part.interiors:
                     axes.add_patch(PolygonPatch(list(hole.coords), closed=True,
@@ -214,7 +218,7 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
                 axes.plot(bad["x_float"], bad["y_float"], linestyle="none", marker="x",
                           ms=2 * ms, color="black", gid="uncertified-vertices")
 
-    draw(ax)
+    draw(ax, ms=2.5)
     counts = sorted({int(c) for c in regions["max_cusps"].dropna()}) if len(regions) else []
     handles = [Patch(facecolor=_colour(c), edgecolor="0.5", label=f"{c} cusps") for c in counts]
     handles += [Line2D([], [], color="black", lw=0.8, label="swap curve"),
@@ -235,20 +239,25 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
         unit = shapely.affinity.scale(g, 1 / (x1 - x0), 1 / (y1 - y0), origin=(0, 0))
         w = min(max(12 * unit.area / unit.length, 0.03), 1.0) * (x1 - x0)
         h = w * (y1 - y0) / (x1 - x0)
-        inset = ax.inset_axes([0.62, 0.62, 0.36, 0.36])
+        # beside the map, under the legend: the zoom must not hide part of the plane
+        inset = ax.inset_axes([1.08, 0.0, 0.42, 0.42])
         inset.set_gid("zoom")
         draw(inset, lw=0.6, ms=3)
         _known_designs(inset, spec, ms=8)
         inset.set_xlim(cx - w / 2, cx + w / 2)
         inset.set_ylim(cy - h / 2, cy + h / 2)
-        inset.tick_params(labelsize=5)
+        inset.tick_params(labelsize=6.5)
+        for axis in (inset.xaxis, inset.yaxis):
+            axis.set_major_locator(MaxNLocator(3))
         inset.set_title(f"zoom: the {int(regions.iloc[thin]['max_cusps'])} region "
-                        f"(x{(x1 - x0) / w:.0f})", fontsize=6)
+                        f"(x{(x1 - x0) / w:.0f})", fontsize=7.5)
         ax.indicate_inset_zoom(inset, edgecolor="0.3")
     caption = (f"Regions bounded by curves traced from the events of {spec.resolution + 1} + "
                f"{spec.resolution + 1} seed lines 1/{spec.resolution} of each range apart, "
                f"vertices certified every 1/{spec.finest}; a region that crosses no seed line "
-               "can be missed. Each region's count is an exact analysis at a point inside it.")
+               "can be missed. Each region's count is an exact analysis at a point inside it; "
+               "a hatched region disagrees with a seed line (a boundary is missing in it): "
+               "its count is not claimed across it.")
     _frame(ax, spec, handles, caption)
     return fig
 
