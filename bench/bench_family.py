@@ -9,9 +9,12 @@ an exact analysis inside every segment (``--exact-segments``, the way before), o
 For each: wall seconds of both ways and their ratio, the events found and certified, the
 seconds by part, and whether the two ways give the same events and ladders.  Optionally
 (``--bisection``) one event located to 1e-12 by bisection with exact analyses, against its
-certificate.  Single-threaded analyses; the load average is printed at the start and the end.
+certificate.  With ``--tubes``, a third way in the same run: the arithmetic plus certified
+tubes (``family(..., tubes=True)``): its seconds, the ratio against the arithmetic alone, the
+segments whose order it proves, its pieces and gaps.  Single-threaded analyses; the load
+average is printed at the start and the end.
 
-    .venv/bin/python bench/bench_family.py [--only reference|line] [--bisection]
+    .venv/bin/python bench/bench_family.py [--only reference|line] [--bisection] [--tubes]
 """
 from __future__ import annotations
 
@@ -34,13 +37,13 @@ LINE = (Geometry("24.47", "17.26", "21.73", "10.2", "3.9", "8.02", 1),
 CASES = {"reference": (TWELVE, FOURTEEN), "line": LINE}
 
 
-def timed(g0, g1, exact: bool):
+def timed(g0, g1, exact: bool, tubes: bool = False):
     t0, c0 = time.perf_counter(), time.process_time()
-    fam = family(g0, g1, exact_segments=exact)
+    fam = family(g0, g1, exact_segments=exact, tubes=tubes)
     return fam, time.perf_counter() - t0, time.process_time() - c0
 
 
-def compare(name: str, g0, g1) -> float:
+def compare(name: str, g0, g1, tubes: bool = False) -> float:
     fast, wall_a, cpu_a = timed(g0, g1, False)
     slow, wall_e, cpu_e = timed(g0, g1, True)
     same_events = [(e.kind, e.t_lo, e.t_hi) for e in fast.events] == \
@@ -56,6 +59,14 @@ def compare(name: str, g0, g1) -> float:
           "analyses: " + ", ".join(f"{k} {v:.1f} s" for k, v in slow.seconds.items()))
     print(f"  ratio arithmetic / exact: {wall_a / wall_e:.3f} (wall), {cpu_a / cpu_e:.3f} (CPU); "
           f"same events: {same_events}, same ladders: {same_ladders}")
+    if tubes:
+        proven, wall_t, cpu_t = timed(g0, g1, False, tubes=True)
+        certified = sum(s.order_certified for s in proven.segments)
+        print(f"  tubes       {wall_t:6.1f} s wall, {cpu_t:6.1f} s CPU: "
+              + ", ".join(f"{k} {v:.1f} s" for k, v in proven.seconds.items()))
+        print(f"  order certified on {certified} of {len(proven.segments)} segments; "
+              f"{[n for n in proven.notes if n.startswith('tubes:')]}; ratio tubes / "
+              f"arithmetic {wall_t / wall_a:.2f}, tubes / exact {wall_t / wall_e:.2f} (wall)")
     return wall_a / wall_e
 
 
@@ -81,11 +92,12 @@ def main():
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--only", choices=sorted(CASES))
     ap.add_argument("--bisection", action="store_true")
+    ap.add_argument("--tubes", action="store_true", help="also time the families with tubes")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} at the start, {os.cpu_count()} cores")
     for name, (g0, g1) in CASES.items():
         if args.only in (None, name):
-            compare(name, g0, g1)
+            compare(name, g0, g1, args.tubes)
     if args.bisection:
         bisection()
     print(f"load average {os.getloadavg()[0]:.2f} at the end")

@@ -295,7 +295,7 @@ def _cmd_family(ns) -> int:
     from .family import family, family_table
     g0, g1 = (design_arg(ns.from_, ns.mirror), design_arg(ns.to_, ns.mirror))
     fam = family(g0, g1, workers=ns.workers or 1, timeout=ns.timeout,
-                 exact_segments=ns.exact_segments)
+                 exact_segments=ns.exact_segments, tubes=ns.tubes)
     print(json.dumps(fam.to_dict(), indent=2) if ns.format == "json" else family_table(fam))
     if ns.plot:
         from .display.family_plots import plot_family
@@ -516,6 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--exact-segments", action="store_true",
                    help="an exact analysis inside every segment instead of the ladders by "
                         "arithmetic (slower; the way before the arithmetic, for comparison)")
+    p.add_argument("--tubes", action="store_true",
+                   help="also certify a tube of boxes along every DV point, to prove the order "
+                        "of the DV points on each segment (order_certified; several times slower)")
     p.add_argument("--format", choices=("table", "json"), default="table")
     p.add_argument("--plot", metavar="FILE.png", type=plot_file,
                    help="also save the DV points against t, events numbered")

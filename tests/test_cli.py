@@ -5,6 +5,7 @@ Fast: msolve runs only where a test says so (``verify`` of a degenerate design, 
 the paper robot); the datasets are written here from a made-up analysis."""
 import argparse
 import errno
+import json
 import os
 import subprocess
 import sys
@@ -488,3 +489,23 @@ def test_pytest_markers_name_existing_options():
 def test_family_ends_are_exact_designs(capsys, end, message):
     assert cuspcore.cli.main(["family", "--from", "paper", "--to", end]) == 2
     assert message in one_line(capsys.readouterr().err, "cuspcore: error: ")
+
+
+@pytest.mark.parametrize("flags, tubes", [([], False), (["--tubes"], True)])
+def test_family_tubes_flag_reaches_the_family(monkeypatch, capsys, flags, tubes):
+    """``cuspcore family --tubes`` asks ``family`` for certified tubes (a stand-in family:
+    plumbing only)."""
+    seen = {}
+
+    class Done:
+        def to_dict(self):
+            return {"segments": []}
+
+    def stand_in(g0, g1, **kw):
+        seen.update(kw)
+        return Done()
+
+    monkeypatch.setattr("cuspcore.family.family", stand_in)
+    assert cuspcore.cli.main(["family", "--from", "paper", "--to", "paper", "--format", "json",
+                              *flags]) == 0
+    assert seen["tubes"] is tubes and json.loads(capsys.readouterr().out) == {"segments": []}

@@ -24,13 +24,13 @@ What is proven and what is not (also in ``Family.to_dict()['guarantee']``): ever
 [t_lo, t_hi]); the ends' ladders are exact analyses; a ladder by arithmetic is exact if no
 event was missed, and a missed event that changes the ladder at t = 1 (or the one-to-one end of
 the tracks) sends the family back to exact analyses; that no event lies unseen between two
-samples rests on the float tracking and is not a proof (no segment is ``complete`` or
-``order_certified``).
+samples rests on the float tracking and is not a proof (no segment is ``complete``; one
+is ``order_certified`` only when ``tubes=True`` proves it: ``cuspcore.family.tubes``).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
 import numpy as np
@@ -42,7 +42,9 @@ from ..model import Geometry
 from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
+from ..arith.balls import PRECISION as _PRECISION, arb_precision, ball
 from .system import SegmentSystem, similar_designs
+from .tubes import LagrangeSystem, holds_swap, order_between, refine, tube
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
                        track)
 
@@ -90,9 +92,9 @@ class Segment:
     """A sub-segment ]t_lo, t_hi[ between events: its ladder ``counts`` (``max_cusps``, number
     of DV points), known as ``counts_by`` says ("arithmetic": from the ladder at t = 0 and the
     events; else "exact analysis at t=SAMPLE"); ``order_certified``: every DV point of the
-    segment lies in a certified tube over all of it and their order is proven, and
-    ``complete``: no event is missed (neither is claimed today: no tubes are built and births
-    are not excluded, see ``GUARANTEE``)."""
+    segment lies in a certified tube over all of it and their order is proven (only with
+    ``family(..., tubes=True)``), and ``complete``: no event is missed (not claimed today:
+    births are not excluded, see ``GUARANTEE``)."""
     t_lo: Fraction
     t_hi: Fraction
     sample: Fraction
@@ -121,11 +123,14 @@ GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proo
              "the ladder so computed at t = 1 equals the exact analysis there, with the "
              "tracked DV points ending one to one at its DV points; it is exact if no event "
              "was missed between samples; counts_by=exact analysis at t=T: the ladder is the "
-             "exact analysis of the design p(T); order_certified=false and complete=false "
-             "everywhere: no certified tube proves the order of the DV points between events, "
-             "and a pair of events that cancel (two swaps of one pair, or a pair of DV points "
-             "born from complex solutions and dying again, which neither end sees) between "
-             "two samples is not excluded (docs/design.md section 9)")
+             "exact analysis of the design p(T); order_certified=true (only with tubes=true): "
+             "every DV point alive on the segment lies in a chain of Krawczyk boxes of its "
+             "Lagrange system over all of it, the chains meet the exact DV points of t = 0 and "
+             "t = 1 one to one, and the order of every pair is proven on the segment; "
+             "complete=false everywhere: a pair of DV points born from complex solutions and "
+             "dying again, which neither end sees, is not excluded, and without a certified "
+             "order neither are two swaps of one pair between two samples (docs/design.md "
+             "section 9)")
 
 
 @dataclass
@@ -189,7 +194,7 @@ class _Analyses:
 def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32,
            outside: str = "changes", window: Fraction = Fraction(1, 2 ** 30),
            certify: bool = True, timeout: float | None = None,
-           exact_segments: bool = False) -> Family:
+           exact_segments: bool = False, tubes: bool = False) -> Family:
     """The family p(t) = (1 - t) g0 + t g1, t in [0, 1] (exact, same sigma).
 
     0. a design of the segment whose platform is directly similar to its base (degenerate,
@@ -209,6 +214,10 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     3'. (``exact_segments``, or the fallback) an exact analysis at a short rational inside each
        sub-segment, and, for the events that change max_cusps (``outside`` "changes"; "all":
        every event), just outside their enclosures (within ``window``).
+
+    4. (``tubes``, with ladders by arithmetic) certified tubes of every tracked point
+       (``cuspcore.family.tubes``) and, per segment, ``order_certified`` when the tubes of its
+       DV points cover it and the order of every pair is proven there (``_prove_order``).
 
     ``timeout`` (seconds) bounds the whole family: every msolve call gets the time left, the
     tracking and the proofs stop at the deadline, and ``TimeLimit`` is raised when it passes."""
@@ -250,11 +259,106 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     if not exact_segments:
         out = _by_arithmetic(tr, events, a0, a1, origin, born_origin, g1, notes)
         if out is not None:
+            if tubes:
+                clock = time.perf_counter()
+                out = _prove_order(seg, tr, *out, a0, a1, notes, deadline)
+                seconds["tubes"] = time.perf_counter() - clock
             return Family(g0, g1, *out, tr, analysis.done, seconds, notes)
     clock = time.perf_counter()
     evs, segments = _by_exact_analyses(tr, events, analysis, outside, window)
     seconds["analyses_segments"] = time.perf_counter() - clock
     return Family(g0, g1, evs, segments, tr, analysis.done, seconds, notes)
+
+
+# half-lengths of the shorter pieces where an order is not proven (next to a swap: two rho1
+# nearer than a long piece encloses them), tried in turn
+REFINE_PIECES = tuple(Fraction(1, 2 ** n) for n in (6, 9, 12, 15))
+
+
+def _exact(v: float) -> Fraction:
+    return Fraction(0) if v <= 0 else Fraction(1) if v >= 1 else Fraction(v)
+
+
+def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0: Analysis,
+                 a1: Analysis, notes: list, deadline):
+    """``segments`` with ``order_certified`` set where it is proven: the tubes of the tracked
+    points alive on the segment cover it, they are as many as its DV points, the tubes at
+    t = 0 and t = 1 meet the exact DV points there one to one, and every pair's order is
+    proven on the segment (next to a swap of the pair, identified as the tubes' own points
+    by ``holds_swap``, from the sign of d(rho_i^2 - rho_j^2)/dt)."""
+    systems, tubes = {}, {}
+    for p in tr.points:
+        if p.k not in systems:
+            systems[p.k] = LagrangeSystem(seg, p.k)
+        lo, hi = _exact(p.ts[0]), _exact(p.ts[-1])
+        anchor = lo if lo == 0 else hi if hi == 1 else Fraction(round((lo + hi) * 2 ** 19),
+                                                                2 ** 20)
+        tubes[p.label] = tube(systems[p.k], p, lo, hi, anchor, deadline=deadline)
+    if not all(_ends_match(tubes, a, t) for a, t in ((a0, Fraction(0)), (a1, Fraction(1)))):
+        notes.append("the tubes at t = 0 or t = 1 do not meet the exact DV points one to one: "
+                     "no segment's order is certified")
+        return evs, segments
+    swaps = {}           # an end of a segment -> the pair that swaps there, identified
+    for e in evs:
+        if e.kind == "swap" and e.certificate is not None:
+            i, j = e.labels
+            box, t = e.certificate.box, (e.t_lo, e.t_hi)
+            if holds_swap(tubes[i], systems[tubes[i].k], [*box[0:4], *box[8:10]], t) and \
+                    holds_swap(tubes[j], systems[tubes[j].k], [*box[4:8], *box[8:10]], t):
+                swaps[e.t_hi] = swaps[e.t_lo] = frozenset(e.labels)
+    out = []
+    for s in segments:
+        alive = [t for t in tubes.values() if t.covers(s.t_lo, s.t_hi)]
+        proven = len(alive) == s.dv_points and all(
+            _pair_order(a, b, s, swaps, systems, tr) for n, a in enumerate(alive)
+            for b in alive[n + 1:])
+        out.append(replace(s, order_certified=proven))
+    pieces = sum(len(t.pieces) for t in tubes.values())
+    gaps = sum(len(t.gaps) for t in tubes.values())
+    notes.append(f"tubes: {pieces} certified pieces, {gaps} gaps; order certified on "
+                 f"{sum(s.order_certified for s in out)} of {len(out)} segments")
+    return evs, out
+
+
+def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking) -> bool:
+    """The order of two tubes proven on the segment ``s``; where it is not (two rho1 nearer
+    than a long piece encloses them, as next to a swap), with shorter pieces of both tubes
+    around that place (``REFINE_PIECES``), until it is."""
+    pair = {a.label, b.label}
+    zero_left = swaps.get(s.t_lo) == pair
+    zero_right = swaps.get(s.t_hi) == pair
+    for level in range(len(REFINE_PIECES) + 1):
+        failed = []
+        if order_between(a, b, s.t_lo, s.t_hi, zero_left=zero_left, zero_right=zero_right,
+                         failed=failed) is not None:
+            return True
+        if level == len(REFINE_PIECES) or not failed:
+            return False
+        x, y = failed[0]
+        centre, half = Fraction(round((x + y) * 2 ** 23), 2 ** 24), REFINE_PIECES[level]
+        for tb in (a, b):
+            refine(systems[tb.k], tr.points[tb.label], tb, max(centre - half, tb.pieces[0].t_lo),
+                   min(centre + half, tb.pieces[-1].t_hi))
+    return False
+
+
+def _ends_match(tubes: dict, a: Analysis, t: Fraction) -> bool:
+    """Every tube reaching ``t`` meets exactly one exact DV point of ``a`` there (rho1^2 of its
+    box against the point's isolating interval squared), distinct tubes distinct points, and
+    every DV point is met."""
+    hits = []
+    with arb_precision(_PRECISION["events"]):
+        for tb in tubes.values():
+            if not tb.covers(t, t):
+                continue
+            x, y = tb.at(t)[:2]
+            r2 = x * x + y * y
+            met = [n for n, d in enumerate(a.dv_points)
+                   if r2.overlaps(ball(d.lo ** 2, d.hi ** 2))]
+            if len(met) != 1:
+                return False
+            hits.append(met[0])
+    return len(hits) == len(set(hits)) == len(a.dv_points)
 
 
 def _end_matching(tr: Tracking, a1: Analysis, labels=None) -> dict | None:
@@ -574,10 +678,11 @@ def family_table(fam: Family) -> str:
         lines.append(f"{n:3d}  {e.kind:5s}  {float((e.t_lo + e.t_hi) / 2):.15f}  "
                      f"{float(e.t_hi - e.t_lo):.1e}  {str(e.labels):10s} "
                      f"{e.max_cusps_before!s:>6} -> {e.max_cusps_after!s:<6}      {e.certified}")
-    lines += ["", "  segment t                          sample        DV  max  ladder"]
+    lines += ["", "  segment t                          sample        DV  max  order  ladder"]
     for s in fam.segments:
         lines.append(f"  [{float(s.t_lo):.10f}, {float(s.t_hi):.10f}]  {to_str(s.sample):>12}  "
-                     f"{s.dv_points:3d}  {s.max_cusps:3d}  {' '.join(map(str, s.counts))}")
+                     f"{s.dv_points:3d}  {s.max_cusps:3d}  "
+                     f"{'proven' if s.order_certified else '-':6s} {' '.join(map(str, s.counts))}")
     ways = sorted({"by arithmetic" if s.counts_by == "arithmetic" else "by exact analyses"
                    for s in fam.segments})
     lines += ["", f"ladders: {' and '.join(ways)}"] + [f"note: {n}" for n in fam.notes]

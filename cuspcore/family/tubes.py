@@ -1,0 +1,564 @@
+"""Certified tubes of DV points along a segment of designs, and the order they prove.
+
+A DV point of minor k is a critical point of E1 = rho1^2 on the curve {E4 = J = M_k = 0}:
+with Lagrange multipliers l = (l1, l2, l3) it is a solution of the square system
+
+    L_k = (E4, J, M_k, dE1 - l1 dE4 - l2 dJ - l3 dM_k, BX, B)   (9 equations)
+
+in w = (x, y, c, s, b, b3x, l1, l2, l3) at fixed t (d the gradient in the pose).  L_k is used
+instead of the local system G_k of ``cuspcore.family.system`` because its polynomials have a
+tenth of the terms of D_k and bound tightly (G_k's majorants overestimate by ~1e15 and no
+piece wider than 1e-15 certified, docs/design.md section 9).  Where the Jacobian of L_k is
+regular, dE4, dJ and dM_k are independent (the columns of l), so the curve is smooth and w is
+a critical point of rho1 on it, a DV point of p(t) when the rows {dE_i : i != k} are independent
+too (checked over the piece).
+
+**A piece** [t_lo, t_hi] of a tube: with t = t_c + tau, the set
+
+    S(tau) = m + tau v + U,  U = [-r, r]   (m, v, r exact)
+
+holds exactly one solution w(t) of L_k for every t of the piece.  Proof: a parametric Krawczyk
+test, for each tau at once, of H(u; tau) = L_k(m + tau v + u; t_c + tau) on U, with the
+preconditioner Y(tau) = Y0 - tau W (Y0 ~ H_u(0; 0)^-1, W ~ Y0 H_u' Y0, so that I - Y(tau) H_u
+is O(tau^2)): H(0; tau) and H_u(0; tau) are exact polynomials in tau (L_k and its Jacobian
+composed with the line), enclosed over the piece as polynomials in a ball; the variation of
+H_u over U, times r, is bounded row by row by Q_i(K + r) - Q_i(K), Q_i = sum_j r_j |P_ij| (|P|
+the polynomial with absolute coefficients, K >= |m + tau v| componentwise: no derivative
+needed), taken on the system Taylor-shifted to a nearby origin (``Shifted``), where the
+absolute polynomials do not lose the cancellations of the unshifted ones.  If the image K lies
+in the interior of U, every S(tau) holds one solution and the Jacobian is regular on it
+(Krawczyk 1969, Moore 1977), and every solution of S(tau) lies in m + tau v + K.  The piece
+also checks, over every S(tau): sign(b) = sigma and one 3 x 3 minor of the rows {dE_i : i != k}
+non-zero; and it encloses dw/dt = v + u' (|u'|_r <= |Y q|_r / (1 - |G|_r), q = d H / d tau,
+by the same bounds), from which d rho1^2 / dt is enclosed.
+
+**A tube** is a chain of pieces: consecutive pieces share their end t, and the end of one
+(its image at that t) lies in the set of the other, so by uniqueness both hold the same
+solution there: one continuous DV point w(t) over the chain.  A piece that does not certify is
+halved; below ``FLOOR`` the rest of that side is a gap (reported, never bridged).  Near a fold
+a tube cannot reach the fold (the system is singular there).  Shorter pieces inside the range
+(``refine``) hold the same solution when their image at one t lies in the chain's set there:
+two regular solution branches that meet at one t agree on their whole common interval.
+
+**The order** of two tubes over a t-interval (``order_between``): their rho1^2 enclosures
+separate (bisected until they do), or, next to a swap of the two identified as the tubes' own
+points (``holds_swap``), d(rho_i^2 - rho_j^2)/dt excludes 0 (monotone, zero at the swap).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+from functools import cached_property
+
+import flint
+import numpy as np
+
+from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
+from ..arith.floats import FloatPolynomials, newton
+from ..arith.enclosure import det3
+from .system import SEG_VARIABLES, SegmentSystem, gradient
+
+__all__ = ["LagrangeSystem", "Shifted", "TubePiece", "Tube", "certify_piece", "tube", "refine",
+           "order_between", "holds_swap", "TUBE_VARIABLES"]
+
+TUBE_VARIABLES = (*SEG_VARIABLES, "l1", "l2", "l3")
+UNKNOWNS = (0, 1, 2, 3, 4, 5, 7, 8, 9)      # w: every variable but t (index 6)
+PRECISION = 256
+MARGIN = 2                                    # r = MARGIN * |Y H(0; tau)| (plus a floor)
+INFLATIONS = 3                                # widenings of r tried after a failed image
+FLOOR = Fraction(1, 2 ** 16)                  # the shortest piece tried
+H0 = Fraction(1, 8)                           # the first piece's length
+SHIFT_REACH = Fraction(1, 4)                  # a shift serves pieces centred this near (in t)
+_TAU = flint.fmpq_mpoly_ctx.get(("tau",), "lex")
+
+
+def _absolute(p):
+    """p with its coefficients replaced by their absolute values."""
+    return p.context().from_dict(dict(zip(p.monoms(), map(abs, p.coeffs()))))
+
+
+def _absolute_derivatives(polys):
+    """The absolute polynomials of the derivatives of ``polys`` in w and in t: the derivatives
+    of their absolute polynomials (the same coefficients, as the exponents are >= 0), which
+    flint computes without a Python loop over the terms."""
+    absolute = [_absolute(p) for p in polys]
+    return ([[a.derivative(TUBE_VARIABLES[j]) for j in UNKNOWNS] for a in absolute],
+            [a.derivative("t") for a in absolute])
+
+
+class LagrangeSystem:
+    """L_k of the module docstring in Q[x, y, c, s, b, b3x, t, l1, l2, l3]: ``polys`` (9),
+    ``jac`` (9 x 9: derivatives in w), the absolute polynomials of those and of d/dt,
+    the 4 minors of the rows {dE_i : i != k}, and a float evaluator (steering)."""
+
+    def __init__(self, seg: SegmentSystem, k: int):
+        self.k, self.sigma = k, seg.sigma
+        ctx = flint.fmpq_mpoly_ctx.get(TUBE_VARIABLES, "degrevlex")
+
+        def lift(p):
+            return ctx.from_dict({(*m, 0, 0, 0): c for m, c in p.to_dict().items()})
+        l1, l2, l3 = ctx.gens()[7:]
+        g = lambda p: [lift(q) for q in gradient(p)]  # noqa: E731
+        g4, gJ, gM, g1 = g(seg.E[3]), g(seg.J), g(seg.M[k]), g(seg.E[0])
+        self.polys = [lift(seg.E[3]), lift(seg.J), lift(seg.M[k])]
+        self.polys += [g1[i] - l1 * g4[i] - l2 * gJ[i] - l3 * gM[i] for i in range(4)]
+        self.polys += [lift(seg.BX), lift(seg.B)]
+        names = TUBE_VARIABLES
+        self.jac = [[p.derivative(names[j]) for j in UNKNOWNS] for p in self.polys]
+        self.abs_jac, self.abs_dt = _absolute_derivatives(self.polys)
+        rows = [g(seg.E[i]) for i in range(4) if i != k]
+        self.minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])
+                       for j in range(4)]
+        self.abs_minors = [_absolute(m) for m in self.minors]
+        self.floats = FloatPolynomials(self.polys)
+        self.minor_floats = FloatPolynomials(self.minors)
+
+    def float_eval(self, w, t: float):
+        """Values and Jacobian in w at (w, t), floats (steering)."""
+        f, J = self.floats(_full(w, t))
+        return f, J[:, list(UNKNOWNS)]
+
+    def lift_point(self, z, t: float):
+        """w from a DV point Z = (x, y, c, s, b, b3x) at t: the multipliers by least squares,
+        then Newton on L_k (floats), or None."""
+        z = np.asarray(z, dtype=float)
+        # at l = 0 the Lagrange rows (3..6) are dE1, and their l-columns -dE4, -dJ, -dM_k
+        f0, J = self.floats(_full([*z, 0.0, 0.0, 0.0], t))
+        lam, *_ = np.linalg.lstsq(-J[3:7, 7:10], f0[3:7], rcond=None)
+        out = newton(lambda w: self.float_eval(w, t), np.array([*z, *lam]), iters=10, tol=1e-13)
+        return None if out is None else out[0]
+
+
+class Shifted:
+    """The absolute polynomials of the Jacobian (in w and t) and of the minors of ``ls`` in the
+    coordinates u = (w, t) - origin (a Taylor shift, exact): near the origin they bound
+    tightly, as the cancellations between the terms of the unshifted polynomials (a leg
+    vector is a small difference of large coordinates) are gone."""
+
+    def __init__(self, ls: LagrangeSystem, origin):
+        self.origin = tuple(Fraction(x) for x in origin)
+        gens = ls.polys[0].context().gens()
+        subs = [g + _q(c) for g, c in zip(gens, self.origin)]
+        self.abs_jac, self.abs_dt = _absolute_derivatives([p.compose(*subs) for p in ls.polys])
+        self.abs_minors = [_absolute(m.compose(*subs)) for m in ls.minors]
+
+
+def _full(w, t):
+    w = list(w)
+    return [*w[:6], t, *w[6:]]
+
+
+@dataclass(frozen=True)
+class TubePiece:
+    """One certified piece (module docstring): for every t in [t_lo, t_hi], exactly one
+    solution w(t) of L_k lies in m + (t - t_c) v + U, U = [-r, r], and it lies in
+    m + (t - t_c) v + [image_lo, image_hi]; dw/dt lies in v + [-dw, dw]."""
+    k: int
+    t_lo: Fraction
+    t_hi: Fraction
+    centre: tuple
+    velocity: tuple
+    radii: tuple
+    image: tuple           # (lo, hi) per unknown, exact
+    dw: tuple              # radius of u' per unknown, exact
+
+    @property
+    def t_c(self) -> Fraction:
+        return (self.t_lo + self.t_hi) / 2
+
+    def state(self, lo: Fraction, hi: Fraction, first: int | None = None) -> list:
+        """Balls holding w(t) (its ``first`` coordinates) for every t in [lo, hi] (inside the
+        piece)."""
+        tau = ball(lo - self.t_c, hi - self.t_c)
+        return [_q(m) + _q(v) * tau + ball(a, b)
+                for m, v, (a, b) in zip(self.centre[:first], self.velocity, self.image)]
+
+    def rho2(self, lo: Fraction, hi: Fraction) -> flint.arb:
+        """A ball holding rho1^2 = x^2 + y^2 of w(t) for every t in [lo, hi]."""
+        x, y = self.state(lo, hi, 2)
+        return x * x + y * y
+
+    def rho2_rate(self, lo: Fraction, hi: Fraction) -> flint.arb:
+        """A ball holding d rho1^2 / dt over [lo, hi]."""
+        x, y = self.state(lo, hi, 2)
+        dx = _q(self.velocity[0]) + ball(-self.dw[0], self.dw[0])
+        dy = _q(self.velocity[1]) + ball(-self.dw[1], self.dw[1])
+        return 2 * (x * dx + y * dy)
+
+
+def _compose(polys, m, v):
+    subs = [_q(a) + _q(b) * _TAU.gens()[0] for a, b in zip(m, v)]
+    return [p.compose(*subs, ctx=_TAU) for p in polys]
+
+
+def _coefficients(p, n: int) -> list:
+    d = p.to_dict()
+    return [d.get((i,), flint.fmpq(0)) for i in range(n)]
+
+
+def _series(terms, tau):
+    """sum_k terms[k] tau^k (matrices or vectors of balls) with the ball tau."""
+    out, power = terms[0], tau
+    for term in terms[1:]:
+        out = out + term * power
+        power = power * tau
+    return out
+
+
+def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
+                  shifted: Shifted | None = None) -> TubePiece | None:
+    """A certified piece over [t_lo, t_hi] of the DV point near w0 (floats, at the piece's
+    centre), or None when the test fails (the module docstring says what is proven).  With
+    ``shifted`` (the same system Taylor-shifted to a nearby origin) the bounds are taken in
+    its coordinates: the same proof, tighter."""
+    t_c = (t_lo + t_hi) / 2
+    h2 = (t_hi - t_lo) / 2
+    out = newton(lambda w: ls.float_eval(w, float(t_c)), w0, iters=6, tol=1e-14)
+    if out is None:
+        return None
+    w = out[0]
+    full = ls.floats(_full(w, float(t_c)))[1]
+    try:
+        vel = -np.linalg.solve(full[:, list(UNKNOWNS)], full[:, 6])
+    except np.linalg.LinAlgError:
+        return None
+    # floats are dyadic rationals: exact, and relative (the multipliers are ~1e-21)
+    m = [Fraction(float(x)) for x in w]
+    v = [Fraction(float(x)) for x in vel]
+    m_full, v_full = _full(m, t_c), _full(v, Fraction(1))
+    n = len(UNKNOWNS)
+    # the restrictions to the line are the same polynomials of tau in any coordinates: taken
+    # from the unshifted system (fewer terms); only the bounds use the shifted one
+    H = _compose(ls.polys, m_full, v_full)
+    Hu = [_compose(row, m_full, v_full) for row in ls.jac]
+    j_minor = int(np.argmax(np.abs(ls.minor_floats.values(_full(w, float(t_c))))))
+    (minor,) = _compose([ls.minors[j_minor]], m_full, v_full)
+    src = shifted or ls
+    if shifted is not None:
+        m_full = [a - o for a, o in zip(m_full, shifted.origin)]
+    deg = 1 + max(1, *(p.total_degree() for p in H),
+                  *(q.total_degree() for row in Hu for q in row))
+    with arb_precision(PRECISION):
+        tau = ball(-h2, h2)
+        A_k = [flint.arb_mat([[_coefficients(Hu[i][j], deg)[k] for j in range(n)]
+                              for i in range(n)]) for k in range(deg)]
+        h_k = [flint.arb_mat([[_coefficients(H[i], deg)[k]] for i in range(n)])
+               for k in range(deg)]
+        try:
+            inv = A_k[0].inv()
+        except ZeroDivisionError:
+            return None
+        Y0 = _mid(inv)
+        W = _mid(Y0 * A_k[1] * Y0)
+        zero_m, zero_v = 0 * A_k[0], 0 * h_k[0]
+        # Y(tau) X(tau) = sum_k tau^k (Y0 X_k - W X_{k-1}), coefficient by coefficient
+        YA = [Y0 * A_k[k] - (W * A_k[k - 1] if k else zero_m) for k in range(deg)]
+        YA.append(-(W * A_k[deg - 1]))
+        Yh = [Y0 * h_k[k] - (W * h_k[k - 1] if k else zero_v) for k in range(deg)]
+        Yh.append(-(W * h_k[deg - 1]))
+        dh = [(k + 1) * h_k[k + 1] for k in range(deg - 1)]
+        Yq = [Y0 * dh[k] - (W * dh[k - 1] if k else zero_v) for k in range(deg - 1)]
+        Yq.append(-(W * dh[-1]))
+        eye = flint.arb_mat(n, n, [int(i == j) for i in range(n) for j in range(n)])
+        G = eye - _series(YA, tau)
+        Yh_b = _series(Yh, tau)
+        Yq_b = _series(Yq, tau)
+        r = []
+        for i in range(n):
+            floor = max(abs(m[i]), Fraction(1, 2 ** 200)) / 2 ** 50
+            r.append(max(_to_fraction_up(_abs_upper(Yh_b[i, 0]) * MARGIN), floor))
+        Y = Y0 + W * tau
+        K = [abs(a) + abs(b) * h2 for a, b in zip(m_full, v_full)]
+        K0 = [_q(x) for x in K]          # exact: a rounded K0 would not bound the variation
+        for attempt in range(INFLATIONS):
+            # the variation of the Jacobian over U times r, uniformly in tau, row by row:
+            # sum_j r_j |dH_u,ij| <= Q_i(K + r) - Q_i(K), Q_i = sum_j r_j |P_ij|
+            Kr = [_q(x + y) for x, y in zip(K, _full(r, Fraction(0)))]
+            Rr = _row_spread(src.abs_jac, r, K0, Kr)
+            U = flint.arb_mat([[ball(-x, x)] for x in r])
+            image = -Yh_b + G * U + Y * Rr
+            if all(_abs_upper(image[i, 0]) < _q(r[i]) for i in range(n)):
+                break
+            # a coordinate that barely moves (a multiplier ~0) takes the others' coupling
+            # through I - Y H_u: widen every radius to MARGIN times its image, and retry
+            r = [max(x, _to_fraction_up(_abs_upper(image[i, 0]) * MARGIN))
+                 for i, x in enumerate(r)]
+        else:
+            return None
+        # u' = -Y q + (I - Y H_u) u', q = dH/dtau: |u'|_r <= |Y q|_r / (1 - |G|_r), with
+        # |G| r <= |I - Y H_u(0; tau)| r + |Y| (Q(K + r) - Q(K))
+        Rt = flint.arb_mat([[_spread(src.abs_dt[i], K0, Kr)] for i in range(n)])
+        Yq_b = Yq_b + Y * (_row_spread(src.abs_jac, [abs(x) for x in v], K0, Kr) + Rt)
+        Gr = _abs_matrix(G) * flint.arb_mat([[_q(x)] for x in r]) + \
+            _abs_matrix(Y) * flint.arb_mat([[_abs_upper(Rr[i, 0])] for i in range(n)])
+        g_r = max(_abs_upper(Gr[i, 0]) / _q(r[i]) for i in range(n))
+        q_r = max(_abs_upper(Yq_b[i, 0]) / _q(r[i]) for i in range(n))
+        if not g_r < 1:
+            return None
+        scale = q_r / (1 - g_r)
+        dw = tuple(_to_fraction_up(scale * _q(x)) for x in r)
+        img = tuple(bounds(image[i, 0]) for i in range(n))
+        # the side checks over every S(tau): sign(b) = sigma, rows {dE_i : i != k} independent
+        b = _q(m[4]) + _q(v[4]) * tau + ball(-r[4], r[4])
+        if not (b > 0 if ls.sigma > 0 else b < 0):
+            return None
+        coeffs = _coefficients(minor, max(minor.total_degree(), 0) + 1)
+        value = _series([flint.arb(c) for c in coeffs], tau)
+        value = value + _spread(src.abs_minors[j_minor], K0, Kr)
+        if value.contains(0):
+            return None
+    return TubePiece(ls.k, t_lo, t_hi, tuple(m), tuple(v), tuple(r), img, dw)
+
+
+def _mid(M: flint.arb_mat) -> flint.arb_mat:
+    return flint.arb_mat(M.nrows(), M.ncols(), [x.mid() for x in M.entries()])
+
+
+def _abs_upper(a: flint.arb) -> flint.arb:
+    return abs(a.mid()) + a.rad()
+
+
+def _to_fraction_up(a: flint.arb) -> Fraction:
+    return bounds(flint.arb(a))[1]
+
+
+def _abs_matrix(M: flint.arb_mat) -> flint.arb_mat:
+    return flint.arb_mat(M.nrows(), M.ncols(), [_abs_upper(x) for x in M.entries()])
+
+
+def _row_spread(abs_rows, weights, K0, Kr) -> flint.arb_mat:
+    """The column of balls 0 +- (Q_i(Kr) - Q_i(K0)), Q_i = sum_j weights_j |P_ij| (the rows of
+    absolute polynomials ``abs_rows``): for |z| <= K0, |u| <= Kr - K0, it holds
+    sum_j weights_j (P_ij(z + u) - P_ij(z)) in absolute value; one evaluation per row."""
+    out = []
+    for row in abs_rows:
+        q = sum((p * _q(w) for p, w in zip(row, weights) if w and not p.is_zero()),
+                row[0] * 0)
+        out.append([_spread(q, K0, Kr)])
+    return flint.arb_mat(out)
+
+
+def _spread(p, K0, Kr) -> flint.arb:
+    """A ball 0 +- (|P|(Kr) - |P|(K0)) (exact rationals K0 <= Kr): for |z| <= K0 and
+    |u| <= Kr - K0 componentwise, |P(z + u) - P(z)| <= |P|(|z| + |u|) - |P|(|z|) <=
+    |P|(Kr) - |P|(K0), as x -> |P|(x + d) - |P|(x) is nondecreasing (``p`` is |P|)."""
+    if p.is_zero():
+        return flint.arb(0)
+    return flint.arb(0, flint.arb(p(*Kr) - p(*K0)).upper())
+
+
+def _joined(a: TubePiece, b: TubePiece) -> bool:
+    """Consecutive pieces hold one solution at their common t: the solution of one of them
+    there (in its image) lies in the set of the other, where the solution is unique."""
+    return _inside(a, b) or _inside(b, a)
+
+
+def _inside(a: TubePiece, b: TubePiece) -> bool:
+    t = a.t_hi if a.t_hi == b.t_lo else a.t_lo
+    return _in_set(a.state(t, t), b, t)
+
+
+@dataclass
+class Tube:
+    """The certified pieces of one tracked DV point: ``pieces``, the chain (ordered in t);
+    ``inner``, shorter pieces inside its range holding the same solution (``refine``), for
+    tighter enclosures; the gaps of its range that no piece covers (``gaps``: (t_lo, t_hi)
+    exact)."""
+    label: int
+    k: int
+    pieces: list = field(default_factory=list)
+    gaps: list = field(default_factory=list)
+    inner: list = field(default_factory=list)
+    seconds: float = 0.0
+    shifts: dict = field(default_factory=dict, repr=False)     # the last ``refine``'s shift
+
+    def at(self, t: Fraction) -> list:
+        """Balls holding the tube's solution at ``t`` (from the shortest piece there)."""
+        return self.piece_at(t, t).state(t, t)
+
+    def covers(self, lo: Fraction, hi: Fraction) -> bool:
+        return bool(self.pieces) and self.pieces[0].t_lo <= lo and hi <= self.pieces[-1].t_hi
+
+    def piece_at(self, lo: Fraction, hi: Fraction) -> TubePiece | None:
+        """The shortest piece (of the chain or inner) covering [lo, hi], or None."""
+        found = [p for p in (*self.inner, *self.pieces) if p.t_lo <= lo and hi <= p.t_hi]
+        return min(found, key=lambda p: p.t_hi - p.t_lo) if found else None
+
+    @cached_property
+    def breaks(self) -> list:
+        return [p.t_lo for p in self.pieces] + [self.pieces[-1].t_hi] if self.pieces else []
+
+
+def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fraction, *,
+         deadline: float | None = None) -> Tube:
+    """The tube of a tracked DV point (``TrackedPoint``: its float states steer) over
+    [t_from, t_to], grown from ``anchor`` both ways: pieces of length H0, lengthened by 3/2
+    after a success and halved after a failure (or a chain that does not join); below
+    ``FLOOR`` the rest of that side is a gap."""
+    clock = time.perf_counter()
+    out = Tube(point.label, point.k)
+    for direction in (1, -1):
+        pieces, t, h, shifted = [], anchor, H0, None
+        end = t_to if direction > 0 else t_from
+        while (end - t) * direction > 0:
+            if deadline is not None and time.monotonic() > deadline:
+                out.gaps.append(tuple(sorted((t, end))))
+                break
+            h = min(h, abs(end - t))
+            lo, hi = sorted((t, t + direction * h))
+            t_c = (lo + hi) / 2
+            w0 = ls.lift_point(point.state_at(float(t_c)), float(t_c))
+            piece = None
+            if w0 is not None:
+                if shifted is None or abs(shifted.origin[6] - t_c) > SHIFT_REACH:
+                    shifted = Shifted(ls, _full([Fraction(float(x)) for x in w0], t_c))
+                piece = certify_piece(ls, w0, lo, hi, shifted)
+                if piece is None and abs(shifted.origin[6] - t_c) > h:
+                    # far from its origin the shift bounds less tightly: one new shift here
+                    shifted = Shifted(ls, _full([Fraction(float(x)) for x in w0], t_c))
+                    piece = certify_piece(ls, w0, lo, hi, shifted)
+            if piece is not None and pieces and not _joined(pieces[-1], piece):
+                piece = None
+            if piece is None:
+                h /= 2
+                if h < FLOOR:
+                    out.gaps.append(tuple(sorted((t, end))))
+                    break
+                continue
+            pieces.append(piece)
+            t = t + direction * h
+            h = min(h * 3 / 2, 2 * H0)
+        if direction < 0:
+            pieces.reverse()
+            if pieces and out.pieces and not _joined(out.pieces[0], pieces[-1]):
+                out.gaps.append((pieces[-1].t_lo, pieces[-1].t_hi))
+            out.pieces = pieces + out.pieces
+        else:
+            out.pieces = pieces
+    for t in (Fraction(0), Fraction(1)):
+        if out.covers(t, t):       # a tighter enclosure where the exact analyses are
+            refine(ls, point, out, *((t, t + END) if t == 0 else (t - END, t)))
+    out.seconds = time.perf_counter() - clock
+    return out
+
+
+END = Fraction(1, 2 ** 14)       # the length of the short piece at an end of the segment
+
+
+def refine(ls: LagrangeSystem, point, out: Tube, lo: Fraction, hi: Fraction) -> bool:
+    """Add to ``out.inner`` a piece over [lo, hi] (inside the tube's range) holding the tube's
+    solution: its image at its centre lies in the set of the chain's piece there, where the
+    solution is unique, so both solutions agree at that t, and (both regular solutions of L_k,
+    continuous) on all of [lo, hi].  True when added."""
+    if not out.covers(lo, hi):
+        return False
+    t_c = (lo + hi) / 2
+    w0 = ls.lift_point(point.state_at(float(t_c)), float(t_c))
+    if w0 is None:
+        return False
+    if t_c not in out.shifts:
+        # nested pieces around one t share their shift; one kept per tube (they are large)
+        out.shifts = {t_c: Shifted(ls, _full([Fraction(float(x)) for x in w0], t_c))}
+    short = certify_piece(ls, w0, lo, hi, out.shifts[t_c])
+    if short is None:
+        return False
+    with arb_precision(PRECISION):
+        if any(_in_set(short.state(t_c, t_c), p, t_c) for p in out.pieces
+               if p.t_lo <= t_c <= p.t_hi):
+            out.inner.append(short)
+            return True
+    return False
+
+
+def _in_set(balls, piece: TubePiece, t: Fraction) -> bool:
+    """Balls (a solution's enclosure at t) inside the set of ``piece`` at t."""
+    tau = _q(t - piece.t_c)
+    return all((x - (_q(m) + _q(v) * tau)).lower() > -_q(r) and
+               (x - (_q(m) + _q(v) * tau)).upper() < _q(r)
+               for x, m, v, r in zip(balls, piece.centre, piece.velocity, piece.radii))
+
+
+def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *, zero_left: bool = False,
+                  zero_right: bool = False, depth: int = 12,
+                  failed: list | None = None) -> int | None:
+    """The proven order of rho1 of two tubes on ]lo, hi[ (both must cover it): +1 when a is
+    above b at every t, -1 below, None when not proven (then the first sub-interval where it
+    is not is appended to ``failed``).  ``zero_left`` / ``zero_right``: the two are known to
+    have equal rho1 at a t <= lo / >= hi (an identified swap, ``holds_swap``); then next to
+    that end the sign follows from d(rho_a^2 - rho_b^2)/dt excluding 0."""
+    cuts = sorted({lo, hi, *(x for x in (*a.breaks, *b.breaks) if lo < x < hi)})
+    signs = set()
+    with arb_precision(PRECISION):
+        for n, (x, y) in enumerate(zip(cuts, cuts[1:])):
+            side = ("left" if zero_left and n == 0 else
+                    "right" if zero_right and n == len(cuts) - 2 else None)
+            found = _order_on(a, b, x, y, side, depth, failed)
+            if found is None:
+                return None
+            signs |= found
+    return signs.pop() if len(signs) == 1 else None
+
+
+def _order_on(a: Tube, b: Tube, x: Fraction, y: Fraction, side, depth: int, failed=None):
+    """The signs of rho_a^2 - rho_b^2 on ]x, y[ (a set), or None."""
+    pa, pb = a.piece_at(x, y), b.piece_at(x, y)
+    if pa is None or pb is None:
+        if failed is not None:
+            failed.append((x, y))
+        return None
+    d = pa.rho2(x, y) - pb.rho2(x, y)
+    if d > 0 or d < 0:
+        return {1 if d > 0 else -1}
+    if side is not None:
+        rate = pa.rho2_rate(x, y) - pb.rho2_rate(x, y)
+        if rate > 0 or rate < 0:
+            # monotone on ]x, y[ and zero at or beyond its end: one sign
+            up = 1 if rate > 0 else -1
+            return {up if side == "left" else -up}
+    if depth == 0:
+        if failed is not None:
+            failed.append((x, y))
+        return None
+    mid = (x + y) / 2
+    left = _order_on(a, b, x, mid, side if side == "left" else None, depth - 1, failed)
+    if left is None:
+        return None
+    right = _order_on(a, b, mid, y, side if side == "right" else None, depth - 1, failed)
+    return None if right is None else left | right
+
+
+def holds_swap(tube: Tube, ls: LagrangeSystem, box, t_box) -> bool:
+    """The DV point (x, y, c, s, b, b3x) of a certified swap (``box``: its exact bounds at the
+    t of ``t_box``) is the solution of ``tube`` there: with its multipliers (an interval solve
+    of dE1 = l1 dE4 + l2 dJ + l3 dM_k over the box) it lies in the set of the piece covering
+    ``t_box``, where the solution of L_k is unique."""
+    piece = tube.piece_at(*t_box)
+    if piece is None or piece.k != ls.k:
+        return False
+    with arb_precision(PRECISION):
+        centre = [(lo + hi) / 2 for lo, hi in box] + [(t_box[0] + t_box[1]) / 2]
+        rad = [(hi - lo) / 2 for lo, hi in box] + [(t_box[1] - t_box[0]) / 2]
+        point = [*centre[:6], centre[6], 0, 0, 0]
+        K0 = [_q(abs(c)) for c in point]
+        Kr = [_q(abs(c) + r) for c, r in zip(point, [*rad, 0, 0, 0])]
+        qp = [_q(c) for c in point]
+        # columns l1, l2, l3 of the Lagrange rows are -dE4, -dJ, -dM_k; at l = 0 they are dE1
+        cols = [[-(flint.arb(ls.jac[3 + i][6 + j](*qp)) + _spread(ls.abs_jac[3 + i][6 + j],
+                                                                 K0, Kr)) for j in range(3)]
+                for i in range(4)]
+        rhs = [flint.arb(ls.polys[3 + i](*qp)) + _spread(_absolute(ls.polys[3 + i]), K0, Kr)
+               for i in range(4)]
+        for drop in range(4):
+            rows = [i for i in range(4) if i != drop]
+            try:
+                lam = flint.arb_mat([[cols[i][j] for j in range(3)] for i in rows]).solve(
+                    flint.arb_mat([[rhs[i]] for i in rows]))
+            except ZeroDivisionError:
+                continue
+            w = [ball(lo, hi) for lo, hi in box[:6]] + [lam[j, 0] for j in range(3)]
+            tau = ball(t_box[0] - piece.t_c, t_box[1] - piece.t_c)
+            return all((x - (_q(m) + _q(v) * tau)).lower() > -_q(r) and
+                       (x - (_q(m) + _q(v) * tau)).upper() < _q(r)
+                       for x, m, v, r in zip(w, piece.centre, piece.velocity, piece.radii))
+    return False
