@@ -273,6 +273,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
 # half-lengths of the shorter pieces where an order is not proven (next to a swap: two rho1
 # nearer than a long piece encloses them), tried in turn
 REFINE_PIECES = tuple(Fraction(1, 2 ** n) for n in (6, 9, 12, 15))
+REFINE_ROUNDS = 16
 
 
 def _exact(v: float) -> Fraction:
@@ -322,20 +323,28 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
 
 def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking) -> bool:
     """The order of two tubes proven on the segment ``s``; where it is not (two rho1 nearer
-    than a long piece encloses them, as next to a swap), with shorter pieces of both tubes
-    around that place (``REFINE_PIECES``), until it is."""
+    than a long piece encloses them: next to a swap, or two DV points close all along), with
+    shorter pieces of both tubes there (``REFINE_PIECES``, shorter while the same place
+    fails), at most ``REFINE_ROUNDS`` times."""
     pair = {a.label, b.label}
     zero_left = swaps.get(s.t_lo) == pair
     zero_right = swaps.get(s.t_hi) == pair
-    for level in range(len(REFINE_PIECES) + 1):
+    level, last = 0, None
+    for _ in range(REFINE_ROUNDS):
         failed = []
         if order_between(a, b, s.t_lo, s.t_hi, zero_left=zero_left, zero_right=zero_right,
                          failed=failed) is not None:
             return True
-        if level == len(REFINE_PIECES) or not failed:
+        if not failed:
             return False
         x, y = failed[0]
-        centre, half = Fraction(round((x + y) * 2 ** 23), 2 ** 24), REFINE_PIECES[level]
+        if last is not None and last[0] <= x <= last[1]:
+            level += 1              # the same place again: shorter pieces
+        if level == len(REFINE_PIECES):
+            return False
+        half = REFINE_PIECES[level]
+        centre = Fraction(round((x + y) * 2 ** 23), 2 ** 24)
+        last = (centre - half, centre + half)
         for tb in (a, b):
             refine(systems[tb.k], tr.points[tb.label], tb, max(centre - half, tb.pieces[0].t_lo),
                    min(centre + half, tb.pieces[-1].t_hi))

@@ -106,6 +106,8 @@ class LagrangeSystem:
         self.polys += [lift(seg.BX), lift(seg.B)]
         names = TUBE_VARIABLES
         self.jac = [[p.derivative(names[j]) for j in UNKNOWNS] for p in self.polys]
+        # certify_piece reuses rows 0..2 for the multipliers' columns of the Lagrange rows
+        assert all(self.jac[3 + i][6 + c] == -self.jac[c][i] for i in range(4) for c in range(3))
         self.abs_jac, self.abs_dt = _absolute_derivatives(self.polys)
         rows = [g(seg.E[i]) for i in range(4) if i != k]
         self.minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])
@@ -231,7 +233,11 @@ def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
     # the restrictions to the line are the same polynomials of tau in any coordinates: taken
     # from the unshifted system (fewer terms); only the bounds use the shifted one
     H = _compose(ls.polys, m_full, v_full)
-    Hu = [_compose(row, m_full, v_full) for row in ls.jac]
+    Hu = [_compose(row, m_full, v_full) for row in ls.jac[:3]]
+    for i in range(3, 7):        # the multipliers' columns are -dE4, -dJ, -dM_k: reused
+        row = _compose([*ls.jac[i][:6]], m_full, v_full)
+        Hu.append(row + [-Hu[c][i - 3] for c in range(3)])
+    Hu += [_compose(row, m_full, v_full) for row in ls.jac[7:]]
     j_minor = int(np.argmax(np.abs(ls.minor_floats.values(_full(w, float(t_c))))))
     (minor,) = _compose([ls.minors[j_minor]], m_full, v_full)
     src = shifted or ls
