@@ -36,13 +36,13 @@ from fractions import Fraction
 import numpy as np
 
 from ..analysis.counting import Analysis, analyze
+from ..arith.balls import PRECISION as _PRECISION, arb_precision, ball
 from ..arith.exact import check_timeout, simplest_between, to_str
 from ..errors import DegenerateGeometry, MsolveTimeout, TimeLimit
 from ..model import Geometry
 from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
-from ..arith.balls import PRECISION as _PRECISION, arb_precision, ball
 from .system import SegmentSystem, similar_designs
 from .tubes import LagrangeSystem, holds_swap, order_between, refine, tube
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
@@ -124,9 +124,10 @@ GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proo
              "tracked DV points ending one to one at its DV points; it is exact if no event "
              "was missed between samples; counts_by=exact analysis at t=T: the ladder is the "
              "exact analysis of the design p(T); order_certified=true (only with tubes=true): "
-             "every DV point alive on the segment lies in a chain of Krawczyk boxes of its "
-             "Lagrange system over all of it, the chains meet the exact DV points of t = 0 and "
-             "t = 1 one to one, and the order of every pair is proven on the segment; "
+             "every tracked DV point of the segment (as many as its ladder has) lies in a chain "
+             "of Krawczyk boxes of its Lagrange system over all of it, the chains meet the exact "
+             "DV points of t = 0 and t = 1 one to one, and the order of every pair is proven on "
+             "the segment; "
              "complete=false everywhere: a pair of DV points born from complex solutions and "
              "dying again, which neither end sees, is not excluded, and without a certified "
              "order neither are two swaps of one pair between two samples (docs/design.md "
@@ -311,7 +312,7 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
     for s in segments:
         alive = [t for t in tubes.values() if t.covers(s.t_lo, s.t_hi)]
         proven = len(alive) == s.dv_points and all(
-            _pair_order(a, b, s, swaps, systems, tr) for n, a in enumerate(alive)
+            _pair_order(a, b, s, swaps, systems, tr, deadline) for n, a in enumerate(alive)
             for b in alive[n + 1:])
         out.append(replace(s, order_certified=proven))
     pieces = sum(len(t.pieces) for t in tubes.values())
@@ -321,7 +322,7 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
     return evs, out
 
 
-def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking) -> bool:
+def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> bool:
     """The order of two tubes proven on the segment ``s``; where it is not (two rho1 nearer
     than a long piece encloses them: next to a swap, or two DV points close all along), with
     shorter pieces of both tubes there (``REFINE_PIECES``, shorter while the same place
@@ -331,6 +332,7 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking) -> bool:
     zero_right = swaps.get(s.t_hi) == pair
     level, last = 0, None
     for _ in range(REFINE_ROUNDS):
+        time_left(deadline)
         failed = []
         if order_between(a, b, s.t_lo, s.t_hi, zero_left=zero_left, zero_right=zero_right,
                          failed=failed) is not None:

@@ -58,6 +58,7 @@ from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
 from ..arith.floats import FloatPolynomials, newton
 from ..arith.enclosure import det3
 from .system import SEG_VARIABLES, SegmentSystem, gradient
+from .tracking import time_left
 
 __all__ = ["LagrangeSystem", "Shifted", "TubePiece", "Tube", "certify_piece", "tube", "refine",
            "order_between", "holds_swap", "TUBE_VARIABLES"]
@@ -384,7 +385,9 @@ class Tube:
         return self.piece_at(t, t).state(t, t)
 
     def covers(self, lo: Fraction, hi: Fraction) -> bool:
-        return bool(self.pieces) and self.pieces[0].t_lo <= lo and hi <= self.pieces[-1].t_hi
+        """The chain spans [lo, hi] and no gap (an unjoined place) meets it."""
+        return (bool(self.pieces) and self.pieces[0].t_lo <= lo and hi <= self.pieces[-1].t_hi
+                and not any(a <= hi and lo <= b for a, b in self.gaps))
 
     def piece_at(self, lo: Fraction, hi: Fraction) -> TubePiece | None:
         """The shortest piece (of the chain or inner) covering [lo, hi], or None."""
@@ -401,16 +404,15 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
     """The tube of a tracked DV point (``TrackedPoint``: its float states steer) over
     [t_from, t_to], grown from ``anchor`` both ways: pieces of length H0, lengthened by 3/2
     after a success and halved after a failure (or a chain that does not join); below
-    ``FLOOR`` the rest of that side is a gap."""
+    ``FLOOR`` the rest of that side is a gap.  ``TimeLimit`` once ``deadline`` (monotonic
+    seconds) has passed."""
     clock = time.perf_counter()
     out = Tube(point.label, point.k)
     for direction in (1, -1):
         pieces, t, h, shifted = [], anchor, H0, None
         end = t_to if direction > 0 else t_from
         while (end - t) * direction > 0:
-            if deadline is not None and time.monotonic() > deadline:
-                out.gaps.append(tuple(sorted((t, end))))
-                break
+            time_left(deadline)          # TimeLimit once the family's deadline passes
             h = min(h, abs(end - t))
             lo, hi = sorted((t, t + direction * h))
             t_c = (lo + hi) / 2
