@@ -300,14 +300,17 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
         notes.append("the tubes at t = 0 or t = 1 do not meet the exact DV points one to one: "
                      "no segment's order is certified")
         return evs, segments
-    swaps = {}           # an end of a segment -> the pair that swaps there, identified
+    # an end of a segment -> (the pair that swaps there, identified; the other end of the
+    # swap's enclosure: the two rho1 are equal somewhere between the two ends)
+    swaps = {}
     for e in evs:
         if e.kind == "swap" and e.certificate is not None:
             i, j = e.labels
             box, t = e.certificate.box, (e.t_lo, e.t_hi)
             if holds_swap(tubes[i], systems[tubes[i].k], [*box[0:4], *box[8:10]], t) and \
                     holds_swap(tubes[j], systems[tubes[j].k], [*box[4:8], *box[8:10]], t):
-                swaps[e.t_hi] = swaps[e.t_lo] = frozenset(e.labels)
+                swaps[e.t_hi] = (frozenset(e.labels), e.t_lo)
+                swaps[e.t_lo] = (frozenset(e.labels), e.t_hi)
     out = []
     for s in segments:
         alive = [t for t in tubes.values() if t.covers(s.t_lo, s.t_hi)]
@@ -328,8 +331,9 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
     shorter pieces of both tubes there (``REFINE_PIECES``, shorter while the same place
     fails), at most ``REFINE_ROUNDS`` times."""
     pair = {a.label, b.label}
-    zero_left = swaps.get(s.t_lo) == pair
-    zero_right = swaps.get(s.t_hi) == pair
+    left, right = (swaps.get(x, (None, None)) for x in (s.t_lo, s.t_hi))
+    zero_left = left[1] if left[0] == pair else None
+    zero_right = right[1] if right[0] == pair else None
     level, last = 0, None
     for _ in range(REFINE_ROUNDS):
         time_left(deadline)

@@ -487,20 +487,22 @@ def _in_set(balls, piece: TubePiece, t: Fraction) -> bool:
                for x, m, v, r in zip(balls, piece.centre, piece.velocity, piece.radii))
 
 
-def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *, zero_left: bool = False,
-                  zero_right: bool = False, depth: int = 12,
-                  failed: list | None = None) -> int | None:
+def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,
+                  zero_left: Fraction | None = None, zero_right: Fraction | None = None,
+                  depth: int = 12, failed: list | None = None) -> int | None:
     """The proven order of rho1 of two tubes on ]lo, hi[ (both must cover it): +1 when a is
     above b at every t, -1 below, None when not proven (then the first sub-interval where it
-    is not is appended to ``failed``).  ``zero_left`` / ``zero_right``: the two are known to
-    have equal rho1 at a t <= lo / >= hi (an identified swap, ``holds_swap``); then next to
-    that end the sign follows from d(rho_a^2 - rho_b^2)/dt excluding 0."""
+    is not is appended to ``failed``).  ``zero_left`` (<= lo) / ``zero_right`` (>= hi): the two
+    have equal rho1 at some t in [zero_left, lo] / [hi, zero_right] (an identified swap,
+    ``holds_swap``, and its enclosure); next to that end the sign follows from
+    d(rho_a^2 - rho_b^2)/dt excluding 0 from the swap's enclosure on."""
     cuts = sorted({lo, hi, *(x for x in (*a.breaks, *b.breaks) if lo < x < hi)})
     signs = set()
     with arb_precision(PRECISION):
         for n, (x, y) in enumerate(zip(cuts, cuts[1:])):
-            side = ("left" if zero_left and n == 0 else
-                    "right" if zero_right and n == len(cuts) - 2 else None)
+            side = (("left", zero_left) if zero_left is not None and n == 0 else
+                    ("right", zero_right) if zero_right is not None and n == len(cuts) - 2
+                    else None)
             found = _order_on(a, b, x, y, side, depth, failed)
             if found is None:
                 return None
@@ -509,7 +511,8 @@ def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *, zero_left: bo
 
 
 def _order_on(a: Tube, b: Tube, x: Fraction, y: Fraction, side, depth: int, failed=None):
-    """The signs of rho_a^2 - rho_b^2 on ]x, y[ (a set), or None."""
+    """The signs of rho_a^2 - rho_b^2 on ]x, y[ (a set), or None.  ``side``: ("left", z) when
+    the difference vanishes somewhere in [z, x], ("right", z) somewhere in [y, z]."""
     pa, pb = a.piece_at(x, y), b.piece_at(x, y)
     if pa is None or pb is None:
         if failed is not None:
@@ -519,20 +522,25 @@ def _order_on(a: Tube, b: Tube, x: Fraction, y: Fraction, side, depth: int, fail
     if d > 0 or d < 0:
         return {1 if d > 0 else -1}
     if side is not None:
-        rate = pa.rho2_rate(x, y) - pb.rho2_rate(x, y)
-        if rate > 0 or rate < 0:
-            # monotone on ]x, y[ and zero at or beyond its end: one sign
-            up = 1 if rate > 0 else -1
-            return {up if side == "left" else -up}
+        # monotone from the zero on: the rate over the zero's enclosure and ]x, y[ together
+        lo, hi = (side[1], y) if side[0] == "left" else (x, side[1])
+        qa, qb = a.piece_at(lo, hi), b.piece_at(lo, hi)
+        if qa is not None and qb is not None:
+            rate = qa.rho2_rate(lo, hi) - qb.rho2_rate(lo, hi)
+            if rate > 0 or rate < 0:
+                up = 1 if rate > 0 else -1
+                return {up if side[0] == "left" else -up}
     if depth == 0:
         if failed is not None:
             failed.append((x, y))
         return None
     mid = (x + y) / 2
-    left = _order_on(a, b, x, mid, side if side == "left" else None, depth - 1, failed)
+    left = _order_on(a, b, x, mid, side if side and side[0] == "left" else None, depth - 1,
+                     failed)
     if left is None:
         return None
-    right = _order_on(a, b, mid, y, side if side == "right" else None, depth - 1, failed)
+    right = _order_on(a, b, mid, y, side if side and side[0] == "right" else None, depth - 1,
+                      failed)
     return None if right is None else left | right
 
 
