@@ -46,7 +46,6 @@ points (``holds_swap``), d(rho_i^2 - rho_j^2)/dt excludes 0 (monotone, zero at t
 """
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
@@ -57,6 +56,7 @@ import numpy as np
 from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
 from ..arith.floats import FloatPolynomials, newton
 from ..arith.enclosure import det3
+from ..arith.krawczyk import preconditioner
 from .system import SEG_VARIABLES, SegmentSystem, gradient
 from .tracking import time_left
 
@@ -117,6 +117,11 @@ class LagrangeSystem:
         self.floats = FloatPolynomials(self.polys)
         self.minor_floats = FloatPolynomials(self.minors)
 
+    @cached_property
+    def abs_lagrange(self) -> list:
+        """The absolute polynomials of the four Lagrange rows (for ``holds_swap``)."""
+        return [_absolute(p) for p in self.polys[3:7]]
+
     def float_eval(self, w, t: float):
         """Values and Jacobian in w at (w, t), floats (steering)."""
         f, J = self.floats(_full(w, t))
@@ -145,6 +150,16 @@ class Shifted:
         subs = [g + _q(c) for g, c in zip(gens, self.origin)]
         self.abs_jac, self.abs_dt = _absolute_derivatives([p.compose(*subs) for p in ls.polys])
         self.abs_minors = [_absolute(m.compose(*subs)) for m in ls.minors]
+
+
+def _start(ls: LagrangeSystem, point, t: Fraction):
+    """The float w of the tracked ``point`` at t (steering), or None."""
+    return ls.lift_point(point.state_at(float(t)), float(t))
+
+
+def _shift(ls: LagrangeSystem, w0, t: Fraction) -> "Shifted":
+    """``ls`` shifted to the float point w0 at t (taken exactly)."""
+    return Shifted(ls, _full([Fraction(float(x)) for x in w0], t))
 
 
 def _full(w, t):
@@ -252,11 +267,9 @@ def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
                               for i in range(n)]) for k in range(deg)]
         h_k = [flint.arb_mat([[_coefficients(H[i], deg)[k]] for i in range(n)])
                for k in range(deg)]
-        try:
-            inv = A_k[0].inv()
-        except ZeroDivisionError:
+        Y0 = preconditioner(A_k[0])
+        if Y0 is None:
             return None
-        Y0 = _mid(inv)
         W = _mid(Y0 * A_k[1] * Y0)
         zero_m, zero_v = 0 * A_k[0], 0 * h_k[0]
         # Y(tau) X(tau) = sum_k tau^k (Y0 X_k - W X_{k-1}), coefficient by coefficient
@@ -377,7 +390,6 @@ class Tube:
     pieces: list = field(default_factory=list)
     gaps: list = field(default_factory=list)
     inner: list = field(default_factory=list)
-    seconds: float = 0.0
     shifts: dict = field(default_factory=dict, repr=False)     # the last ``refine``'s shift
 
     def at(self, t: Fraction) -> list:
@@ -406,7 +418,6 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
     after a success and halved after a failure (or a chain that does not join); below
     ``FLOOR`` the rest of that side is a gap.  ``TimeLimit`` once ``deadline`` (monotonic
     seconds) has passed."""
-    clock = time.perf_counter()
     out = Tube(point.label, point.k)
     for direction in (1, -1):
         pieces, t, h, shifted = [], anchor, H0, None
@@ -416,15 +427,15 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
             h = min(h, abs(end - t))
             lo, hi = sorted((t, t + direction * h))
             t_c = (lo + hi) / 2
-            w0 = ls.lift_point(point.state_at(float(t_c)), float(t_c))
+            w0 = _start(ls, point, t_c)
             piece = None
             if w0 is not None:
                 if shifted is None or abs(shifted.origin[6] - t_c) > SHIFT_REACH:
-                    shifted = Shifted(ls, _full([Fraction(float(x)) for x in w0], t_c))
+                    shifted = _shift(ls, w0, t_c)
                 piece = certify_piece(ls, w0, lo, hi, shifted)
                 if piece is None and abs(shifted.origin[6] - t_c) > h:
                     # far from its origin the shift bounds less tightly: one new shift here
-                    shifted = Shifted(ls, _full([Fraction(float(x)) for x in w0], t_c))
+                    shifted = _shift(ls, w0, t_c)
                     piece = certify_piece(ls, w0, lo, hi, shifted)
             if piece is not None and pieces and not _joined(pieces[-1], piece):
                 piece = None
@@ -447,7 +458,6 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
     for t in (Fraction(0), Fraction(1)):
         if out.covers(t, t):       # a tighter enclosure where the exact analyses are
             refine(ls, point, out, *((t, t + END) if t == 0 else (t - END, t)))
-    out.seconds = time.perf_counter() - clock
     return out
 
 
@@ -462,12 +472,12 @@ def refine(ls: LagrangeSystem, point, out: Tube, lo: Fraction, hi: Fraction) -> 
     if not out.covers(lo, hi):
         return False
     t_c = (lo + hi) / 2
-    w0 = ls.lift_point(point.state_at(float(t_c)), float(t_c))
+    w0 = _start(ls, point, t_c)
     if w0 is None:
         return False
     if t_c not in out.shifts:
         # nested pieces around one t share their shift; one kept per tube (they are large)
-        out.shifts = {t_c: Shifted(ls, _full([Fraction(float(x)) for x in w0], t_c))}
+        out.shifts = {t_c: _shift(ls, w0, t_c)}
     short = certify_piece(ls, w0, lo, hi, out.shifts[t_c])
     if short is None:
         return False
@@ -479,9 +489,10 @@ def refine(ls: LagrangeSystem, point, out: Tube, lo: Fraction, hi: Fraction) -> 
     return False
 
 
-def _in_set(balls, piece: TubePiece, t: Fraction) -> bool:
-    """Balls (a solution's enclosure at t) inside the set of ``piece`` at t."""
-    tau = _q(t - piece.t_c)
+def _in_set(balls, piece: TubePiece, lo: Fraction, hi: Fraction | None = None) -> bool:
+    """Balls (a solution's enclosure at a t of [lo, hi]) inside the set of ``piece`` there
+    (for every such t: the box m + tau v + U, tau = t - t_c)."""
+    tau = ball(lo - piece.t_c, (lo if hi is None else hi) - piece.t_c)
     return all((x - (_q(m) + _q(v) * tau)).lower() > -_q(r) and
                (x - (_q(m) + _q(v) * tau)).upper() < _q(r)
                for x, m, v, r in zip(balls, piece.centre, piece.velocity, piece.radii))
@@ -563,7 +574,7 @@ def holds_swap(tube: Tube, ls: LagrangeSystem, box, t_box) -> bool:
         cols = [[-(flint.arb(ls.jac[3 + i][6 + j](*qp)) + _spread(ls.abs_jac[3 + i][6 + j],
                                                                  K0, Kr)) for j in range(3)]
                 for i in range(4)]
-        rhs = [flint.arb(ls.polys[3 + i](*qp)) + _spread(_absolute(ls.polys[3 + i]), K0, Kr)
+        rhs = [flint.arb(ls.polys[3 + i](*qp)) + _spread(ls.abs_lagrange[i], K0, Kr)
                for i in range(4)]
         for drop in range(4):
             rows = [i for i in range(4) if i != drop]
@@ -573,8 +584,5 @@ def holds_swap(tube: Tube, ls: LagrangeSystem, box, t_box) -> bool:
             except ZeroDivisionError:
                 continue
             w = [ball(lo, hi) for lo, hi in box[:6]] + [lam[j, 0] for j in range(3)]
-            tau = ball(t_box[0] - piece.t_c, t_box[1] - piece.t_c)
-            return all((x - (_q(m) + _q(v) * tau)).lower() > -_q(r) and
-                       (x - (_q(m) + _q(v) * tau)).upper() < _q(r)
-                       for x, m, v, r in zip(w, piece.centre, piece.velocity, piece.radii))
+            return _in_set(w, piece, *t_box)
     return False
