@@ -530,6 +530,12 @@ def _order_on(a: Tube, b: Tube, x: Fraction, y: Fraction, side, depth: int, fail
             failed.append((x, y))
         return None
     d = pa.rho2(x, y) - pb.rho2(x, y)
+    if not (d > 0 or d < 0):
+        # the mean-value form: two DV points that move together (close all along) have a
+        # difference far tighter than each rho1's own spread over ]x, y[
+        m = (x + y) / 2
+        d = (pa.rho2(m, m) - pb.rho2(m, m) +
+             (pa.rho2_rate(x, y) - pb.rho2_rate(x, y)) * ball(x - m, y - m))
     if d > 0 or d < 0:
         return {1 if d > 0 else -1}
     if side is not None:

@@ -29,22 +29,24 @@ from .spec import families_identity, load_families_spec
 from .store import family_id, repair_families, scan_families, write_family
 
 __all__ = ["FamilyTask", "evaluate_family", "run_segments", "run_families", "FamiliesReport",
-           "TIMEOUT_FACTOR"]
+           "TIMEOUT_FACTOR", "TUBES_FACTOR"]
 
 TIMEOUT_FACTOR = 8       # a family makes several exact analyses: its limit, in study timeouts
+TUBES_FACTOR = 6         # and its tubes cost ~5x the family (bench/README.md): 6x that limit
 
 
 @dataclass(frozen=True)
 class FamilyTask:
     """One family: the exact designs of its two ends (field -> exact string), sigma, the study
-    it belongs to, the study's timeout per analysis, and ``outside`` (``cuspcore.family``'s
-    choice of the analyses on each side of an event)."""
+    it belongs to, the study's timeout per analysis, ``outside`` (``cuspcore.family``'s
+    choice of the analyses on each side of an event) and ``tubes`` (certified tubes)."""
     start: tuple[tuple[str, str], ...]
     end: tuple[tuple[str, str], ...]
     sigma: int
     study: str
     timeout: float | None
     outside: str = "changes"
+    tubes: bool = False
 
     @classmethod
     def between(cls, start: dict, end: dict, sigma: int, study: str, timeout, **kw):
@@ -61,7 +63,9 @@ class FamilyTask:
 
     @property
     def limit(self) -> float | None:
-        return None if self.timeout is None else self.timeout * TIMEOUT_FACTOR
+        if self.timeout is None:
+            return None
+        return self.timeout * TIMEOUT_FACTOR * (TUBES_FACTOR if self.tubes else 1)
 
     def row(self, status: str, message: str | None, result: dict | None,
             elapsed: float | None) -> dict:
@@ -79,12 +83,12 @@ class FamilyTask:
         return row
 
 
-def _family_result(start: dict, end: dict, sigma: int, outside: str) -> dict:
+def _family_result(start: dict, end: dict, sigma: int, outside: str, tubes: bool) -> dict:
     """In the child: the family and the summary columns of its row."""
     from cuspcore.family import family
     g0 = Geometry(*(start[f] for f in FIELDS), sigma=sigma)
     g1 = Geometry(*(end[f] for f in FIELDS), sigma=sigma)
-    d = family(g0, g1, outside=outside).to_dict()
+    d = family(g0, g1, outside=outside, tubes=tubes).to_dict()
     counts = [s["max_cusps"] for s in d["segments"]]
     return {"events": d["events"], "segments": d["segments"], "n_events": len(d["events"]),
             "n_certified": sum(e["certified"] for e in d["events"]),
@@ -97,7 +101,7 @@ def evaluate_family(task: FamilyTask) -> dict:
     Never raises for a failure of the family: it is the row's status ("error", "timeout";
     "invalid" for an end cuspcore refuses)."""
     out = call_in_child(_family_result, dict(task.start), dict(task.end), task.sigma,
-                        task.outside, timeout=task.limit)
+                        task.outside, task.tubes, timeout=task.limit)
     if out.kind == "ok":
         return task.row("ok", None, out.value, out.elapsed)
     if out.kind == "timeout":
@@ -125,8 +129,15 @@ def run_segments(path: Path, tasks: Iterable[FamilyTask], backend, *, echo=None,
             echo(f"family {n}/{len(todo)}: {row['status']}"
                  + (f", {row['n_certified']}/{row['n_events']} events certified, max_cusps "
                     f"{row['max_cusps_from']} -> {row['max_cusps_to']}"
+                    + (_order_line(row) if task.tubes else "")
                     if row["status"] == "ok" else f" ({row['error']})"))
     return {t.key: stored[t.key] for t in tasks}
+
+
+def _order_line(row: dict) -> str:
+    segments = json.loads(row["segments"])
+    return (f", order certified on {sum(bool(s.get('order_certified')) for s in segments)}"
+            f"/{len(segments)} segments")
 
 
 @dataclass
@@ -159,8 +170,8 @@ def run_families(spec, *, results: str | Path = "results", workers: int | None =
     study = with_overrides(fs.study, workers, backend, scheduler)
     fs = replace(fs, study=study)
     path = Path(results) / study.name
-    tasks = [FamilyTask.between(fs.start, end, fs.sigma, study.name, study.timeout)
-             for end in fs.ends]
+    tasks = [FamilyTask.between(fs.start, end, fs.sigma, study.name, study.timeout,
+                                tubes=fs.tubes) for end in fs.ends]
     report = FamiliesReport(study.name, path, families=len(tasks))
     with open_results(path, study, echo, dask_options) as (store, pools):
         check_identity(store, families_identity(fs), study_meta(study), echo)

@@ -7,11 +7,13 @@ design of ``[params]`` (every parameter a fixed value) to each end.  Example::
     [families]
     step = 0.01              # to each design with one parameter moved by +-1% of its value
     to = [{ d1 = "10.4", d2 = "4" }]   # and/or explicit ends (parameters not given: unchanged)
+    tubes = true             # certified tubes: each segment's order_certified (several times slower)
 
 ``step`` gives the 12 axis neighbours (6 parameters, both ways; a parameter at 0 moves by
 ``step``), rounded to the study's ``decimals``.  Every end is a valid design of the same sigma
 (``sigma`` = 1 or -1: the families of one robot), distinct from the start; a repeated end is
-kept once.
+kept once.  ``tubes`` (default false) runs every family with certified tubes
+(``cuspcore.family.family(..., tubes=True)``): its segments say ``order_certified``.
 """
 from __future__ import annotations
 
@@ -25,17 +27,18 @@ from ..study.spec import FIELDS, StudySpec, StudySpecError, exact, load_extensio
 
 __all__ = ["FamiliesSpec", "parse_families", "load_families_spec", "families_identity"]
 
-_KEYS = {"step", "to"}
+_KEYS = {"step", "to", "tubes"}
 MAX_ENDS = 10_000
 
 
 @dataclass(frozen=True)
 class FamiliesSpec:
     """A validated families study: the study (start design, sigma, decimals, timeout, workers,
-    backend) and the ends of its families, in order."""
+    backend), the ends of its families, in order, and whether they run with certified tubes."""
     study: StudySpec
     start: dict[str, Fraction]
     ends: tuple[dict[str, Fraction], ...]
+    tubes: bool = False
 
     @property
     def sigma(self) -> int:
@@ -63,7 +66,7 @@ def parse_families(study: StudySpec) -> FamiliesSpec:
                              "(see studies/families_record14.toml)")
     extra = sorted(set(raw) - _KEYS)
     if extra:
-        raise StudySpecError(f"families.{extra[0]}: unknown key (allowed: step, to)")
+        raise StudySpecError(f"families.{extra[0]}: unknown key (allowed: step, to, tubes)")
     moving = [f for f in FIELDS if study.params[f].kind != "fixed"]
     if moving:
         raise StudySpecError(f"params.{moving[0]}: the families start from one design: give "
@@ -102,6 +105,9 @@ def parse_families(study: StudySpec) -> FamiliesSpec:
         raise StudySpecError("families: give step or to (the ends of the families)")
     if len(ends) > MAX_ENDS:
         raise StudySpecError(f"families: at most {MAX_ENDS} families, got {len(ends)}")
+    tubes = raw.get("tubes", False)
+    if not isinstance(tubes, bool):
+        raise StudySpecError(f"families.tubes: true or false, got {tubes!r}")
     unique, seen = [], set()
     for i, end in enumerate(ends):
         key = tuple(end[f] for f in FIELDS)
@@ -112,7 +118,7 @@ def parse_families(study: StudySpec) -> FamiliesSpec:
             raise StudySpecError(f"families: end {i + 1} is the start design itself")
         _valid(end, sigma, f"families: end {i + 1}")
         unique.append(end)
-    return FamiliesSpec(study, start, tuple(unique))
+    return FamiliesSpec(study, start, tuple(unique), tubes)
 
 
 def load_families_spec(source) -> FamiliesSpec:
@@ -122,8 +128,11 @@ def load_families_spec(source) -> FamiliesSpec:
 
 def families_identity(spec: FamiliesSpec) -> dict[str, str]:
     """The identity of a families dataset: its start design and sigma (rows are keyed by their
-    two ends, so adding ends to the table extends the same dataset)."""
+    two ends, so adding ends to the table extends the same dataset), and ``tubes`` when true
+    (rows with and without tubes are not one dataset; a dataset without keeps its identity)."""
     out = {k: v for k, v in spec_identity(spec.study).items()
            if k not in ("sampler", "seed", "n", "decimals")}
     out["kind"] = "families"
+    if spec.tubes:
+        out["tubes"] = "true"
     return out

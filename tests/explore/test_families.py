@@ -99,6 +99,7 @@ def test_explicit_ends_keep_the_other_parameters(tmp_path):
     ("", None, "families"),
     ('to = [{ d1 = "x" }]', None, "families.to[0].d1"),
     ("step = 0.01", {**START, "d1": "{ range = [10, 11] }"}, "params.d1"),
+    ('step = 0.01\ntubes = "yes"', None, "families.tubes"),
 ])
 def test_a_bad_families_table_names_its_key(tmp_path, table, params, key):
     path = spec_file(tmp_path, table, params=params)
@@ -107,6 +108,49 @@ def test_a_bad_families_table_names_its_key(tmp_path, table, params, key):
         path.write_text(text)
     with pytest.raises(StudySpecError, match=f"^{key.replace('[', '.').replace(']', '.')}"):
         load_families_spec(path)
+
+
+def fake_tubes(task: FamilyTask) -> dict:
+    """The stand-in of a family with tubes: one segment, order_certified = task.tubes."""
+    segments = [{"t_lo": "0", "t_hi": "1", "max_cusps": 14, "order_certified": task.tubes}]
+    return task.row("ok", None, {"events": [], "segments": segments, "n_events": 0,
+                                 "n_certified": 0, "max_cusps_from": 14, "max_cusps_to": 14,
+                                 "max_cusps_min": 14, "max_cusps_max": 14}, 0.0)
+
+
+def test_tubes_reach_every_family_and_make_another_dataset(tmp_path, monkeypatch):
+    """``tubes = true``: every task asks its family for tubes, through the sandboxed child's
+    call (stand-in families: plumbing only), its limit is TUBES_FACTOR longer, the echo says
+    the order certified per family, and the rows do not join a dataset without tubes."""
+    import cuspcore.family
+    import explore.family.run as fr
+    with_tubes = spec_file(tmp_path, 'to = [{ d1 = "10.6" }]\ntubes = true', name="t.toml")
+    fs = load_families_spec(with_tubes)
+    assert fs.tubes
+    task = FamilyTask.between(fs.start, fs.ends[0], 1, "fam", 10, tubes=True)
+    assert task.limit == 10 * fr.TIMEOUT_FACTOR * fr.TUBES_FACTOR
+    seen = []
+
+    class StandIn:
+        def to_dict(self):
+            return {"events": [], "segments": [{"max_cusps": 14}]}
+
+    def stand_in(g0, g1, *, outside, tubes):
+        seen.append(tubes)
+        return StandIn()
+    monkeypatch.setattr(cuspcore.family, "family", stand_in)
+    monkeypatch.setattr(fr, "call_in_child",
+                        lambda f, *a, timeout: type("Out", (), {"kind": "ok", "value": f(*a),
+                                                                "elapsed": 0.0})())
+    assert fr.evaluate_family(task)["status"] == "ok" and seen == [True]
+    lines = []
+    report = run_families(with_tubes, results=tmp_path / "r", echo=lines.append,
+                          _work=fake_tubes)
+    assert report.by_status == {"ok": 1}
+    assert any("order certified on 1/1 segments" in line for line in lines)
+    without = spec_file(tmp_path, 'to = [{ d1 = "10.6" }]', name="n.toml")
+    with pytest.raises(ResultsMismatch, match="tubes"):
+        run(without, tmp_path / "r")
 
 
 def test_a_families_file_given_to_run_is_one_line(tmp_path):
