@@ -44,7 +44,7 @@ from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
 from .system import SegmentSystem, similar_designs
-from .tubes import LagrangeSystem, holds_swap, order_between, refine, tube
+from .tubes import LagrangeSystem, holds_swap, order_between, refine, refine_ends, tube
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
                        track)
 
@@ -275,6 +275,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
 # nearer than a long piece encloses them), tried in turn
 REFINE_PIECES = tuple(Fraction(1, 2 ** n) for n in (6, 9, 12, 15))
 REFINE_ROUNDS = 16
+REFINE_PLACES = 16                 # the places refined per round, at most
 
 
 def _exact(v: float) -> Fraction:
@@ -296,7 +297,11 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
         anchor = lo if lo == 0 else hi if hi == 1 else Fraction(round((lo + hi) * 2 ** 19),
                                                                 2 ** 20)
         tubes[p.label] = tube(systems[p.k], p, lo, hi, anchor, deadline=deadline)
-    if not all(_ends_match(tubes, a, t) for a, t in ((a0, Fraction(0)), (a1, Fraction(1)))):
+    ends = ((a0, Fraction(0)), (a1, Fraction(1)))
+    if not all(_ends_match(tubes, a, t) for a, t in ends):
+        for tb in tubes.values():          # tighter enclosures where the exact analyses are
+            refine_ends(systems[tb.k], tr.points[tb.label], tb)
+    if not all(_ends_match(tubes, a, t) for a, t in ends):
         notes.append("the tubes at t = 0 or t = 1 do not meet the exact DV points one to one: "
                      "no segment's order is certified")
         return evs, segments
@@ -328,13 +333,14 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
 def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> bool:
     """The order of two tubes proven on the segment ``s``; where it is not (two rho1 nearer
     than a long piece encloses them: next to a swap, or two DV points close all along), with
-    shorter pieces of both tubes there (``REFINE_PIECES``, shorter while the same place
-    fails), at most ``REFINE_ROUNDS`` times."""
+    shorter pieces of both tubes at every place that failed (at most ``REFINE_PLACES`` per
+    round; ``REFINE_PIECES``, shorter while the same place fails), at most ``REFINE_ROUNDS``
+    rounds."""
     pair = {a.label, b.label}
     left, right = (swaps.get(x, (None, None)) for x in (s.t_lo, s.t_hi))
     zero_left = left[1] if left[0] == pair else None
     zero_right = right[1] if right[0] == pair else None
-    level, last = 0, None
+    windows = []                    # refined (lo, hi, level): a failure inside goes shorter
     for _ in range(REFINE_ROUNDS):
         time_left(deadline)
         failed = []
@@ -343,17 +349,17 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
             return True
         if not failed:
             return False
-        x, y = failed[0]
-        if last is not None and last[0] <= x <= last[1]:
-            level += 1              # the same place again: shorter pieces
-        if level == len(REFINE_PIECES):
-            return False
-        half = REFINE_PIECES[level]
-        centre = Fraction(round((x + y) * 2 ** 23), 2 ** 24)
-        last = (centre - half, centre + half)
-        for tb in (a, b):
-            refine(systems[tb.k], tr.points[tb.label], tb, max(centre - half, tb.pieces[0].t_lo),
-                   min(centre + half, tb.pieces[-1].t_hi))
+        # every place that failed this round (two DV points close all along fail at many)
+        for x, y in failed[:REFINE_PLACES]:
+            level = 1 + max((lv for lo, hi, lv in windows if lo <= x <= hi), default=-1)
+            if level == len(REFINE_PIECES):
+                return False
+            half = REFINE_PIECES[level]
+            centre = Fraction(round((x + y) * 2 ** 23), 2 ** 24)
+            windows.append((centre - half, centre + half, level))
+            for tb in (a, b):
+                refine(systems[tb.k], tr.points[tb.label], tb,
+                       max(centre - half, tb.pieces[0].t_lo), min(centre + half, tb.pieces[-1].t_hi))
     return False
 
 

@@ -15,22 +15,26 @@ too (checked over the piece).
 
 **A piece** [t_lo, t_hi] of a tube: with t = t_c + tau, the set
 
-    S(tau) = m + tau v + U,  U = [-r, r]   (m, v, r exact)
+    S(tau) = c(tau) + U,  U = [-r, r]   (c a polynomial curve m + tau v + ..., r: exact)
 
-holds exactly one solution w(t) of L_k for every t of the piece.  Proof: a parametric Krawczyk
-test, for each tau at once, of H(u; tau) = L_k(m + tau v + u; t_c + tau) on U, with the
-preconditioner Y(tau) = Y0 - tau W (Y0 ~ H_u(0; 0)^-1, W ~ Y0 H_u' Y0, so that I - Y(tau) H_u
-is O(tau^2)): H(0; tau) and H_u(0; tau) are exact polynomials in tau (L_k and its Jacobian
-composed with the line), enclosed over the piece as polynomials in a ball; the variation of
-H_u over U, times r, is bounded row by row by Q_i(K + r) - Q_i(K), Q_i = sum_j r_j |P_ij| (|P|
-the polynomial with absolute coefficients, K >= |m + tau v| componentwise: no derivative
-needed), taken on the system Taylor-shifted to a nearby origin (``Shifted``), where the
-absolute polynomials do not lose the cancellations of the unshifted ones.  If the image K lies
-in the interior of U, every S(tau) holds one solution and the Jacobian is regular on it
-(Krawczyk 1969, Moore 1977), and every solution of S(tau) lies in m + tau v + K.  The piece
-also checks, over every S(tau): sign(b) = sigma and one 3 x 3 minor of the rows {dE_i : i != k}
-non-zero; and it encloses dw/dt = v + u' (|u'|_r <= |Y q|_r / (1 - |G|_r), q = d H / d tau,
-by the same bounds), from which d rho1^2 / dt is enclosed.
+holds exactly one solution w(t) of L_k for every t of the piece.  c is steering (floats: the
+tangent v at the centre, and terms up to tau^CURVE_DEGREE fitted to float solutions at
+CURVE_NODES); the proof does not depend on it.  Proof: a parametric Krawczyk test, for each
+tau at once, of H(u; tau) = L_k(c(tau) + u; t_c + tau) on U, with the preconditioner
+Y(tau) = Y0 - tau W (Y0 ~ H_u(0; 0)^-1, W ~ Y0 H_u' Y0, so that I - Y(tau) H_u is O(tau^2)):
+H(0; tau) (L_k composed with the curve: the residual of c) and the Jacobian along the line
+m + tau v are exact polynomials in tau, enclosed over the piece as polynomials in a ball; the
+variation of the Jacobian from the line to c(tau) + U, times r, is bounded row by row by
+Q_i(K + d) - Q_i(K), Q_i = sum_j r_j |P_ij| (|P| the polynomial with absolute coefficients,
+K >= |m + tau v| and d >= |c(tau) - m - tau v| + r componentwise: no derivative needed), taken
+on the system Taylor-shifted to a nearby origin (``Shifted``), where the absolute polynomials
+do not lose the cancellations of the unshifted ones.  If the image K lies in the interior of
+U, every S(tau) holds one solution and the Jacobian is regular on it (Krawczyk 1969, Moore
+1977), and every solution of S(tau) lies in c(tau) + K.  With the curve, K is the size of the
+fit's residual (~1e-12 on pieces of 1/4, against ~1e-4 with the line alone).  The piece also
+checks, over every S(tau): sign(b) = sigma and one 3 x 3 minor of the rows {dE_i : i != k}
+non-zero; and it encloses dw/dt = c'(tau) + u' (|u'|_r <= |Y q|_r / (1 - |G|_r),
+q = d H / d tau, by the same bounds), from which d rho1^2 / dt is enclosed.
 
 **A tube** is a chain of pieces: consecutive pieces share their end t, and the end of one
 (its image at that t) lies in the set of the other, so by uniqueness both hold the same
@@ -41,7 +45,9 @@ a tube cannot reach the fold (the system is singular there).  Shorter pieces ins
 two regular solution branches that meet at one t agree on their whole common interval.
 
 **The order** of two tubes over a t-interval (``order_between``): their rho1^2 enclosures
-separate (bisected until they do), or, next to a swap of the two identified as the tubes' own
+separate (bisected until they do; the difference of the two centres' rho1^2 is one exact
+polynomial in t, enclosed by its Taylor expansion, so two DV points close all along separate
+on long intervals), or, next to a swap of the two identified as the tubes' own
 points (``holds_swap``), d(rho_i^2 - rho_j^2)/dt excludes 0 (monotone, zero at the swap).
 """
 from __future__ import annotations
@@ -61,16 +67,20 @@ from .system import SEG_VARIABLES, SegmentSystem, gradient
 from .tracking import time_left
 
 __all__ = ["LagrangeSystem", "Shifted", "TubePiece", "Tube", "certify_piece", "tube", "refine",
-           "order_between", "holds_swap", "TUBE_VARIABLES"]
+           "refine_ends", "order_between", "holds_swap", "TUBE_VARIABLES"]
 
 TUBE_VARIABLES = (*SEG_VARIABLES, "l1", "l2", "l3")
 UNKNOWNS = (0, 1, 2, 3, 4, 5, 7, 8, 9)      # w: every variable but t (index 6)
 PRECISION = 256
-MARGIN = 2                                    # r = MARGIN * |Y H(0; tau)| (plus a floor)
 INFLATIONS = 3                                # widenings of r tried after a failed image
 FLOOR = Fraction(1, 2 ** 16)                  # the shortest piece tried
-H0 = Fraction(1, 8)                           # the first piece's length
-SHIFT_REACH = Fraction(1, 4)                  # a shift serves pieces centred this near (in t)
+H0 = Fraction(1, 4)                           # the first piece's length
+SHIFT_REACH = Fraction(1, 2)                  # a shift serves pieces centred this near (in t)
+CURVE_DEGREE = 6                              # the centre of a piece: a polynomial in tau
+MARGINS = {CURVE_DEGREE: 16, 1: 2}            # r = MARGIN * |Y H(0; tau)| (plus a floor): with
+                                              # the curve, room for a neighbour's image (joins)
+CURVE_GAIN = 1e-3                             # a fit kept: its residual / the line's, at most
+CURVE_NODES = tuple(np.cos(np.pi * (2 * np.arange(8) + 1) / 16))   # fitted there (half-lengths)
 _TAU = flint.fmpq_mpoly_ctx.get(("tau",), "lex")
 
 
@@ -170,13 +180,13 @@ def _full(w, t):
 @dataclass(frozen=True)
 class TubePiece:
     """One certified piece (module docstring): for every t in [t_lo, t_hi], exactly one
-    solution w(t) of L_k lies in m + (t - t_c) v + U, U = [-r, r], and it lies in
-    m + (t - t_c) v + [image_lo, image_hi]; dw/dt lies in v + [-dw, dw]."""
+    solution w(t) of L_k lies in c(tau) + U, U = [-r, r], tau = t - t_c, and it lies in
+    c(tau) + [image_lo, image_hi]; dw/dt lies in c'(tau) + [-dw, dw].  ``centre`` holds, per
+    unknown, the coefficients of c in tau (exact: c_0 + c_1 tau + ... )."""
     k: int
     t_lo: Fraction
     t_hi: Fraction
     centre: tuple
-    velocity: tuple
     radii: tuple
     image: tuple           # (lo, hi) per unknown, exact
     dw: tuple              # radius of u' per unknown, exact
@@ -185,12 +195,19 @@ class TubePiece:
     def t_c(self) -> Fraction:
         return (self.t_lo + self.t_hi) / 2
 
+    @property
+    def degree(self) -> int:
+        return len(self.centre[0]) - 1
+
+    def _tau(self, lo: Fraction, hi: Fraction) -> flint.arb:
+        return ball(lo - self.t_c, hi - self.t_c)
+
     def state(self, lo: Fraction, hi: Fraction, first: int | None = None) -> list:
         """Balls holding w(t) (its ``first`` coordinates) for every t in [lo, hi] (inside the
         piece)."""
-        tau = ball(lo - self.t_c, hi - self.t_c)
-        return [_q(m) + _q(v) * tau + ball(a, b)
-                for m, v, (a, b) in zip(self.centre[:first], self.velocity, self.image)]
+        tau = self._tau(lo, hi)
+        return [_horner(c, tau) + ball(a, b) for c, (a, b) in zip(self.centre[:first],
+                                                                  self.image)]
 
     def rho2(self, lo: Fraction, hi: Fraction) -> flint.arb:
         """A ball holding rho1^2 = x^2 + y^2 of w(t) for every t in [lo, hi]."""
@@ -199,14 +216,55 @@ class TubePiece:
 
     def rho2_rate(self, lo: Fraction, hi: Fraction) -> flint.arb:
         """A ball holding d rho1^2 / dt over [lo, hi]."""
+        tau = self._tau(lo, hi)
         x, y = self.state(lo, hi, 2)
-        dx = _q(self.velocity[0]) + ball(-self.dw[0], self.dw[0])
-        dy = _q(self.velocity[1]) + ball(-self.dw[1], self.dw[1])
+        dx, dy = (_horner(_derivative(c), tau) + ball(-d, d)
+                  for c, d in zip(self.centre[:2], self.dw))
         return 2 * (x * dx + y * dy)
 
+    def rho2_poly(self, lo: Fraction, hi: Fraction) -> tuple:
+        """(P, E): rho1^2 of w(t) lies in P(t) + E for every t in [lo, hi], P = |c_xy(t -
+        t_c)|^2 an exact polynomial in t (``flint.fmpq_poly``), E a ball (the image's part)."""
+        tau = self._tau(lo, hi)
+        err = flint.arb(0)
+        for c, (a, b) in zip(self.centre[:2], self.image[:2]):
+            e = ball(a, b)
+            err += 2 * _horner(c, tau) * e + e * e
+        return self._rho2_centre, err
 
-def _compose(polys, m, v):
-    subs = [_q(a) + _q(b) * _TAU.gens()[0] for a, b in zip(m, v)]
+    @cached_property
+    def _rho2_centre(self) -> flint.fmpq_poly:
+        shift = flint.fmpq_poly([-_q(self.t_c), 1])
+        x, y = (flint.fmpq_poly([_q(a) for a in c])(shift) for c in self.centre[:2])
+        return x * x + y * y
+
+
+def _horner(coeffs, tau) -> flint.arb:
+    out = flint.arb(0)
+    for c in reversed(coeffs):
+        out = out * tau + _q(c)
+    return out
+
+
+def _derivative(coeffs) -> tuple:
+    return tuple(k * c for k, c in enumerate(coeffs) if k) or (Fraction(0),)
+
+
+def _on(p: flint.fmpq_poly, lo: Fraction, hi: Fraction) -> flint.arb:
+    """A ball holding p(t) for every t in [lo, hi]: p Taylor-expanded (exactly) at the middle,
+    sum |p_k| rho^k around p(mid)."""
+    mid, rho = (lo + hi) / 2, _q((hi - lo) / 2)
+    shifted = p(flint.fmpq_poly([_q(mid), 1]))
+    coeffs = shifted.coeffs() or [flint.fmpq(0)]
+    spread = sum((abs(c) * rho ** k for k, c in enumerate(coeffs) if k), flint.fmpq(0))
+    return flint.arb(coeffs[0]) + flint.arb(0, flint.arb(spread).upper())
+
+
+def _compose(polys, curve):
+    """``polys`` composed with the curve sum_k curve[k] tau^k (exact, one vector per power)."""
+    tau = _TAU.gens()[0]
+    subs = [sum((_q(c[i]) * tau ** k for k, c in enumerate(curve) if c[i]), 0 * tau)
+            for i in range(len(curve[0]))]
     return [p.compose(*subs, ctx=_TAU) for p in polys]
 
 
@@ -224,12 +282,70 @@ def _series(terms, tau):
     return out
 
 
+def _polished(ls: LagrangeSystem, u, t: float, steps: int = 2):
+    """u refined by Newton steps whose residual is exact (rational; the Jacobian in floats):
+    a solution to float precision where the float residual's own error, times a nearly
+    singular system's condition number, would leave it far less accurate (steering)."""
+    for _ in range(steps):
+        f = [float(p(*(_q(Fraction(float(x))) for x in _full(u, t)))) for p in ls.polys]
+        try:
+            u = u - np.linalg.solve(ls.float_eval(u, t)[1], np.array(f))
+        except np.linalg.LinAlgError:
+            return u
+    return u
+
+
+def _curve(ls: LagrangeSystem, w, vel, t_c: float, h2: float, exact: bool = False) -> list:
+    """Float coefficients (a vector per power of tau, 2..CURVE_DEGREE) of a polynomial through
+    the solutions at CURVE_NODES * h2 beyond the line w + tau vel (steering: the centre of a
+    piece need not be a solution), or [] where Newton fails at a node or the fit is noise.
+    ``exact``: the nodes ``_polished``."""
+    rows, resid = [], []
+    for side in (1, -1):
+        # outwards from the centre, each node from the last (not a jump to a close neighbour)
+        prev_s, prev_w, prev_v = 0.0, w, vel
+        for s in sorted((abs(x) for x in CURVE_NODES if x * side > 0)):
+            u0 = prev_w + (s - prev_s) * side * h2 * prev_v
+            out = newton(lambda u: ls.float_eval(u, t_c + side * s * h2), u0, iters=6,
+                         tol=1e-14)
+            if out is None:
+                return []
+            if exact:
+                out = (_polished(ls, out[0], t_c + side * s * h2),)
+            f, J = ls.floats(_full(out[0], t_c + side * s * h2))
+            try:
+                prev_v = -np.linalg.solve(J[:, list(UNKNOWNS)], J[:, 6])
+            except np.linalg.LinAlgError:
+                return []
+            prev_s, prev_w = s, out[0]
+            rows.append([(side * s) ** k for k in range(2, CURVE_DEGREE + 1)])
+            resid.append(out[0] - w - side * s * h2 * vel)
+    A, R = np.array(rows), np.array(resid)
+    b, *_ = np.linalg.lstsq(A, R, rcond=None)
+    # nodes that Newton solved poorly (a nearly singular system) show in the fit's residual:
+    # a curve that does not explain the departure from the line is noise (its piece would be
+    # wider than the line's)
+    if np.max(np.abs(A @ b - R)) > CURVE_GAIN * np.max(np.abs(R)):
+        return []
+    return [b[n] / h2 ** (n + 2) for n in range(len(b))]
+
+
 def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
-                  shifted: Shifted | None = None) -> TubePiece | None:
+                  shifted: Shifted | None = None, *, degree: int | None = None,
+                  least=None) -> TubePiece | None:
     """A certified piece over [t_lo, t_hi] of the DV point near w0 (floats, at the piece's
     centre), or None when the test fails (the module docstring says what is proven).  With
     ``shifted`` (the same system Taylor-shifted to a nearby origin) the bounds are taken in
-    its coordinates: the same proof, tighter."""
+    its coordinates: the same proof, tighter.  The centre is the fitted curve, or the line
+    where the curve's piece fails (nodes solved poorly); ``degree`` 1 or CURVE_DEGREE forces
+    one.  ``least``: radii the box must have at least (room for a neighbour's image)."""
+    return next((p for d in ((degree,) if degree else (CURVE_DEGREE, 1))
+                 if (p := _certify_piece(ls, w0, t_lo, t_hi, shifted, d, least)) is not None),
+                None)
+
+
+def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
+                   shifted: Shifted | None, degree: int, least=None) -> TubePiece | None:
     t_c = (t_lo + t_hi) / 2
     h2 = (t_hi - t_lo) / 2
     out = newton(lambda w: ls.float_eval(w, float(t_c)), w0, iters=6, tol=1e-14)
@@ -244,57 +360,69 @@ def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
     # floats are dyadic rationals: exact, and relative (the multipliers are ~1e-21)
     m = [Fraction(float(x)) for x in w]
     v = [Fraction(float(x)) for x in vel]
-    m_full, v_full = _full(m, t_c), _full(v, Fraction(1))
+    fit = []
+    if degree > 1:
+        fit = (_curve(ls, w, vel, float(t_c), float(h2)) or
+               _curve(ls, w, vel, float(t_c), float(h2), exact=True))
+    higher = [[Fraction(float(x)) for x in a] for a in fit]
+    if degree > 1 and not higher:
+        return None
+    curve = [m, v, *higher]                        # c(tau), a vector per power of tau
+    full_curve = [_full(m, t_c), _full(v, Fraction(1)), *(_full(a, Fraction(0)) for a in higher)]
+    m_full, v_full = full_curve[:2]
     n = len(UNKNOWNS)
-    # the restrictions to the line are the same polynomials of tau in any coordinates: taken
-    # from the unshifted system (fewer terms); only the bounds use the shifted one
-    H = _compose(ls.polys, m_full, v_full)
-    Hu = [_compose(row, m_full, v_full) for row in ls.jac[:3]]
+    # the restrictions are the same polynomials of tau in any coordinates: taken from the
+    # unshifted system (fewer terms); only the bounds use the shifted one.  H along the curve
+    # (its values are the residual of c), the Jacobian along the line m + tau v (its variation
+    # from there to c(tau) + U is bounded with the rest)
+    H = _compose(ls.polys, full_curve)
+    line = full_curve[:2]
+    Hu = [_compose(row, line) for row in ls.jac[:3]]
     for i in range(3, 7):        # the multipliers' columns are -dE4, -dJ, -dM_k: reused
-        row = _compose([*ls.jac[i][:6]], m_full, v_full)
+        row = _compose([*ls.jac[i][:6]], line)
         Hu.append(row + [-Hu[c][i - 3] for c in range(3)])
-    Hu += [_compose(row, m_full, v_full) for row in ls.jac[7:]]
+    Hu += [_compose(row, line) for row in ls.jac[7:]]
     j_minor = int(np.argmax(np.abs(ls.minor_floats.values(_full(w, float(t_c))))))
-    (minor,) = _compose([ls.minors[j_minor]], m_full, v_full)
+    (minor,) = _compose([ls.minors[j_minor]], full_curve)
     src = shifted or ls
     if shifted is not None:
         m_full = [a - o for a, o in zip(m_full, shifted.origin)]
-    deg = 1 + max(1, *(p.total_degree() for p in H),
-                  *(q.total_degree() for row in Hu for q in row))
+    deg_u = 1 + max(1, *(q.total_degree() for row in Hu for q in row))
+    deg_h = 1 + max(1, *(p.total_degree() for p in H))
     with arb_precision(PRECISION):
         tau = ball(-h2, h2)
-        A_k = [flint.arb_mat([[_coefficients(Hu[i][j], deg)[k] for j in range(n)]
-                              for i in range(n)]) for k in range(deg)]
-        h_k = [flint.arb_mat([[_coefficients(H[i], deg)[k]] for i in range(n)])
-               for k in range(deg)]
+        cu = [[_coefficients(Hu[i][j], deg_u) for j in range(n)] for i in range(n)]
+        ch = [_coefficients(H[i], deg_h) for i in range(n)]
+        A_k = [flint.arb_mat([[cu[i][j][k] for j in range(n)] for i in range(n)])
+               for k in range(deg_u)]
+        h_k = [flint.arb_mat([[ch[i][k]] for i in range(n)]) for k in range(deg_h)]
         Y0 = preconditioner(A_k[0])
         if Y0 is None:
             return None
         W = _mid(Y0 * A_k[1] * Y0)
-        zero_m, zero_v = 0 * A_k[0], 0 * h_k[0]
         # Y(tau) X(tau) = sum_k tau^k (Y0 X_k - W X_{k-1}), coefficient by coefficient
-        YA = [Y0 * A_k[k] - (W * A_k[k - 1] if k else zero_m) for k in range(deg)]
-        YA.append(-(W * A_k[deg - 1]))
-        Yh = [Y0 * h_k[k] - (W * h_k[k - 1] if k else zero_v) for k in range(deg)]
-        Yh.append(-(W * h_k[deg - 1]))
-        dh = [(k + 1) * h_k[k + 1] for k in range(deg - 1)]
-        Yq = [Y0 * dh[k] - (W * dh[k - 1] if k else zero_v) for k in range(deg - 1)]
-        Yq.append(-(W * dh[-1]))
+        YA, Yh, Yq = (_times_y(Y0, W, x) for x in
+                      (A_k, h_k, [(k + 1) * h_k[k + 1] for k in range(deg_h - 1)]))
         eye = flint.arb_mat(n, n, [int(i == j) for i in range(n) for j in range(n)])
         G = eye - _series(YA, tau)
         Yh_b = _series(Yh, tau)
         Yq_b = _series(Yq, tau)
+        margin = MARGINS[degree]
         r = []
         for i in range(n):
             floor = max(abs(m[i]), Fraction(1, 2 ** 200)) / 2 ** 50
-            r.append(max(_to_fraction_up(_abs_upper(Yh_b[i, 0]) * MARGIN), floor))
-        Y = Y0 + W * tau
-        K = [abs(a) + abs(b) * h2 for a, b in zip(m_full, v_full)]
-        K0 = [_q(x) for x in K]          # exact: a rounded K0 would not bound the variation
+            r.append(max(_to_fraction_up(_abs_upper(Yh_b[i, 0]) * margin), floor,
+                         least[i] if least else 0))
+        Y = Y0 - W * tau
+        h2k = [h2 ** k for k in range(len(curve))]
+        K = [abs(a) + abs(b) * h2 for a, b in zip(m_full, v_full)]        # >= |m + tau v|
+        delta = _full([sum(abs(c[i]) * h2k[k] for k, c in enumerate(curve) if k > 1)
+                       for i in range(n)], Fraction(0))                   # >= |c - m - tau v|
+        K_c = [a + d for a, d in zip(K, delta)]                          # >= |c(tau)|
         for attempt in range(INFLATIONS):
-            # the variation of the Jacobian over U times r, uniformly in tau, row by row:
-            # sum_j r_j |dH_u,ij| <= Q_i(K + r) - Q_i(K), Q_i = sum_j r_j |P_ij|
-            Kr = [_q(x + y) for x, y in zip(K, _full(r, Fraction(0)))]
+            # the variation of the Jacobian from the line to c(tau) + U, times r, uniformly in
+            # tau, row by row: sum_j r_j |dH_u,ij| <= Q_i(K + d) - Q_i(K), Q_i = sum_j r_j |P_ij|
+            K0, Kr = _spread_box(K, [d + y for d, y in zip(delta, _full(r, Fraction(0)))])
             Rr = _row_spread(src.abs_jac, r, K0, Kr)
             U = flint.arb_mat([[ball(-x, x)] for x in r])
             image = -Yh_b + G * U + Y * Rr
@@ -302,14 +430,18 @@ def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
                 break
             # a coordinate that barely moves (a multiplier ~0) takes the others' coupling
             # through I - Y H_u: widen every radius to MARGIN times its image, and retry
-            r = [max(x, _to_fraction_up(_abs_upper(image[i, 0]) * MARGIN))
+            r = [max(x, _to_fraction_up(_abs_upper(image[i, 0]) * margin))
                  for i, x in enumerate(r)]
         else:
             return None
         # u' = -Y q + (I - Y H_u) u', q = dH/dtau: |u'|_r <= |Y q|_r / (1 - |G|_r), with
-        # |G| r <= |I - Y H_u(0; tau)| r + |Y| (Q(K + r) - Q(K))
-        Rt = flint.arb_mat([[_spread(src.abs_dt[i], K0, Kr)] for i in range(n)])
-        Yq_b = Yq_b + Y * (_row_spread(src.abs_jac, [abs(x) for x in v], K0, Kr) + Rt)
+        # |G| r <= |I - Y H_u(0; tau)| r + |Y| (Q(K + r) - Q(K)); q's variation over U around
+        # c(tau), with |c'(tau)| as the weights
+        K0_c, Kr_c = _spread_box(K_c, _full(r, Fraction(0)))
+        rate = [sum(k * abs(c[i]) * h2k[k - 1] for k, c in enumerate(curve) if k)
+                for i in range(n)]
+        Rt = flint.arb_mat([[_spread(src.abs_dt[i], K0_c, Kr_c)] for i in range(n)])
+        Yq_b = Yq_b + Y * (_row_spread(src.abs_jac, rate, K0_c, Kr_c) + Rt)
         Gr = _abs_matrix(G) * flint.arb_mat([[_q(x)] for x in r]) + \
             _abs_matrix(Y) * flint.arb_mat([[_abs_upper(Rr[i, 0])] for i in range(n)])
         g_r = max(_abs_upper(Gr[i, 0]) / _q(r[i]) for i in range(n))
@@ -319,16 +451,25 @@ def certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
         scale = q_r / (1 - g_r)
         dw = tuple(_to_fraction_up(scale * _q(x)) for x in r)
         img = tuple(bounds(image[i, 0]) for i in range(n))
+        coeffs = tuple(tuple(c[i] for c in curve) for i in range(n))
         # the side checks over every S(tau): sign(b) = sigma, rows {dE_i : i != k} independent
-        b = _q(m[4]) + _q(v[4]) * tau + ball(-r[4], r[4])
+        b = _horner(coeffs[4], tau) + ball(-r[4], r[4])
         if not (b > 0 if ls.sigma > 0 else b < 0):
             return None
-        coeffs = _coefficients(minor, max(minor.total_degree(), 0) + 1)
-        value = _series([flint.arb(c) for c in coeffs], tau)
-        value = value + _spread(src.abs_minors[j_minor], K0, Kr)
+        value = _series([flint.arb(c) for c in
+                         _coefficients(minor, max(minor.total_degree(), 0) + 1)], tau)
+        value = value + _spread(src.abs_minors[j_minor], K0_c, Kr_c)
         if value.contains(0):
             return None
-    return TubePiece(ls.k, t_lo, t_hi, tuple(m), tuple(v), tuple(r), img, dw)
+    return TubePiece(ls.k, t_lo, t_hi, coeffs, tuple(r), img, dw)
+
+
+def _times_y(Y0, W, terms: list) -> list:
+    """The coefficients of Y(tau) X(tau), Y = Y0 - tau W, X = sum_k terms[k] tau^k."""
+    out = [Y0 * terms[0]]
+    out += [Y0 * terms[k] - W * terms[k - 1] for k in range(1, len(terms))]
+    out.append(-(W * terms[-1]))
+    return out
 
 
 def _mid(M: flint.arb_mat) -> flint.arb_mat:
@@ -359,6 +500,23 @@ def _row_spread(abs_rows, weights, K0, Kr) -> flint.arb_mat:
     return flint.arb_mat(out)
 
 
+def _spread_box(K, d, bits: int = 40) -> tuple:
+    """(K0, Kr) for ``_spread``: K0 >= K and Kr - K0 >= d (exact, componentwise), short
+    dyadics (the evaluations of the absolute polynomials cost with the length of their
+    arguments).  Sound: |P|(x + d) - |P|(x) is nondecreasing in x and in d."""
+    K0 = [_round_up(Fraction(x), bits) for x in K]
+    return [_q(x) for x in K0], [_q(x + _round_up(Fraction(y), 8)) for x, y in zip(K0, d)]
+
+
+def _round_up(x: Fraction, bits: int) -> Fraction:
+    """The least dyadic >= x >= 0 with ``bits`` significant bits."""
+    if x <= 0:
+        return Fraction(0)
+    e = x.numerator.bit_length() - x.denominator.bit_length() - bits
+    scaled = x / Fraction(2) ** e
+    return -(-scaled.numerator // scaled.denominator) * Fraction(2) ** e
+
+
 def _spread(p, K0, Kr) -> flint.arb:
     """A ball 0 +- (|P|(Kr) - |P|(K0)) (exact rationals K0 <= Kr): for |z| <= K0 and
     |u| <= Kr - K0 componentwise, |P(z + u) - P(z)| <= |P|(|z| + |u|) - |P|(|z|) <=
@@ -368,15 +526,22 @@ def _spread(p, K0, Kr) -> flint.arb:
     return flint.arb(0, flint.arb(p(*Kr) - p(*K0)).upper())
 
 
+def _room(a: TubePiece, b: TubePiece, t: Fraction) -> list:
+    """Radii for b whose box at t holds a's image there, with a margin: the distance from b's
+    centre to the far side of a's image, doubled."""
+    with arb_precision(PRECISION):
+        tau = b._tau(t, t)
+        return [2 * _to_fraction_up(_abs_upper(x - _horner(c, tau)))
+                for x, c in zip(a.state(t, t), b.centre)]
+
+
 def _joined(a: TubePiece, b: TubePiece) -> bool:
-    """Consecutive pieces hold one solution at their common t: the solution of one of them
-    there (in its image) lies in the set of the other, where the solution is unique."""
-    return _inside(a, b) or _inside(b, a)
+    """Consecutive pieces hold one solution at their common t (``_meet``)."""
+    return _meet(a, b, _common(a, b))
 
 
-def _inside(a: TubePiece, b: TubePiece) -> bool:
-    t = a.t_hi if a.t_hi == b.t_lo else a.t_lo
-    return _in_set(a.state(t, t), b, t)
+def _common(a: TubePiece, b: TubePiece) -> Fraction:
+    return a.t_hi if a.t_hi == b.t_lo else a.t_lo
 
 
 @dataclass
@@ -438,7 +603,13 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
                     shifted = _shift(ls, w0, t_c)
                     piece = certify_piece(ls, w0, lo, hi, shifted)
             if piece is not None and pieces and not _joined(pieces[-1], piece):
-                piece = None
+                # two boxes of different shapes (one tight where the other is wide) hold one
+                # solution and neither holds the other's image: the new box made to hold it
+                piece = certify_piece(ls, w0, lo, hi, shifted, degree=piece.degree,
+                                      least=_room(pieces[-1], piece,
+                                                  _common(pieces[-1], piece)))
+                if piece is not None and not _joined(pieces[-1], piece):
+                    piece = None
             if piece is None:
                 h /= 2
                 if h < FLOOR:
@@ -447,7 +618,7 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
                 continue
             pieces.append(piece)
             t = t + direction * h
-            h = min(h * 3 / 2, 2 * H0)
+            h = min(h * 3 / 2, 4 * H0)
         if direction < 0:
             pieces.reverse()
             if pieces and out.pieces and not _joined(out.pieces[0], pieces[-1]):
@@ -455,13 +626,18 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
             out.pieces = pieces + out.pieces
         else:
             out.pieces = pieces
-    for t in (Fraction(0), Fraction(1)):
-        if out.covers(t, t):       # a tighter enclosure where the exact analyses are
-            refine(ls, point, out, *((t, t + END) if t == 0 else (t - END, t)))
     return out
 
 
 END = Fraction(1, 2 ** 14)       # the length of the short piece at an end of the segment
+
+
+def refine_ends(ls: LagrangeSystem, point, out: Tube) -> None:
+    """Shorter pieces (``END``) at t = 0 and t = 1 where ``out`` reaches them: tighter
+    enclosures where the exact analyses are."""
+    for t in (Fraction(0), Fraction(1)):
+        if out.covers(t, t):
+            refine(ls, point, out, *((t, t + END) if t == 0 else (t - END, t)))
 
 
 def refine(ls: LagrangeSystem, point, out: Tube, lo: Fraction, hi: Fraction) -> bool:
@@ -481,29 +657,38 @@ def refine(ls: LagrangeSystem, point, out: Tube, lo: Fraction, hi: Fraction) -> 
     short = certify_piece(ls, w0, lo, hi, out.shifts[t_c])
     if short is None:
         return False
+    chain = [p for p in out.pieces if p.t_lo <= t_c <= p.t_hi]
+    if not any(_meet(p, short, t_c) for p in chain):
+        # boxes of different shapes: the short one made to hold the chain's image (``_room``)
+        short = certify_piece(ls, w0, lo, hi, out.shifts[t_c], degree=short.degree,
+                              least=_room(chain[0], short, t_c))
+        if short is None or not any(_meet(p, short, t_c) for p in chain):
+            return False
+    out.inner.append(short)
+    return True
+
+
+def _meet(a: TubePiece, b: TubePiece, t: Fraction) -> bool:
+    """Two pieces hold one solution at t: the image of one there lies in the set of the other,
+    where the solution is unique."""
     with arb_precision(PRECISION):
-        if any(_in_set(short.state(t_c, t_c), p, t_c) for p in out.pieces
-               if p.t_lo <= t_c <= p.t_hi):
-            out.inner.append(short)
-            return True
-    return False
+        return _in_set(a.state(t, t), b, t) or _in_set(b.state(t, t), a, t)
 
 
 def _in_set(balls, piece: TubePiece, lo: Fraction, hi: Fraction | None = None) -> bool:
     """Balls (a solution's enclosure at a t of [lo, hi]) inside the set of ``piece`` there
-    (for every such t: the box m + tau v + U, tau = t - t_c)."""
-    tau = ball(lo - piece.t_c, (lo if hi is None else hi) - piece.t_c)
-    return all((x - (_q(m) + _q(v) * tau)).lower() > -_q(r) and
-               (x - (_q(m) + _q(v) * tau)).upper() < _q(r)
-               for x, m, v, r in zip(balls, piece.centre, piece.velocity, piece.radii))
+    (for every such t: the box c(tau) + U, tau = t - t_c)."""
+    tau = piece._tau(lo, lo if hi is None else hi)
+    return all((x - _horner(c, tau)).lower() > -_q(r) and (x - _horner(c, tau)).upper() < _q(r)
+               for x, c, r in zip(balls, piece.centre, piece.radii))
 
 
 def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,
                   zero_left: Fraction | None = None, zero_right: Fraction | None = None,
                   depth: int = 12, failed: list | None = None) -> int | None:
     """The proven order of rho1 of two tubes on ]lo, hi[ (both must cover it): +1 when a is
-    above b at every t, -1 below, None when not proven (then the first sub-interval where it
-    is not is appended to ``failed``).  ``zero_left`` (<= lo) / ``zero_right`` (>= hi): the two
+    above b at every t, -1 below, None when not proven (then the sub-intervals where it is
+    not, the first of each piece of the two chains, are appended to ``failed``).  ``zero_left`` (<= lo) / ``zero_right`` (>= hi): the two
     have equal rho1 at some t in [zero_left, lo] / [hi, zero_right] (an identified swap,
     ``holds_swap``, and its enclosure); next to that end the sign follows from
     d(rho_a^2 - rho_b^2)/dt excluding 0 from the swap's enclosure on."""
@@ -516,8 +701,11 @@ def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,
                     else None)
             found = _order_on(a, b, x, y, side, depth, failed)
             if found is None:
-                return None
-            signs |= found
+                if failed is None:
+                    return None
+                signs.add(None)
+            else:
+                signs |= found
     return signs.pop() if len(signs) == 1 else None
 
 
@@ -529,13 +717,10 @@ def _order_on(a: Tube, b: Tube, x: Fraction, y: Fraction, side, depth: int, fail
         if failed is not None:
             failed.append((x, y))
         return None
-    d = pa.rho2(x, y) - pb.rho2(x, y)
-    if not (d > 0 or d < 0):
-        # the mean-value form: two DV points that move together (close all along) have a
-        # difference far tighter than each rho1's own spread over ]x, y[
-        m = (x + y) / 2
-        d = (pa.rho2(m, m) - pb.rho2(m, m) +
-             (pa.rho2_rate(x, y) - pb.rho2_rate(x, y)) * ball(x - m, y - m))
+    # the difference of the centres' rho1^2 is one exact polynomial in t: two DV points that
+    # move together (close all along) are separated on a long ]x, y[
+    (P, ea), (Q, eb) = pa.rho2_poly(x, y), pb.rho2_poly(x, y)
+    d = _on(P - Q, x, y) + ea - eb
     if d > 0 or d < 0:
         return {1 if d > 0 else -1}
     if side is not None:
