@@ -77,3 +77,21 @@ def test_the_reference_family_has_its_order_proven_on_every_segment():
     assert all(s.order_certified and not s.complete for s in fam.segments)
     assert any(n.startswith("tubes:") and "0 gaps" in n for n in fam.notes)
     _exact_ladders_agree(fam, SegmentSystem.between(TWELVE, FOURTEEN))
+
+
+@pytest.mark.slow
+def test_a_family_with_a_fold_has_its_order_proven_after_the_fold():
+    """The paper's robot -> the design at t = 73/1000 towards TWELVE (a certified fold, 22 then
+    20 DV points), with tubes: the segment after the fold is ``order_certified``, and every
+    ladder equals an exact analysis at a rational inside its segment (computed here)."""
+    from test_family import _exact_ladders_agree
+
+    from cuspcore import PAPER_ROBOT
+    from cuspcore.family import family
+
+    g1 = SegmentSystem.between(PAPER_ROBOT, TWELVE).geometry(Fraction(73, 1000))
+    fam = family(PAPER_ROBOT, g1, tubes=True)
+    (fold,) = [e for e in fam.events if e.kind == "fold"]
+    after = [s for s in fam.segments if s.t_lo >= fold.t_hi]
+    assert after and all(s.dv_points == 20 and s.order_certified for s in after)
+    _exact_ladders_agree(fam, SegmentSystem.between(PAPER_ROBOT, g1))
