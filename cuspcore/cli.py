@@ -518,7 +518,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "arithmetic (slower; the way before the arithmetic, for comparison)")
     p.add_argument("--tubes", action="store_true",
                    help="also certify a tube of boxes along every DV point, to prove the order "
-                        "of the DV points on each segment (order_certified; several times slower)")
+                        "of the DV points on each segment (order_certified; 2.5 to 7 times "
+                        "slower)")
     p.add_argument("--format", choices=("table", "json"), default="table")
     p.add_argument("--plot", metavar="FILE.png", type=plot_file,
                    help="also save the DV points against t, events numbered")

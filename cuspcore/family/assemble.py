@@ -358,8 +358,8 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
             centre = Fraction(round((x + y) * 2 ** 23), 2 ** 24)
             windows.append((centre - half, centre + half, level))
             for tb in (a, b):
-                refine(systems[tb.k], tr.points[tb.label], tb,
-                       max(centre - half, tb.pieces[0].t_lo), min(centre + half, tb.pieces[-1].t_hi))
+                refine(systems[tb.k], tr.points[tb.label], tb, max(centre - half,
+                       tb.pieces[0].t_lo), min(centre + half, tb.pieces[-1].t_hi))
     return False
 
 

@@ -688,10 +688,10 @@ def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,
                   depth: int = 12, failed: list | None = None) -> int | None:
     """The proven order of rho1 of two tubes on ]lo, hi[ (both must cover it): +1 when a is
     above b at every t, -1 below, None when not proven (then the sub-intervals where it is
-    not, the first of each piece of the two chains, are appended to ``failed``).  ``zero_left`` (<= lo) / ``zero_right`` (>= hi): the two
-    have equal rho1 at some t in [zero_left, lo] / [hi, zero_right] (an identified swap,
-    ``holds_swap``, and its enclosure); next to that end the sign follows from
-    d(rho_a^2 - rho_b^2)/dt excluding 0 from the swap's enclosure on."""
+    not, the first of each piece of the two chains, are appended to ``failed``).  ``zero_left``
+    (<= lo) / ``zero_right`` (>= hi): the two have equal rho1 at some t in [zero_left, lo] /
+    [hi, zero_right] (an identified swap, ``holds_swap``, and its enclosure); next to that end
+    the sign follows from d(rho_a^2 - rho_b^2)/dt excluding 0 from the swap's enclosure on."""
     cuts = sorted({lo, hi, *(x for x in (*a.breaks, *b.breaks) if lo < x < hi)})
     signs = set()
     with arb_precision(PRECISION):

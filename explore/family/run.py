@@ -32,7 +32,7 @@ __all__ = ["FamilyTask", "evaluate_family", "run_segments", "run_families", "Fam
            "TIMEOUT_FACTOR", "TUBES_FACTOR"]
 
 TIMEOUT_FACTOR = 8       # a family makes several exact analyses: its limit, in study timeouts
-TUBES_FACTOR = 6         # and its tubes cost ~5x the family (bench/README.md): 6x that limit
+TUBES_FACTOR = 8         # and its tubes cost 2.5x to 7x the family (bench/README.md): 8x that limit
 
 
 @dataclass(frozen=True)

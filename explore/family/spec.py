@@ -7,7 +7,7 @@ design of ``[params]`` (every parameter a fixed value) to each end.  Example::
     [families]
     step = 0.01              # to each design with one parameter moved by +-1% of its value
     to = [{ d1 = "10.4", d2 = "4" }]   # and/or explicit ends (parameters not given: unchanged)
-    tubes = true             # certified tubes: each segment's order_certified (several times slower)
+    tubes = true             # certified tubes: each segment's order_certified (2.5-7x slower)
 
 ``step`` gives the 12 axis neighbours (6 parameters, both ways; a parameter at 0 moves by
 ``step``), rounded to the study's ``decimals``.  Every end is a valid design of the same sigma
