@@ -282,24 +282,10 @@ def _series(terms, tau):
     return out
 
 
-def _polished(ls: LagrangeSystem, u, t: float, steps: int = 2):
-    """u refined by Newton steps whose residual is exact (rational; the Jacobian in floats):
-    a solution to float precision where the float residual's own error, times a nearly
-    singular system's condition number, would leave it far less accurate (steering)."""
-    for _ in range(steps):
-        f = [float(p(*(_q(Fraction(float(x))) for x in _full(u, t)))) for p in ls.polys]
-        try:
-            u = u - np.linalg.solve(ls.float_eval(u, t)[1], np.array(f))
-        except np.linalg.LinAlgError:
-            return u
-    return u
-
-
-def _curve(ls: LagrangeSystem, w, vel, t_c: float, h2: float, exact: bool = False) -> list:
+def _curve(ls: LagrangeSystem, w, vel, t_c: float, h2: float) -> list:
     """Float coefficients (a vector per power of tau, 2..CURVE_DEGREE) of a polynomial through
     the solutions at CURVE_NODES * h2 beyond the line w + tau vel (steering: the centre of a
-    piece need not be a solution), or [] where Newton fails at a node or the fit is noise.
-    ``exact``: the nodes ``_polished``."""
+    piece need not be a solution), or [] where Newton fails at a node or the fit is noise."""
     rows, resid = [], []
     for side in (1, -1):
         # outwards from the centre, each node from the last (not a jump to a close neighbour)
@@ -310,8 +296,6 @@ def _curve(ls: LagrangeSystem, w, vel, t_c: float, h2: float, exact: bool = Fals
                          tol=1e-14)
             if out is None:
                 return []
-            if exact:
-                out = (_polished(ls, out[0], t_c + side * s * h2),)
             f, J = ls.floats(_full(out[0], t_c + side * s * h2))
             try:
                 prev_v = -np.linalg.solve(J[:, list(UNKNOWNS)], J[:, 6])
@@ -360,10 +344,7 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
     # floats are dyadic rationals: exact, and relative (the multipliers are ~1e-21)
     m = [Fraction(float(x)) for x in w]
     v = [Fraction(float(x)) for x in vel]
-    fit = []
-    if degree > 1:
-        fit = (_curve(ls, w, vel, float(t_c), float(h2)) or
-               _curve(ls, w, vel, float(t_c), float(h2), exact=True))
+    fit = _curve(ls, w, vel, float(t_c), float(h2)) if degree > 1 else []
     higher = [[Fraction(float(x)) for x in a] for a in fit]
     if degree > 1 and not higher:
         return None
