@@ -372,8 +372,7 @@ def _ends_match(tubes: dict, a: Analysis, t: Fraction) -> bool:
         for tb in tubes.values():
             if not tb.covers(t, t):
                 continue
-            x, y = tb.at(t)[:2]
-            r2 = x * x + y * y
+            r2 = tb.piece_at(t, t).rho2(t, t)
             met = [n for n, d in enumerate(a.dv_points)
                    if r2.overlaps(ball(d.lo ** 2, d.hi ** 2))]
             if len(met) != 1:

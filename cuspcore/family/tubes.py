@@ -282,6 +282,15 @@ def _series(terms, tau):
     return out
 
 
+def _tangent(ls: LagrangeSystem, w, t: float):
+    """dw/dt of the solution through w at t (floats, steering), or None where singular."""
+    J = ls.floats(_full(w, t))[1]
+    try:
+        return -np.linalg.solve(J[:, list(UNKNOWNS)], J[:, 6])
+    except np.linalg.LinAlgError:
+        return None
+
+
 def _curve(ls: LagrangeSystem, w, vel, t_c: float, h2: float) -> list:
     """Float coefficients (a vector per power of tau, 2..CURVE_DEGREE) of a polynomial through
     the solutions at CURVE_NODES * h2 beyond the line w + tau vel (steering: the centre of a
@@ -296,10 +305,8 @@ def _curve(ls: LagrangeSystem, w, vel, t_c: float, h2: float) -> list:
                          tol=1e-14)
             if out is None:
                 return []
-            f, J = ls.floats(_full(out[0], t_c + side * s * h2))
-            try:
-                prev_v = -np.linalg.solve(J[:, list(UNKNOWNS)], J[:, 6])
-            except np.linalg.LinAlgError:
+            prev_v = _tangent(ls, out[0], t_c + side * s * h2)
+            if prev_v is None:
                 return []
             prev_s, prev_w = s, out[0]
             rows.append([(side * s) ** k for k in range(2, CURVE_DEGREE + 1)])
@@ -336,10 +343,8 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
     if out is None:
         return None
     w = out[0]
-    full = ls.floats(_full(w, float(t_c)))[1]
-    try:
-        vel = -np.linalg.solve(full[:, list(UNKNOWNS)], full[:, 6])
-    except np.linalg.LinAlgError:
+    vel = _tangent(ls, w, float(t_c))
+    if vel is None:
         return None
     # floats are dyadic rationals: exact, and relative (the multipliers are ~1e-21)
     m = [Fraction(float(x)) for x in w]
@@ -437,8 +442,7 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
         b = _horner(coeffs[4], tau) + ball(-r[4], r[4])
         if not (b > 0 if ls.sigma > 0 else b < 0):
             return None
-        value = _series([flint.arb(c) for c in
-                         _coefficients(minor, max(minor.total_degree(), 0) + 1)], tau)
+        value = _horner(_coefficients(minor, max(minor.total_degree(), 0) + 1), tau)
         value = value + _spread(src.abs_minors[j_minor], K0_c, Kr_c)
         if value.contains(0):
             return None
@@ -537,10 +541,6 @@ class Tube:
     gaps: list = field(default_factory=list)
     inner: list = field(default_factory=list)
     shifts: dict = field(default_factory=dict, repr=False)     # the last ``refine``'s shift
-
-    def at(self, t: Fraction) -> list:
-        """Balls holding the tube's solution at ``t`` (from the shortest piece there)."""
-        return self.piece_at(t, t).state(t, t)
 
     def covers(self, lo: Fraction, hi: Fraction) -> bool:
         """The chain spans [lo, hi] and no gap (an unjoined place) meets it."""
@@ -660,8 +660,8 @@ def _in_set(balls, piece: TubePiece, lo: Fraction, hi: Fraction | None = None) -
     """Balls (a solution's enclosure at a t of [lo, hi]) inside the set of ``piece`` there
     (for every such t: the box c(tau) + U, tau = t - t_c)."""
     tau = piece._tau(lo, lo if hi is None else hi)
-    return all((x - _horner(c, tau)).lower() > -_q(r) and (x - _horner(c, tau)).upper() < _q(r)
-               for x, c, r in zip(balls, piece.centre, piece.radii))
+    offsets = (x - _horner(c, tau) for x, c in zip(balls, piece.centre))
+    return all(d.lower() > -_q(r) and d.upper() < _q(r) for d, r in zip(offsets, piece.radii))
 
 
 def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,
