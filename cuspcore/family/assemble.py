@@ -494,6 +494,11 @@ def _partners(seg: SegmentSystem, tr: Tracking, hmax: float, deadline) -> Tracki
             q.label = len(points)
             if side < 0:
                 q.ts, q.zs, q.dets = q.ts[::-1], q.zs[::-1], q.dets[::-1]
+            if any(_same_branch(seg, q, r) for r in points):
+                # a point tracked already, from its other end (two one-sided folds of one
+                # pair, partnered in one round): a second track of it would swap with the
+                # first at every step (their rho1 equal to the noise)
+                continue
             points.append(q)
             cands = [x for x in cands if not (x.kind == "fold" and x.labels == c.labels)]
             cands.append(EventGuess("fold", (p.label, q.label), float(u[6]), u, (p.k,)))
@@ -502,14 +507,31 @@ def _partners(seg: SegmentSystem, tr: Tracking, hmax: float, deadline) -> Tracki
             for other in points[:-1]:
                 cands += _crossings(other, q)
             steps, secs = steps + away.steps, secs + away.seconds
-        # the two branches of a fold do not cross near it (their rho1 differ by ~ sqrt|t - t*|):
-        # a crossing there is the interpolated states meeting at the fold itself
-        folds = [(set(x.labels), x.t) for x in pair_folds(Tracking(points, cands, steps, secs))
-                 if x.kind == "fold" and len(x.labels) == 2]
-        cands = [x for x in cands if x.kind != "swap" or not any(
-            set(x.labels) == pair and abs(x.t - tf) < FOLD_WINDOW for pair, tf in folds)]
         tr = Tracking(points, cands, steps, secs)
-    return tr
+    # the two branches of a fold do not cross near it (their rho1 differ by ~ sqrt|t - t*|):
+    # a crossing there is the interpolated states meeting at the fold itself, or noise (a pair
+    # born from t = 1 included)
+    folds = [(set(x.labels), x.t) for x in pair_folds(tr)
+             if x.kind == "fold" and len(x.labels) == 2]
+    cands = [x for x in tr.candidates if x.kind != "swap" or not any(
+        set(x.labels) == pair and abs(x.t - tf) < FOLD_WINDOW for pair, tf in folds)]
+    return Tracking(tr.points, cands, tr.steps, tr.seconds)
+
+
+def _same_branch(seg: SegmentSystem, a: TrackedPoint, b: TrackedPoint) -> bool:
+    """Whether two tracked points follow one DV point: at the middle of the t range both are
+    tracked on (when longer than 10 PARTNER_DT), Newton from each lands on the same solution
+    (within 1e-6, relative).  Floats, steering."""
+    lo, hi = max(a.ts[0], b.ts[0]), min(a.ts[-1], b.ts[-1])
+    if hi - lo <= 10 * PARTNER_DT:
+        return False
+    t = (lo + hi) / 2
+    za = polish(seg.floats(a.k), a.state_at(t), t)
+    zb = polish(seg.floats(b.k), b.state_at(t), t)
+    if za is None or zb is None:
+        return False
+    scale = 1 + float(np.max(np.abs(za[0][:4])))
+    return float(np.max(np.abs(za[0] - zb[0]))) < 1e-6 * scale
 
 
 def _crossings(f: TrackedPoint, b: TrackedPoint) -> list[EventGuess]:
@@ -675,7 +697,9 @@ def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
     # births and deaths not seen by the tracking: DV numbers that differ from the tracked ones
     # (a change of dv_points - tracked points between two samples: a birth or death that the
     # tracking did not follow, or a lost track; reported uncertified, bracketed by the samples)
-    alive = lambda t: sum(1 for p in tr.points if p.stopped is None or p.ts[-1] >= t)  # noqa: E731
+    # (a point born along the segment, tracked from t = 1 or a partner, is alive from its
+    # first state on only)
+    alive = lambda t: sum(1 for p in tr.points if p.ts[0] <= t <= p.ts[-1])  # noqa: E731
     delta = [s.dv_points - alive(float(s.sample)) for s in segments]
     for i in range(1, len(segments)):
         if delta[i] != delta[i - 1]:

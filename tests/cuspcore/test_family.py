@@ -249,3 +249,27 @@ def test_a_birth_is_found_from_the_end_and_certified():
     assert Fraction(716889, 10 ** 7) < t_fwd < Fraction(716891, 10 ** 7)
     assert all(e.certified for e in fam.events)
     _exact_ladders_agree(fam, SegmentSystem.between(g0, PAPER_ROBOT))
+
+
+@pytest.mark.slow
+def test_two_one_sided_folds_of_one_pair_give_one_partner():
+    """The seed line d1 = 10.8 of the 14-cusp design's plane (d2 from 3.6 to 4.2): a pair of DV
+    points is born at t ~ 0.2611 (a point tracked back from t = 1 meets it) and dies at
+    t ~ 0.9577 (with a point tracked from t = 0): two one-sided folds of one pair, whose
+    partners, searched in one round, are the same DV point.  It is tracked once (a second track
+    of it swapped with the first at every step: 299 events, 604 s), no event stands for a DV
+    count the tracking does not explain, and the DV count is 2 higher between the two folds
+    than outside them (exact analyses of the segments)."""
+    g0 = Geometry("24.47", "17.26", "21.73", "10.8", "3.6", "8.02", 1)
+    g1 = Geometry("24.47", "17.26", "21.73", "10.8", "4.2", "8.02", 1)
+    fam = family(g0, g1)
+    assert len(fam.events) < 60
+    assert all(e.labels for e in fam.events)
+    folds = [e for e in fam.events if e.kind == "fold"]
+    assert len(folds) == 2 and all(len(f.labels) == 2 for f in folds)
+    birth, death = sorted(folds, key=lambda f: f.t_lo)
+    assert 0.2610 < float(birth.t_lo) < 0.2612 and 0.9576 < float(death.t_lo) < 0.9578
+    assert len(set(birth.labels) & set(death.labels)) == 1
+    inside = {s.dv_points for s in fam.segments if birth.t_hi <= s.t_lo and s.t_hi <= death.t_lo}
+    outside = {s.dv_points for s in fam.segments if s.t_hi <= birth.t_lo or death.t_hi <= s.t_lo}
+    assert len(inside) == len(outside) == 1 and inside.pop() == outside.pop() + 2
