@@ -10,8 +10,13 @@ floats (pseudo-arclength predictor-corrector) and returns the points where it cr
 lattice lines t = t_i and u = u_j it is given: each such point is an event of the family along
 that line, which ``certify_crossing`` proves with the Krawczyk test of the line's own event
 system (``certify_swap`` / ``certify_fold`` on ``PlaneSystem.line``), an exact enclosure of the
-crossing on the line.  Floats only steer: between two certified crossings the curve is what the
-tracking followed, not a proof; what ends a curve (the frame, a fold, a stall) is said.
+crossing on the line.  Along a swap curve it also returns the junctions where the curve touches
+a fold curve (one of the two DV points at its fold: the pair that point belongs to dies there,
+and the swap's curve turns back, tangent to the fold's, instead of crossing it); a map's
+polygons need both curves to pass through that point, or the faces on either side of the apex
+join.  Floats only steer: between two certified crossings the curve is what the tracking
+followed, not a proof; a junction is located in floats; what ends a curve (the frame, a fold, a
+stall) is said.
 """
 from __future__ import annotations
 
@@ -29,7 +34,7 @@ from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, l
 from .events import EventCertificate, certify_fold, certify_swap, fold_float_eval
 from .system import PARAMS, SegmentSystem, design_vector, gradient
 
-__all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Curve", "trace_curve",
+__all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Junction", "Curve", "trace_curve",
            "certify_crossing", "line_unknowns"]
 
 PLANE_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t", "u")
@@ -128,6 +133,11 @@ class _Swap:
     def points(w):
         return [w[0:2], w[4:6]]
 
+    def folds(self, w):
+        """det F_X of each of the two DV points (zero where that point is at its fold)."""
+        return tuple(float(np.linalg.det(f([*w[a:a + 4], *w[8:12]])[1][:4, :4]))
+                     for f, a in ((self.fi, 0), (self.fj, 4)))
+
 
 class _Fold:
     """w = (X, b, b3x, t, u): G_k and det F_X (its gradient by central differences of the
@@ -143,6 +153,10 @@ class _Fold:
     @staticmethod
     def points(w):
         return [w[0:2]]
+
+    @staticmethod
+    def folds(w):
+        return ()
 
 
 def _system(plane: PlaneSystem, kind: str, minors):
@@ -171,17 +185,34 @@ class Crossing:
 
 
 @dataclass(frozen=True)
+class Junction:
+    """A point where a traced swap curve touches a fold curve: one of the swap's two DV points
+    (``point`` 0: X_i, 1: X_j) is at its fold there (its det F_X changes sign along the curve),
+    so the swap's curve turns back along the fold's (the pair that point belongs to dies
+    there) instead of crossing it.  ``after``: the number of the curve's crossings before it;
+    ``w``: the floats of the curve's unknowns (located to ~1e-12 in the curve's step)."""
+    after: int
+    point: int
+    w: tuple
+
+    @property
+    def tu(self) -> tuple[float, float]:
+        return self.w[-2], self.w[-1]
+
+
+@dataclass(frozen=True)
 class Curve:
     """A curve traced in floats: its ``kind`` and ``minors``, its ``crossings`` of the lattice
-    lines in order along it, the ``path`` followed (the (t, u) of every accepted step, for
-    display), whether it ``closed`` on itself, and why each end stopped (``ends``: "frame",
-    "stalled", "points meet", "steps", "time")."""
+    lines in order along it, its ``junctions`` with fold curves (a swap's), the ``path``
+    followed (the (t, u) of every accepted step, for display), whether it ``closed`` on itself,
+    and why each end stopped (``ends``: "frame", "stalled", "points meet", "steps", "time")."""
     kind: str
     minors: tuple
     crossings: tuple
     path: tuple
     closed: bool
     ends: tuple
+    junctions: tuple = ()
 
 
 def _tangent(A, previous=None):
@@ -235,18 +266,45 @@ def _crossed(lines, a: float, b: float):
     return sorted(out, key=lambda iv: abs(iv[1] - a))
 
 
+def _fold_on_step(system, w, new, tau, p: int, scale, tol: float = 1e-12):
+    """The point of the curve between w and ``new`` (one step) where det F_X of its DV point
+    ``p`` vanishes: bisection on the chord's parameter, each trial point corrected onto the
+    curve across ``tau``; (fraction of the step, w) or None when a correction fails."""
+    lo, hi = 0.0, 1.0
+    s_lo = math.copysign(1, system.folds(w)[p])
+    width = max(float(np.linalg.norm((new - w)[-2:])), 1e-300)
+    found = None
+    while (hi - lo) * width > tol:
+        f = (lo + hi) / 2
+        target = w + f * (new - w)
+        c = _correct(system, target, tau, target, scale)
+        if c is None:
+            return None
+        if math.copysign(1, system.folds(c)[p]) == s_lo:
+            lo = f
+        else:
+            hi, found = f, c
+    return None if found is None else ((lo + hi) / 2, found)
+
+
 def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
-    """One direction of ``trace_curve`` (the initial tangent ``tau0``): (crossings, path,
-    closed, end)."""
+    """One direction of ``trace_curve`` (the initial tangent ``tau0``): (crossings, junctions,
+    path, closed, end)."""
     scale = 1 + np.abs(np.asarray(w0, float))
     scale[-2:] = 1.0
     tau0 = np.asarray(tau0, float)
     w, tau = np.array(w0, float), tau0
     start = w[-2:].copy()
     h, out, path, travelled = h0, [], [tuple(float(v) for v in w[-2:])], 0.0
+    joins: list[Junction] = []
+    folds = system.folds(w)
+
+    def ended(why, closed=False):
+        return out, joins, path, closed, why
+
     for _ in range(max_steps):
         if deadline is not None and time.monotonic() > deadline:
-            return out, path, False, "time"
+            return ended("time")
         step = h / max(np.linalg.norm(tau[-2:]), 1e-12)
         target = w + step * tau
         new = _correct(system, target, tau, target, scale)
@@ -260,11 +318,11 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
         if new_tau is None:
             h /= 2
             if h < h_min:
-                return out, path, False, "stalled"
+                return ended("stalled")
             continue
         pts = system.points(new)
         if len(pts) == 2 and np.linalg.norm(np.subtract(*pts)) < 1e-6:
-            return out, path, False, "points meet"
+            return ended("points meet")
         (t0, u0), (t1, u1) = w[-2:], new[-2:]
         met = []
         for axis, lines, a, b in (("t", lines_t, t0, t1), ("u", lines_u, u0, u1)):
@@ -274,19 +332,28 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
                 other = None if c is None else c[-1] if axis == "t" else c[-2]
                 if c is not None and 0 <= other <= 1:          # on the frame's part of it
                     met.append((f, Crossing(axis, i, v, tuple(float(x) for x in c))))
-        out += [c for _, c in sorted(met, key=lambda fc: fc[0])]
+        met.sort(key=lambda fc: fc[0])
+        new_folds = system.folds(new)
+        for p, (a, b) in enumerate(zip(folds, new_folds)):
+            located = _fold_on_step(system, w, new, tau, p, scale) if a * b < 0 else None
+            if located is not None:
+                f, c = located
+                joins.append(Junction(len(out) + sum(1 for g, _ in met if g < f), p,
+                                      tuple(float(x) for x in c)))
+        folds = new_folds
+        out += [c for _, c in met]
         travelled += math.hypot(t1 - t0, u1 - u0)
         w, tau = new, new_tau
         path.append((float(t1), float(u1)))
         if not (0 <= t1 <= 1 and 0 <= u1 <= 1):
-            return out, path, False, "frame"
+            return ended("frame")
         # back near the start heading the way it left: closed (a hairpin passing the start on
         # a parallel arm, heading the other way, is not)
         if travelled > 4 * h0 and math.hypot(t1 - start[0], u1 - start[1]) < 1.5 * h0 \
                 and float(np.dot(tau[-2:], tau0[-2:])) > 0:
-            return out, path, True, "closed"
+            return ended("closed", closed=True)
         h = min(2 * h, h0)
-    return out, path, False, "steps"
+    return ended("steps")
 
 
 def trace_curve(plane: PlaneSystem, kind: str, minors, w0, start: Crossing | None,
@@ -297,22 +364,27 @@ def trace_curve(plane: PlaneSystem, kind: str, minors, w0, start: Crossing | Non
     steps of at most ``h`` in (t, u) until the frame, a stall (steps below ``h_min``), the
     two DV points of a swap meeting, or its return to w0.  ``lines_t``, ``lines_u``: the
     (index, value) of the lattice lines whose crossings are returned (``start``: the crossing
-    of w0 itself, if it lies on one).  Floats: a tracking, not a proof."""
+    of w0 itself, if it lies on one), with a swap's junctions with fold curves in the same
+    order.  Floats: a tracking, not a proof."""
     system = _system(plane, kind, minors)
     deadline = None if timeout is None else time.monotonic() + timeout
     h_min = h / 2 ** 12 if h_min is None else h_min
     _, A = system(np.asarray(w0, float))
     tau = _tangent(A)
-    fwd, path_f, closed, end_f = _half(system, w0, tau, lines_t, lines_u, h, h_min, max_steps,
-                                       deadline)
+    fwd, joins_f, path_f, closed, end_f = _half(system, w0, tau, lines_t, lines_u, h, h_min,
+                                                max_steps, deadline)
     first = [start] if start is not None else []
     if closed:
         return Curve(kind, tuple(minors), tuple(first + fwd), tuple(path_f), True,
-                     ("closed", "closed"))
-    back, path_b, _, end_b = _half(system, w0, -tau, lines_t, lines_u, h, h_min, max_steps,
-                                   deadline)
+                     ("closed", "closed"),
+                     tuple(Junction(j.after + len(first), j.point, j.w) for j in joins_f))
+    back, joins_b, path_b, _, end_b = _half(system, w0, -tau, lines_t, lines_u, h, h_min,
+                                            max_steps, deadline)
+    # positions along the whole curve: the backward half reversed, then the start, then forward
+    joins = [Junction(len(back) - j.after, j.point, j.w) for j in joins_b[::-1]]
+    joins += [Junction(j.after + len(back) + len(first), j.point, j.w) for j in joins_f]
     return Curve(kind, tuple(minors), tuple(back[::-1] + first + fwd),
-                 tuple(path_b[::-1] + path_f[1:]), False, (end_b, end_f))
+                 tuple(path_b[::-1] + path_f[1:]), False, (end_b, end_f), tuple(joins))
 
 
 def line_unknowns(c: Crossing) -> tuple:

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -37,7 +38,7 @@ from ..study.design import exact_str
 from ..study.spec import FIELDS
 
 __all__ = ["Plane", "TraceTask", "LineTask", "trace_work", "certify_work", "seed_starts",
-           "keep_vertices", "covers", "start_of", "CURVE_SCHEMA", "LINE_SCHEMA", "stored_curves", "stored_lines",
+           "keep_vertices", "vertex_chain", "nearest_segment", "junction_starts", "covers", "start_of", "CURVE_SCHEMA", "LINE_SCHEMA", "stored_curves", "stored_lines",
            "run_tasks"]
 
 DIRECTORY = "traces"
@@ -46,8 +47,9 @@ CURVE_SCHEMA = pa.schema([
     ("key", pa.string()), ("status", pa.string()), ("error", pa.string()),
     ("kind", pa.string()), ("minors", pa.string()), ("start", pa.string()),
     ("closed", pa.bool_()), ("ends", pa.string()), ("crossings", pa.string()),
-    ("path", pa.string()), ("elapsed_s", pa.float64()), ("row_digest", pa.string())],
-    metadata={b"explore.curve_schema": b"1"})
+    ("junctions", pa.string()), ("path", pa.string()), ("elapsed_s", pa.float64()),
+    ("row_digest", pa.string())],
+    metadata={b"explore.curve_schema": b"2"})
 LINE_SCHEMA = pa.schema([
     ("vertex", pa.string()), ("status", pa.string()), ("error", pa.string()),
     ("axis", pa.string()), ("index", pa.int32()), ("certified", pa.bool_()),
@@ -116,7 +118,8 @@ def _key(*parts) -> str:
 @dataclass(frozen=True)
 class TraceTask:
     """Trace the ``kind`` curve (0-based ``minors``) through ``w0`` (floats, on the seed line
-    ``start`` = (axis, index)); steps of at most 1/finest; ``timeout`` the study's."""
+    ``start`` = (axis, index), or None: a junction's fold, on no lattice line); steps of at
+    most 1/finest; ``timeout`` the study's."""
     plane: Plane
     kind: str
     minors: tuple
@@ -127,7 +130,8 @@ class TraceTask:
     @property
     def key(self) -> str:
         return _key(self.kind, list(self.minors), [round(v, 9) for v in self.w0],
-                    list(self.start), self.plane.t_values[1], self.plane.u_values[1])
+                    None if self.start is None else list(self.start), self.plane.t_values[1],
+                    self.plane.u_values[1])
 
     @property
     def limit(self) -> float | None:
@@ -137,15 +141,24 @@ class TraceTask:
 def _trace(task: TraceTask) -> dict:
     from cuspcore.family.plane import Crossing, trace_curve
     plane = task.plane.system()
-    axis, index = task.start
-    start = Crossing(axis, index, float(task.plane.value(axis, index)), tuple(task.w0))
+    start = None
+    if task.start is not None:
+        axis, index = task.start
+        start = Crossing(axis, index, float(task.plane.value(axis, index)), tuple(task.w0))
     finest = len(task.plane.t_values) - 1
     cv = trace_curve(plane, task.kind, task.minors, task.w0, start, task.plane.lines("t"),
                      task.plane.lines("u"), h=1 / finest, timeout=task.limit)
     return {"closed": cv.closed, "ends": list(cv.ends),
             "crossings": [{"axis": c.axis, "index": c.index, "w": list(c.w)}
                           for c in cv.crossings],
+            "junctions": [{"after": j.after, "point": j.point, "w": list(j.w)}
+                          for j in cv.junctions],
             "path": [list(p) for p in cv.path]}
+
+
+def _start_json(task: TraceTask) -> str:
+    axis, index = task.start if task.start is not None else (None, None)
+    return json.dumps({"axis": axis, "index": index, "w0": list(task.w0)})
 
 
 def trace_work(task: TraceTask) -> dict:
@@ -153,14 +166,13 @@ def trace_work(task: TraceTask) -> dict:
     crossings and path, or error / timeout with why."""
     out = call_in_child(_trace, task, timeout=task.limit)
     row = {"key": task.key, "kind": task.kind, "minors": json.dumps(list(task.minors)),
-           "start": json.dumps({"axis": task.start[0], "index": task.start[1],
-                                "w0": list(task.w0)}),
-           "elapsed_s": out.elapsed, "status": "ok", "error": None, "closed": None,
-           "ends": None, "crossings": None, "path": None}
+           "start": _start_json(task), "elapsed_s": out.elapsed, "status": "ok", "error": None, "closed": None,
+           "ends": None, "crossings": None, "junctions": None, "path": None}
     if out.kind == "ok":
         v = out.value
         row.update(closed=v["closed"], ends=json.dumps(v["ends"]),
-                   crossings=json.dumps(v["crossings"]), path=json.dumps(v["path"]))
+                   crossings=json.dumps(v["crossings"]), junctions=json.dumps(v["junctions"]),
+                   path=json.dumps(v["path"]))
     else:
         row.update(status="timeout" if out.kind == "timeout" else "error",
                    error=f"the trace exceeded {task.limit:g} s (killed)"
@@ -267,19 +279,18 @@ def run_tasks(path: Path, tasks, work, backend, *, kind: str) -> dict:
 
 def _lost_curve(task: TraceTask, lost: Lost) -> dict:
     return {"key": task.key, "kind": task.kind, "minors": json.dumps(list(task.minors)),
-            "start": json.dumps({"axis": task.start[0], "index": task.start[1],
-                                 "w0": list(task.w0)}),
-            "status": lost.status, "error": lost.message, "closed": None, "ends": None,
-            "crossings": None, "path": None, "elapsed_s": lost.elapsed}
+            "start": _start_json(task), "status": lost.status, "error": lost.message, "closed": None, "ends": None,
+            "crossings": None, "junctions": None, "path": None, "elapsed_s": lost.elapsed}
 
 
 # -- from the seed lines to the curves --------------------------------------------------------
 
-def seed_starts(plane: Plane, axis: str, index: int, row: dict) -> list[dict]:
-    """The events of the seed family ``row`` (the line ``axis`` = ``index``) that change
-    max_cusps, each as a start: kind, 0-based minors, w0 (floats: the certificate's centre,
-    with the line's fixed coordinate), its t on the line, its counts; uncertified ones with
-    ``w0`` None (they cannot start a trace: said)."""
+def seed_starts(plane: Plane, axis: str, index: int, row: dict, span=(0.0, 1.0)) -> list[dict]:
+    """The events of the seed family ``row`` (the line ``axis`` = ``index``, from its own
+    coordinate ``span[0]`` to ``span[1]``: the whole line by default) that change max_cusps,
+    each as a start: kind, 0-based minors, w0 (floats: the certificate's centre, with the
+    line's fixed coordinate), its t on the family, its counts; uncertified ones with ``w0``
+    None (they cannot start a trace: said)."""
     out = []
     fixed = float(plane.value(axis, index))
     for e in json.loads(row["events"]):
@@ -292,7 +303,7 @@ def seed_starts(plane: Plane, axis: str, index: int, row: dict) -> list[dict]:
         cert = e.get("certificate")
         if e["certified"] and cert is not None:
             box = [(Fraction(lo) + Fraction(hi)) / 2 for lo, hi in cert["box"].values()]
-            own = float(box[-1])
+            own = span[0] + float(box[-1]) * (span[1] - span[0])
             t, u = (own, fixed) if axis == "u" else (fixed, own)
             start["w0"] = [float(v) for v in box[:-1]] + [t, u]
             start["minors"] = [k - 1 for k in cert["minors"]]
@@ -331,25 +342,84 @@ def _same_points(w, v, kind: str, tol: float) -> bool:
 
 
 def keep_vertices(crossings: list[dict], spacing: float, plane: Plane, seeds: set,
-                  finest: int) -> list[int]:
+                  finest: int, junctions: list[dict] = ()) -> list[int]:
     """The indices of the crossings a curve keeps as vertices: every crossing of a seed line
     (``seeds``: (axis, index)) or of the frame, and enough others that consecutive vertices are
     at most ``spacing`` apart in each of t and u (the curve's own tracked crossings between
-    them being closer)."""
-    def tu(c):
-        w = c["w"]
-        return w[-2], w[-1]
-
+    them being closer).  ``junctions`` (``Junction`` dicts: after, w) are vertices too, kept
+    with the crossings on either side of them: at a hairpin the two arms' crossings can be
+    close while the curve between them runs down to the apex and back."""
     def far(a, b):
-        (t0, u0), (t1, u1) = tu(a), tu(b)
+        (t0, u0), (t1, u1) = a[-2:], b[-2:]
         return max(abs(t1 - t0), abs(u1 - u0)) > spacing * (1 + 1e-9)
 
+    # the curve's points in order: ("c", index, w) for crossings, ("j", None, w) for junctions
+    seq, pending = [], sorted(junctions, key=lambda j: j["after"])
+    for i, c in enumerate(crossings):
+        while pending and pending[0]["after"] <= i:
+            seq.append(("j", None, pending.pop(0)["w"]))
+        seq.append(("c", i, c["w"]))
+    seq += [("j", None, j["w"]) for j in pending]
     n = len(crossings)
     kept: list[int] = []
-    for i, c in enumerate(crossings):
-        must = (c["axis"], c["index"]) in seeds or c["index"] in (0, finest) or i in (0, n - 1)
-        if must or (kept and i + 1 < n and far(crossings[kept[-1]], crossings[i + 1])):
+    last = None                 # the last point kept (a crossing or a junction)
+    for pos, (what, i, w) in enumerate(seq):
+        if what == "j":
+            last = w
+            continue
+        c = crossings[i]
+        beside = any(seq[q][0] == "j" for q in (pos - 1, pos + 1) if 0 <= q < len(seq))
+        must = (c["axis"], c["index"]) in seeds or c["index"] in (0, finest) or \
+            i in (0, n - 1) or beside
+        if must or last is None or (pos + 1 < len(seq) and far(last, seq[pos + 1][2])):
             kept.append(i)
-        elif not kept:
-            kept.append(i)
+            last = w
     return kept
+
+
+def vertex_chain(key: str, crossings: list[dict], kept: list[int], junctions: list[dict]
+                 ) -> list[dict]:
+    """A curve's vertices in order along it: the kept crossings (``{"key", "crossing"}``, the
+    key ``<curve key>:<index>``) and its junctions (``{"junction"}``: a junction placed after
+    ``after`` crossings)."""
+    out, pending = [], sorted(junctions, key=lambda j: j["after"])
+    for i in kept:
+        while pending and pending[0]["after"] <= i:
+            out.append({"junction": pending.pop(0)})
+        out.append({"key": f"{key}:{i}", "crossing": crossings[i]})
+    return out + [{"junction": j} for j in pending]
+
+
+def nearest_segment(points: list, p) -> tuple[float, int]:
+    """(distance, k) of the segment points[k] -> points[k + 1] of a polyline nearest to p
+    (inf, -1 for fewer than two points)."""
+    best = (math.inf, -1)
+    p = (float(p[0]), float(p[1]))
+    for k, (a, b) in enumerate(zip(points, points[1:])):
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        norm = dx * dx + dy * dy
+        f = 0.0 if norm == 0 else min(max(((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / norm, 0),
+                                      1)
+        d = math.hypot(a[0] + f * dx - p[0], a[1] + f * dy - p[1])
+        best = min(best, (d, k))
+    return best
+
+
+def junction_starts(curves: list[dict], tol: float) -> list[dict]:
+    """The junctions of the swap curves ``curves`` (stored rows, status ok) that no fold curve
+    among them passes within ``tol`` of (its path, unit coordinates), each as the start of its
+    fold curve: minors (the minor of the DV point at its fold) and w0 = (X, b, b3x, t, u)."""
+    folds = [json.loads(c["path"]) for c in curves if c["kind"] == "fold"]
+    out = []
+    for c in curves:
+        if c["kind"] != "swap":
+            continue
+        minors = json.loads(c["minors"])
+        for j in json.loads(c.get("junctions") or "[]"):
+            w = j["w"]
+            if any(nearest_segment(p, w[-2:])[0] <= tol for p in folds):
+                continue
+            a = 4 * j["point"]
+            out.append({"minors": (minors[j["point"]],),
+                        "w0": tuple(w[a:a + 4]) + tuple(w[8:12])})
+    return out

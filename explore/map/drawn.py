@@ -5,7 +5,9 @@
    are every change of max_cusps on that line, however thin the region (``families/``).
 2. **Curves**: from every certified event that changes max_cusps, its swap or fold curve
    followed in the plane (``explore.map.curves``; floats), until the frame, a stall or its
-   return; an event that lies on a curve traced already starts none.
+   return; an event that lies on a curve traced already starts none.  Where a swap curve
+   touches a fold curve (a junction) that no trace followed, the fold curve is traced from
+   there; the junction becomes a vertex of both curves.
 3. **Vertices**: the curve's crossings of the lattice lines (at least one every 1/finest of the
    ranges), each certified as an event of its line (Krawczyk: an exact enclosure).
 4. **Regions**: the plane cut by the curves (``explore.map.regions``, shapely), an exact
@@ -24,8 +26,9 @@ from fractions import Fraction
 from ..family.run import FamilyTask, run_segments
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.spec import FIELDS
-from .curves import (LineTask, Plane, TraceTask, certify_work, covers, keep_vertices,
-                     run_tasks, seed_starts, start_of, stored_curves, stored_lines, trace_work)
+from .curves import (LineTask, Plane, TraceTask, certify_work, covers, junction_starts,
+                     keep_vertices, nearest_segment, run_tasks, seed_starts, start_of, stored_curves,
+                     stored_lines, trace_work, vertex_chain)
 from .evaluate import evaluate_candidates
 from .regions import (faces, merge_regions, region_row, sample_point, seed_disagreements,
                       side_counts, vertex_row, write_regions, write_vertices)
@@ -47,13 +50,17 @@ class DrawnReport:
     certified: int = 0
     regions: int = 0
     disagree: int = 0
+    checks: int = 0
+    found: int = 0
     notes: list = field(default_factory=list)
 
     def line(self) -> str:
         return (f"{self.seed_lines} seed lines ({self.seed_failed} failed), {self.events} "
                 f"events changing max_cusps ({self.uncovered} on no curve), {self.curves} "
                 f"curves, {self.vertices} vertices ({self.certified} certified), "
-                f"{self.regions} regions ({self.disagree} disagreeing with a seed line)")
+                f"{self.regions} regions ({self.disagree} disagreeing with a seed line)"
+                + (f"; {self.checks} handover checks ({self.found} events on no curve found)"
+                   if self.checks else ""))
 
 
 def seed_tasks(m) -> list[tuple[tuple[str, int], FamilyTask]]:
@@ -90,6 +97,9 @@ def _distinct(curves: list[dict]) -> list[dict]:
     return kept
 
 
+CHECK_ROUNDS = 3       # rounds of handover checks (new curves found, drawn again), at most
+
+
 def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool,
              evaluate_fn, *, edge_work, trace_fn=trace_work, certify_fn=certify_work):
     """Draw the map ``m`` (a ``MapSpec``) into ``path`` (see the module docstring); returns
@@ -104,7 +114,7 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
     say = echo if progress else (lambda line: None)
     rows = run_segments(path, [t for _, t in seeds], backend, echo=echo if progress else None,
                         work=edge_work)
-    starts, seed_lines = [], []
+    starts, lines = [], []          # lines: (axis, value, segments, span) of every family
     for (axis, index), task in seeds:
         row = rows[task.key]
         if row["status"] != "ok":
@@ -113,18 +123,83 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
                                 f"({(row['error'] or '')[:120]})")
             continue
         starts += seed_starts(plane, axis, index, row)
-        seed_lines.append((axis, float(plane.value(axis, index)), json.loads(row["segments"])))
+        lines.append((axis, float(plane.value(axis, index)), json.loads(row["segments"]),
+                      (0.0, 1.0)))
     report.events = len(starts)
-    unstartable = [s for s in starts if s["w0"] is None]
-    for s in unstartable:
-        report.notes.append(f"an uncertified event on seed line {s['axis']}={s['index']} at "
-                            f"t={s['t']:.9g} starts no curve")
-
-    # -- curves ---------------------------------------------------------------------------
+    for s in starts:
+        if s["w0"] is None:
+            report.notes.append(f"an uncertified event on seed line {s['axis']}={s['index']} "
+                                f"at t={s['t']:.9g} starts no curve")
     curves, damaged = stored_curves(path)
     for line in damaged:
         echo(f"{line}: left out (traced again)")
+    certs, damaged = stored_lines(path)
+    for line in damaged:
+        echo(f"{line}: left out (certified again)")
+    checked: set = set()
+    written = 0
+    for round_ in range(CHECK_ROUNDS + 1):
+        if round_:
+            backend = pools.next()
+        kept = _trace(m, plane, path, starts, curves, backend, trace_fn, say)
+        chains = _certify(m, plane, path, kept, certs, backend, certify_fn, say)
+        backend.close()
+        drawn, n = _regions(m, plane, path, kept, chains, certs, lines, store, pools,
+                            stored_rows, bar, evaluate_fn)
+        written += n
+        if round_ == CHECK_ROUNDS:
+            break
+        # -- handovers: where a curve starts or stops separating two counts ------------------
+        tasks = [t for t in handover_tasks(m, plane, kept, chains, drawn["regions"])
+                 if t[1].key not in checked]
+        if not tasks:
+            break
+        checked.update(t[1].key for t in tasks)
+        backend = pools.next()
+        say(f"checking {len(tasks)} places where a curve starts or stops changing max_cusps")
+        found = run_segments(path, [t for _, t in tasks], backend,
+                             echo=echo if progress else None, work=edge_work)
+        backend.close()
+        new = []
+        for (axis, index, span), task in tasks:
+            row = found[task.key]
+            report.checks += 1
+            if row["status"] != "ok":
+                report.notes.append(f"a handover check on {axis}={index}/{m.finest}: family "
+                                    f"{row['status']} ({(row['error'] or '')[:120]})")
+                continue
+            lines.append((axis, float(plane.value(axis, index)), json.loads(row["segments"]),
+                          span))
+            new += [s for s in seed_starts(plane, axis, index, row, span)
+                    if s["w0"] is not None and not any(covers(c, s) for c in kept)]
+        starts += new
+        report.found += len(new)
+        if not new:           # the checks' families only: the regions are checked again
+            drawn["wrong"] = seed_disagreements(drawn["regions"], lines)
+            break
+    report.curves, report.notes = len(kept), report.notes + drawn["notes"]
+    report.uncovered = sum(1 for s in starts if not any(covers(c, s) for c in kept))
+    regions, wrong = drawn["regions"], drawn["wrong"]
+    report.regions, report.disagree = len(regions), len(wrong)
+    region_rows = []
+    for n, r in enumerate(regions):
+        first = r["faces"][0] if r["faces"] else None
+        region_rows.append(region_row(
+            n, r, None if first is None else drawn["samples"][first],
+            None if first is None else drawn["face_rows"][first], plane.to_xy, 1 / m.finest,
+            wrong.get(n, [])))
+    vertex_rows = _vertex_rows(m, plane, kept, chains, certs, regions)
+    report.vertices = len(vertex_rows)
+    report.certified = sum(bool(r["certified"]) for r in vertex_rows)
+    write_vertices(path, vertex_rows)
+    write_regions(path, region_rows)
+    return report, written
 
+
+def _trace(m, plane, path, starts, curves: dict, backend, trace_fn, say) -> list[dict]:
+    """Every start's curve traced (those on no curve yet, a seed line's together), then the
+    fold curves of junctions no traced fold passes; ``curves`` updated; the distinct ok
+    curves."""
     def task_of(s) -> TraceTask:
         return TraceTask(plane, s["kind"], tuple(s["minors"]), tuple(s["w0"]),
                          (s["axis"], s["index"]), m.study.timeout)
@@ -138,30 +213,36 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
         say(f"tracing {len(chosen)} curves ({len(pending)} events on no curve yet)")
         curves.update(run_tasks(path, [task_of(s) for s in chosen], trace_fn, backend,
                                 kind="curve"))
-    for c in curves.values():
-        if c["status"] != "ok":
-            report.notes.append(f"curve {c['key']}: trace {c['status']} ({c['error']})")
-    kept = _distinct(list(curves.values()))
-    report.curves = len(kept)
-    report.uncovered = sum(1 for s in starts
-                           if not any(covers(c, s) for c in kept))
+    # a fold curve that changes max_cusps on no seed line, met by a swap curve's junction:
+    # traced from the junction (one at a time: two junctions on one fold trace it once)
+    while True:
+        tasks = [TraceTask(plane, "fold", j["minors"], j["w0"], None, m.study.timeout)
+                 for j in junction_starts(_distinct(list(curves.values())), 1 / m.finest)]
+        tasks = [t for t in tasks if t.key not in curves]
+        if not tasks:
+            break
+        say(f"tracing the fold curve of a junction ({len(tasks)} junctions on no fold curve)")
+        curves.update(run_tasks(path, tasks[:1], trace_fn, backend, kind="curve"))
+    return _distinct(list(curves.values()))
 
-    # -- vertices -------------------------------------------------------------------------
-    seed_set = {a for a, _ in seeds}
-    vertices = []            # (curve number, seq, vertex key, kind, minors, crossing)
-    for n, c in enumerate(kept):
-        cr = json.loads(c["crossings"])
-        for seq, i in enumerate(keep_vertices(cr, 1 / m.finest, plane, seed_set, m.finest)):
-            vertices.append((n, seq, f"{c['key']}:{i}", c["kind"], json.loads(c["minors"]),
-                             cr[i]))
-    certs, damaged = stored_lines(path)
-    for line in damaged:
-        echo(f"{line}: left out (certified again)")
+
+def _certify(m, plane, path, kept, certs: dict, backend, certify_fn, say) -> list[list]:
+    """The vertex chains of the curves ``kept``, their crossings certified on their lattice
+    lines (``certs`` updated with what is computed now)."""
+    seed_set = {(axis, k) for axis in ("u", "t") for k in range(0, m.finest + 1, m.coarse)}
+    chains = []
+    for c in kept:
+        crossings, joins = json.loads(c["crossings"]), json.loads(c.get("junctions") or "[]")
+        chains.append(vertex_chain(c["key"], crossings, keep_vertices(
+            crossings, 1 / m.finest, plane, seed_set, m.finest, joins), joins))
     by_line: dict = {}
-    for n, seq, vkey, kind, minors, cr in vertices:
-        if vkey not in certs:
-            by_line.setdefault((cr["axis"], cr["index"]), []).append(
-                (vkey, kind, tuple(minors), tuple(cr["w"])))
+    for n, chain in enumerate(chains):
+        for v in chain:
+            cr = v.get("crossing")
+            if cr is not None and v["key"] not in certs:
+                by_line.setdefault((cr["axis"], cr["index"]), []).append(
+                    (v["key"], kept[n]["kind"], tuple(json.loads(kept[n]["minors"])),
+                     tuple(cr["w"])))
     tasks = [LineTask(plane, axis, index, tuple(vs), m.study.timeout)
              for (axis, index), vs in sorted(by_line.items())]
     if tasks:
@@ -169,24 +250,19 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
              "lattice lines")
     for result in run_tasks(path, tasks, certify_fn, backend, kind="line").values():
         certs.update({r["vertex"]: r for r in result})
-    backend.close()
+    for v in (v for chain in chains for v in chain):
+        v["tu"] = _tu(v["crossing"], certs.get(v["key"])) if "crossing" in v else \
+            tuple(v["junction"]["w"][-2:])
+    return chains
 
-    # -- regions --------------------------------------------------------------------------
-    polylines = []
-    for n, c in enumerate(kept):
-        pts = [_tu(v[5], certs.get(v[2])) for v in vertices if v[0] == n]
-        path_ = json.loads(c["path"])
-        ends = json.loads(c["ends"])
-        if c["closed"]:
-            pts = pts + pts[:1]
-        else:
-            # a curve that left the frame: its last steps, outside, so that it cuts the frame
-            if ends[0] == "frame" and path_:
-                pts = [tuple(path_[0])] + pts
-            if ends[1] == "frame" and path_:
-                pts = pts + [tuple(path_[-1])]
-        polylines.append(pts)
-    fs = faces(polylines)
+
+def _regions(m, plane, path, kept, chains, certs, lines, store, pools, stored_rows: dict, bar,
+             evaluate_fn) -> tuple[dict, int]:
+    """The faces cut by the curves, an exact analysis at a sample inside each (rows written
+    through the engine, ``stored_rows`` updated), the regions and where a line's family
+    disagrees with them; (what was drawn, rows written)."""
+    notes = _attach_junctions(kept, chains, 1 / m.finest, plane.to_xy)
+    fs = faces([_polyline(c, chain)[0] for c, chain in zip(kept, chains)])
     margin = 0.05 / m.finest
     samples = [sample_point(f, plane.point, m.study.decimals, margin) for f in fs]
     cands = []
@@ -200,48 +276,148 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
         cands.append(Candidate(base_index + k, geometry_id(values, m.sigma), strings, m.sigma))
     by_gid, written = evaluate_candidates(cands, stored_rows, store, pools.next(), m.study, bar,
                                           evaluate_fn)
+    stored_rows.update(by_gid)
     gid_of = {c.index - base_index: c.geometry_id for c in cands}
     face_rows = [by_gid.get(gid_of.get(k)) for k in range(len(fs))]
     counts = [r["max_cusps"] if r is not None and r["status"] == "ok" else None
               for r in face_rows]
     regions = merge_regions(fs, counts)
-    wrong = seed_disagreements(regions, seed_lines)
-    report.regions, report.disagree = len(regions), len(wrong)
-    region_rows = []
-    for n, r in enumerate(regions):
-        first = r["faces"][0] if r["faces"] else None
-        region_rows.append(region_row(
-            n, r, None if first is None else samples[first],
-            None if first is None else face_rows[first], plane.to_xy, 1 / m.finest,
-            wrong.get(n, [])))
-    vertex_rows = []
+    return {"regions": regions, "wrong": seed_disagreements(regions, lines), "notes": notes,
+            "samples": samples, "face_rows": face_rows}, written
+
+
+def handover_tasks(m, plane, kept, chains, regions) -> list[tuple[tuple, FamilyTask]]:
+    """Families on the lattice lines where a curve starts or stops separating two counts:
+    between two consecutive crossings of a curve, one with the same count on both sides and
+    the other not.  Another traced curve crossing it there may explain it, or another curve,
+    traced from no seed line, may take the change over (a meeting of curves that is not a
+    junction: docs/design.md section 18, found next to a fold crossing on the 14-cusp plane);
+    a family along each of the two crossings' lattice lines, over the three lattice cells
+    around the crossing, sees such a curve where it crosses there.  ((axis, index, span in unit
+    coordinates), family) each."""
     delta = 1e-3 / m.finest
-    for n, seq, vkey, kind, minors, cr in vertices:
-        cert = certs.get(vkey)
-        ok = cert is not None and cert["status"] == "ok" and cert["certified"]
-        own = cr["w"][-2] if cr["axis"] == "u" else cr["w"][-1]
-        lo, hi = ((Fraction(cert["lo"]), Fraction(cert["hi"])) if ok
-                  else (Fraction(own), Fraction(own)))
-        line_value = plane.value(cr["axis"], cr["index"])
-        counts_ab = side_counts(regions, _tu(cr, cert), cr["axis"], delta)
-        fixed, own_name = (m.y, m.x) if cr["axis"] == "u" else (m.x, m.y)
-        if ok:
-            why = (f"Krawczyk certificate (arb) of the {kind} system on the lattice line "
-                   f"{fixed} = {exact_str(m.value(fixed, cr['index']))}: {own_name} in "
-                   "[x_lo, x_hi] x [y_lo, y_hi]; counts: the regions on either side (each an "
-                   "exact analysis at its sample point)")
-        else:
-            why = ("not certified ("
-                   + ("no certificate found" if cert is not None and cert["status"] == "ok"
-                      else f"{cert['status']}: {cert['error']}" if cert is not None
-                      else "not computed") + "): the point is the float tracking's")
-        vertex_rows.append(vertex_row(n, seq, kind, cr["axis"], line_value, lo, hi, ok,
-                                      plane.point, counts_ab, why))
-        report.vertices += 1
-        report.certified += ok
-    write_vertices(path, vertex_rows)
-    write_regions(path, region_rows)
-    return report, written
+    out, seen = [], set()
+    for n, chain in enumerate(chains):
+        marks = [(v, side_counts(regions, v["tu"], v["crossing"]["axis"], delta))
+                 for v in chain if "crossing" in v]
+        for (va, ca), (vb, cb) in zip(marks, marks[1:]):
+            if None in ca + cb or (ca[0] == ca[1]) == (cb[0] == cb[1]):
+                continue
+            for v in (va, vb):
+                axis, index = v["crossing"]["axis"], v["crossing"]["index"]
+                own = v["tu"][0] if axis == "u" else v["tu"][1]
+                cell = min(int(own * m.finest), m.finest - 1)
+                i0, i1 = max(cell - 1, 0), min(cell + 2, m.finest)
+                if (axis, index, i0, i1) in seen:
+                    continue
+                seen.add((axis, index, i0, i1))
+                a, b = ((m.design(i0, index), m.design(i1, index)) if axis == "u"
+                        else (m.design(index, i0), m.design(index, i1)))
+                span = (float(plane.value("t" if axis == "u" else "u", i0)),
+                        float(plane.value("t" if axis == "u" else "u", i1)))
+                out.append(((axis, index, span), FamilyTask.between(
+                    a, b, m.sigma, m.study.name, m.study.timeout, outside="none")))
+    return out
+
+
+def _vertex_rows(m, plane, kept, chains, certs, regions) -> list[dict]:
+    """The rows of every curve's vertices (``VERTEX_SCHEMA``), in order along each curve."""
+    out = []
+    delta = 1e-3 / m.finest
+    for n, chain in enumerate(chains):
+        kind = kept[n]["kind"]
+        for seq, v in enumerate(chain):
+            if "crossing" not in v:
+                out.append(_junction_row(n, seq, kind, chain, plane, regions, delta))
+                continue
+            cr, cert = v["crossing"], certs.get(v["key"])
+            ok = cert is not None and cert["status"] == "ok" and cert["certified"]
+            own = cr["w"][-2] if cr["axis"] == "u" else cr["w"][-1]
+            lo, hi = ((Fraction(cert["lo"]), Fraction(cert["hi"])) if ok
+                      else (Fraction(own), Fraction(own)))
+            line_value = plane.value(cr["axis"], cr["index"])
+            counts_ab = side_counts(regions, v["tu"], cr["axis"], delta)
+            fixed, own_name = (m.y, m.x) if cr["axis"] == "u" else (m.x, m.y)
+            if ok:
+                why = (f"Krawczyk certificate (arb) of the {kind} system on the lattice line "
+                       f"{fixed} = {exact_str(m.value(fixed, cr['index']))}: {own_name} in "
+                       "[x_lo, x_hi] x [y_lo, y_hi]; counts: the regions on either side (each "
+                       "an exact analysis at its sample point)")
+            else:
+                why = ("not certified ("
+                       + ("no certificate found" if cert is not None and cert["status"] == "ok"
+                          else f"{cert['status']}: {cert['error']}" if cert is not None
+                          else "not computed") + "): the point is the float tracking's")
+            out.append(vertex_row(n, seq, kind, cr["axis"], line_value, lo, hi, ok,
+                                  plane.point, counts_ab, why))
+    return out
+
+
+def _polyline(curve: dict, chain: list) -> tuple[list, int]:
+    """A curve's polyline through its vertices (unit coordinates), and how many points precede
+    its first vertex."""
+    pts = [v["tu"] for v in chain]
+    path, ends = json.loads(curve["path"]), json.loads(curve["ends"])
+    if curve["closed"]:
+        return pts + pts[:1], 0
+    # a curve that left the frame: its last steps, outside, so that it cuts the frame
+    head = [tuple(path[0])] if ends[0] == "frame" and path else []
+    tail = [tuple(path[-1])] if ends[1] == "frame" and path else []
+    return head + pts + tail, len(head)
+
+
+def _attach_junctions(kept: list, chains: list, tol: float, to_xy) -> list[str]:
+    """Each junction of a swap curve inserted into the fold curve that passes nearest to it
+    (within ``tol``, unit coordinates), so that both polygons share the point; the swap's entry
+    names its partner.  Returns a note per junction no traced fold curve passes near."""
+    notes = []
+    folds = [n for n, c in enumerate(kept) if c["kind"] == "fold"]
+    for n, chain in enumerate(chains):
+        if kept[n]["kind"] != "swap":
+            continue
+        for v in (v for v in chain if "junction" in v):
+            near = []
+            for f in folds:
+                pts, head = _polyline(kept[f], chains[f])
+                (d, segment) = nearest_segment(pts, v["tu"])
+                if d <= tol:
+                    near.append((d, f, min(max(segment + 1 - head, 0), len(chains[f]))))
+            v["partner"] = min(near)[1] if near else None
+            if not near:
+                x, y = to_xy(*v["tu"])
+                notes.append(f"swap curve {n} touches a fold at ({x:.6g}, {y:.6g}), but no "
+                             "traced fold curve passes within 1/finest: the regions on either "
+                             "side of that point may join")
+                continue
+            _, f, at = min(near)
+            chains[f].insert(at, {"junction": v["junction"], "tu": v["tu"], "of": n})
+    return notes
+
+
+def _junction_row(n: int, seq: int, kind: str, chain: list, plane, regions, delta) -> dict:
+    """The row of a junction (a swap curve touching a fold curve), on curve ``n`` at ``seq``:
+    a point located in floats, not certified; its counts across the curves there (moved along
+    the lattice direction most across them)."""
+    v = chain[seq]
+    t, u = v["tu"]
+    before, after = chain[max(seq - 1, 0)]["tu"], chain[min(seq + 1, len(chain) - 1)]["tu"]
+    # the direction across: the lattice axis the curve's chord is least along
+    axis = "u" if abs(after[1] - before[1]) > abs(after[0] - before[0]) else "t"
+    own, line = (t, u) if axis == "u" else (u, t)
+    j = v["junction"]
+    if kind == "swap":
+        meets = ("the fold curve " + str(v["partner"]) if v.get("partner") is not None
+                 else "a fold curve that was not traced")
+        why = (f"junction, not certified: the swap curve touches {meets} here (DV point "
+               f"{j['point'] + 1} of the swap at its fold, det F_X = 0), located in floats "
+               "along the traced swap curve; bracketed along it by the vertices seq "
+               f"{seq - 1} and {seq + 1}")
+    else:
+        why = (f"junction, not certified: the swap curve {v['of']} touches this fold curve "
+               "here (located in floats along the swap curve); inserted so that both "
+               "polygons pass through it")
+    return vertex_row(n, seq, kind, axis, Fraction(line), Fraction(own), Fraction(own), False,
+                      plane.point, side_counts(regions, (t, u), axis, delta), why)
 
 
 def _tu(crossing: dict, cert) -> tuple[float, float]:

@@ -6,10 +6,12 @@ adds an exact analysis at the point and whether it agrees.
 """
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 from pathlib import Path
 
 import shapely
+import shapely.geometry
 from shapely.geometry import Point
 
 from ..dataset.sealed import Damaged
@@ -50,10 +52,12 @@ def parse_point(text: str, m) -> dict[str, Fraction]:
 def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
           timeout: float | None = None) -> dict:
     """The stored map's answer at ``point`` ({x: V, y: W}): ``max_cusps`` (None on a boundary,
-    in a region without a count, or in a region that disagrees with its seed lines, whose
-    count is then ``region_max_cusps``), ``region``, ``how`` (what establishes the count),
-    ``thin``, ``agrees`` (the region against its seed lines), the nearest boundary vertex and
-    its distance (in the plane's units); with ``verify`` also the exact analysis there
+    nearer to a curve's polyline than that polyline's tolerance there (``distance_to_curve``,
+    ``curve_tolerance``: fractions of the frame; see ``_near_curve``), in a region without a
+    count, or in a region that disagrees with its seed lines; the region's count is then
+    ``region_max_cusps``), ``region``, ``how`` (what establishes the count), ``thin``,
+    ``agrees`` (the region against its seed lines), the nearest boundary vertex and its
+    distance (in the plane's units); with ``verify`` also the exact analysis there
     (``exact_max_cusps``, ``verified``).  ``MapNotDrawn`` when there is no stored map."""
     try:
         regions, vertices = read_regions(path), read_vertices(path)
@@ -71,9 +75,21 @@ def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
     hit = covering[0] if len(covering) == 1 else None
     on_edge = len(covering) > 1
     out = {m.x: exact_str(point[m.x]), m.y: exact_str(point[m.y])}
+    lo_hi = [tuple(float(v) for v in m.study.params[a].range) for a in (m.x, m.y)]
+    to_unit = lambda a, b: ((a - lo_hi[0][0]) / (lo_hi[0][1] - lo_hi[0][0]),  # noqa: E731
+                            (b - lo_hi[1][0]) / (lo_hi[1][1] - lo_hi[1][0]))
+    close = _near_curve(vertices or [], to_unit(x, y), to_unit)
+    if close is not None:
+        out["distance_to_curve"], out["curve_tolerance"] = close[1], close[2]
     if hit is None:
         out.update(max_cusps=None, region=None, how="on a boundary of the stored regions"
                    if on_edge else "in no stored region (a face without a sample point)")
+    elif close is not None and close[1] <= close[2]:
+        out.update(max_cusps=None, region=hit["region"], region_max_cusps=hit["max_cusps"],
+                   thin=hit["thin"], agrees=hit["agrees"],
+                   how=f"near a boundary: {close[1]:.2g} of the frame from curve {close[0]}'s "
+                       f"polyline, which may be off the curve by ~{close[2]:.2g} there (its "
+                       "chords between certified vertices, floats); the side is not known")
     elif not hit["agrees"]:
         # a seed family contradicts the region somewhere: a boundary is missing inside it, so
         # its count is known at its sample point only, not at this point
@@ -101,6 +117,36 @@ def query(path, m, point: dict[str, Fraction], *, verify: bool = False,
         # None: the map claims no count here, so there is nothing to verify
         out["verified"] = None if out["max_cusps"] is None else out["max_cusps"] == a.max_cusps
     return out
+
+
+def _near_curve(vertices: list[dict], p, to_unit):
+    """(curve, distance, tolerance) of the curve polyline nearest to ``p`` (unit coordinates),
+    the tolerance that of its nearest segment: its length times the larger turning angle of the
+    polyline at its two ends, over 4 (twice the sagitta of a circular arc through them: how far
+    the curve may pass from the chord); None without vertices."""
+    by_curve: dict = {}
+    for v in vertices:
+        by_curve.setdefault(v["curve"], []).append(v)
+    best = None
+    for curve, vs in by_curve.items():
+        pts = [to_unit(v["x_float"], v["y_float"]) for v in sorted(vs, key=lambda v: v["seq"])]
+        for k, (a, b) in enumerate(zip(pts, pts[1:])):
+            d = shapely.geometry.LineString([a, b]).distance(Point(*p)) if a != b else \
+                math.dist(a, p)
+            if best is not None and d >= best[1]:
+                continue
+            turn = max(_turn(pts, k), _turn(pts, k + 1))
+            best = (curve, d, math.dist(a, b) * turn / 4)
+    return best
+
+
+def _turn(pts: list, i: int) -> float:
+    """The turning angle of a polyline at its point i (0 at its ends)."""
+    if i <= 0 or i >= len(pts) - 1:
+        return 0.0
+    (ax, ay), (bx, by), (cx, cy) = pts[i - 1], pts[i], pts[i + 1]
+    u, w = (bx - ax, by - ay), (cx - bx, cy - by)
+    return abs(math.atan2(u[0] * w[1] - u[1] * w[0], u[0] * w[0] + u[1] * w[1]))
 
 
 def format_query(answer: dict) -> str:

@@ -136,19 +136,22 @@ def side_counts(regions: list[dict], tu: tuple[float, float], axis: str, delta: 
 
 def seed_disagreements(regions: list[dict], seed_lines: list[tuple]) -> dict[int, list[str]]:
     """region index -> where a seed family disagrees with it: for every sub-segment of every
-    seed line (``seed_lines``: (axis, value, segments), segments as in the family JSON), the
-    region of its midpoint against the segment's max_cusps."""
+    family along a lattice line (``seed_lines``: (axis, value, segments, (lo, hi)), segments
+    as in the family JSON, the family from the line's own coordinate lo to hi), the region of
+    its midpoint against the segment's max_cusps."""
     out: dict[int, list[str]] = {}
-    for axis, value, segments in seed_lines:
+    for axis, value, segments, (lo, hi) in seed_lines:
         for s in segments:
-            mid = float((Fraction(s["t_lo"]) + Fraction(s["t_hi"])) / 2)
+            mid = lo + float((Fraction(s["t_lo"]) + Fraction(s["t_hi"])) / 2) * (hi - lo)
             t, u = (mid, value) if axis == "u" else (value, mid)
             n = region_at(regions, t, u)
             if n is not None and regions[n]["max_cusps"] != s["max_cusps"]:
                 line = "u" if axis == "u" else "t"
+                a, b = (lo + float(Fraction(s[k])) * (hi - lo) for k in ("t_lo", "t_hi"))
+                what = "seed line" if (lo, hi) == (0.0, 1.0) else "handover check on the line"
                 out.setdefault(n, []).append(
-                    f"seed line {line}={value:.6g}, segment ]{float(Fraction(s['t_lo'])):.9g}, "
-                    f"{float(Fraction(s['t_hi'])):.9g}[: the family says {s['max_cusps']} "
+                    f"{what} {line}={value:.6g}, segment ]{a:.9g}, {b:.9g}[ (its own "
+                    f"coordinate in the frame): the family says {s['max_cusps']} "
                     f"({s.get('counts_by') or 'exact analysis'}), the region "
                     f"{regions[n]['max_cusps']}")
     return out

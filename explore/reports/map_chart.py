@@ -171,13 +171,18 @@ def _colour(count) -> str:
     return PALETTE[min(int(count) // 2, len(PALETTE) - 1)]
 
 
+def _junctions(vertices: pd.DataFrame) -> pd.Series:
+    """The vertices that are junctions (a swap curve touching a fold curve: results/README.md)."""
+    return vertices["certified_by"].str.startswith("junction")
+
+
 def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame):
     """The chart of a map drawn from its boundaries (a matplotlib Figure, no pyplot): its
     regions filled by count (discrete legend; hatched where the count is unknown or the region
     disagrees with a seed line), the traced curves through their vertices (swap solid, fold
-    dashed), certified vertices as dots and others as crosses, the known designs; an inset
-    zoom on the thinnest region when it is narrower than 2% of the frame.  The caption says
-    what can be missed: a region that crosses no seed line."""
+    dashed), certified vertices as dots, junctions as rings and others as crosses, the known
+    designs; an inset zoom on the thinnest region when it is narrower than 2% of the frame.
+    The caption says what can be missed: a region that crosses no seed line."""
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
     from matplotlib.ticker import MaxNLocator
@@ -211,12 +216,16 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
                       linestyle="-" if kind == "swap" else "--", gid=f"curve-{curve}")
         if len(vertices):
             good = vertices[vertices["certified"]]
-            bad = vertices[~vertices["certified"]]
+            joins = vertices[_junctions(vertices)]
+            bad = vertices[~vertices["certified"] & ~_junctions(vertices)]
             axes.plot(good["x_float"], good["y_float"], linestyle="none", marker=".", ms=ms,
                       color="crimson", mec="none", gid="certified-vertices")
             if len(bad):
                 axes.plot(bad["x_float"], bad["y_float"], linestyle="none", marker="x",
                           ms=2 * ms, color="black", gid="uncertified-vertices")
+            if len(joins):
+                axes.plot(joins["x_float"], joins["y_float"], linestyle="none", marker="o",
+                          ms=2 * ms, mfc="none", color="black", gid="junctions")
 
     draw(ax, ms=2.5)
     counts = sorted({int(c) for c in regions["max_cusps"].dropna()}) if len(regions) else []
@@ -225,9 +234,12 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
                 Line2D([], [], color="black", lw=0.8, linestyle="--", label="fold curve"),
                 Line2D([], [], color="crimson", marker=".", linestyle="none",
                        label="certified vertex (Krawczyk)")]
-    if len(vertices) and (~vertices["certified"]).any():
+    if len(vertices) and (~vertices["certified"] & ~_junctions(vertices)).any():
         handles.append(Line2D([], [], color="black", marker="x", linestyle="none",
                               label="vertex not certified"))
+    if len(vertices) and _junctions(vertices).any():
+        handles.append(Line2D([], [], color="black", marker="o", mfc="none", linestyle="none",
+                              label="junction: a swap curve meets a fold (floats)"))
     if len(regions) and ((regions["max_cusps"].isna()) | (~regions["agrees"])).any():
         handles.append(Patch(facecolor="white", edgecolor="0.5", hatch="////",
                              label="count unknown or disagreeing"))

@@ -254,6 +254,14 @@ def test_the_regions_have_the_right_counts_away_from_the_curves(drawn):
         truth = count(t, u)
         if math.hypot(t - 0.4, u - 0.1) < 0.03:
             truth -= 2        # the island that crosses no seed line: missed, as documented
+        if answer["max_cusps"] is None:
+            # no count only near a curve: within the polyline's stated tolerance there, and a
+            # true curve that close (the polylines are chords of the circles)
+            assert answer["how"].startswith("near a boundary"), answer
+            assert answer["distance_to_curve"] <= answer["curve_tolerance"]
+            assert min(distance_to_curve(k, t, u) for k in (1, 2, 3, 5)) <= \
+                2 * answer["curve_tolerance"]
+            continue
         assert answer["max_cusps"] == truth, (t, u, answer)
         checked += 1
     assert checked > 200
@@ -407,8 +415,9 @@ def test_the_plane_of_the_14_cusp_design_drawn_from_its_boundaries(tmp_path):
     """The plane of studies/map_record14.toml at resolution 4: a region of 14 holds the design
     (10.63, 3.9), the query there says 14 (and a fresh analysis agrees), and at every node of a
     quadtree map of the same plane (its rows, in the same dataset: exact analyses) the query
-    gives the node's count or no count (a boundary, or a region that disagrees with its seed
-    lines: docs/design.md section 18), never another count."""
+    gives the node's count or no count (a boundary, nearer to a curve than its polyline's
+    tolerance, or a region that disagrees with its seed lines: docs/design.md section 18),
+    never another count; most nodes get one."""
     spec = tmp_path / "drawn.toml"
     spec.write_text(REAL.format(method="boundaries"))
     report = run_map(spec, results=tmp_path / "results", progress=False,
@@ -423,9 +432,11 @@ def test_the_plane_of_the_14_cusp_design_drawn_from_its_boundaries(tmp_path):
     rows = explore.load(report.path)
     lattice = {(Fraction(r["d1"]), Fraction(r["d2"])): r["max_cusps"]
                for r in rows.to_dict("records") if r["status"] == "ok"}
-    wrong = []
+    wrong, counted = [], 0
     for (x, y), c in lattice.items():
         got = query(report.path, m, {"d1": x, "d2": y})["max_cusps"]
+        counted += got is not None
         if got is not None and got != c:
             wrong.append((float(x), float(y), c, got))
     assert not wrong, wrong
+    assert counted > 0.9 * len(lattice)
