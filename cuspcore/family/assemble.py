@@ -41,7 +41,7 @@ from ..arith.exact import check_timeout, simplest_between, to_str
 from ..errors import DegenerateGeometry, MsolveTimeout, TimeLimit
 from ..model import Geometry
 from .events import EventCertificate, certify_fold, certify_swap, fold_point
-from .ladders import Change, Inconsistent, replay
+from .ladders import FOLD_PAIRS, SINGULAR_PAIRS, Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
 from .system import SegmentSystem, similar_designs
 from .tubes import LagrangeSystem, holds_swap, order_between, refine, refine_ends, tube
@@ -116,7 +116,9 @@ class Segment:
 GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proof that the "
              "event system has exactly one solution in the box, so t* lies in [t_lo, t_hi]; "
              "swap: two distinct DV points of p(t*) with equal rho1; fold: a degenerate "
-             "critical point of rho1 on the cusp curve); segments with counts_by=arithmetic: "
+             "critical point of rho1 on the cusp curve, or, with singular=true in its "
+             "certificate, a point of the cusp curve where the tangent is not proven non-zero "
+             "(a singular point of the curve)); segments with counts_by=arithmetic: "
              "the ladder follows from the exact ladder at t = 0 through the certified events "
              "(a swap exchanges two adjacent DV points, a fold removes an adjacent pair or, "
              "for points tracked back from t = 1, inserts one), and "
@@ -572,9 +574,19 @@ def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[d
             rho = tuple(float(np.hypot(*tr.points[l].state_at(c.t)[:2])) for l in c.labels)
         events.append(dict(kind=c.kind, labels=c.labels, rho1=rho, t_lo=t_lo, t_hi=t_hi,
                            certified=cert is not None, certificate=cert,
-                           certified_by=(f"Krawczyk certificate of the {c.kind} system"
-                                         if cert is not None else None)))
+                           certified_by=_certified_by(c.kind, cert)))
     return events
+
+
+def _certified_by(kind: str, cert: EventCertificate | None) -> str | None:
+    if cert is None:
+        return None
+    if cert.singular:
+        return (f"Krawczyk certificate of the {kind} system; the tangent of the cusp curve "
+                "is not proven non-zero there (a singular point of the cusp curve, where a "
+                "pair of DV points is born or dies as at a fold, or a degenerate critical "
+                "point)")
+    return f"Krawczyk certificate of the {kind} system"
 
 
 def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
@@ -609,6 +621,7 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
             continue
         # a death when both points end at the fold, a birth when both start there
         t_mid = float((e["t_lo"] + e["t_hi"]) / 2)
+        pairs = SINGULAR_PAIRS if e["certificate"].singular else FOLD_PAIRS
         ends = {abs(tr.points[n].ts[-1] - t_mid) < 10 * PARTNER_DT for n in e["labels"]}
         starts = {abs(tr.points[n].ts[0] - t_mid) < 10 * PARTNER_DT for n in e["labels"]}
         # the pair's order is read FOLD_WINDOW / 2 away from the fold (no swap of the two is
@@ -617,7 +630,7 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
         if ends == {True} and starts != {True}:
             t = max(float(e["t_lo"]) - FOLD_WINDOW / 2, *(q.ts[0] for q in pair))
             lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
-            changes.append(Change("death", (lo, hi)))
+            changes.append(Change("death", (lo, hi), pairs=pairs))
         elif starts == {True} and ends != {True}:
             t = min(float(e["t_hi"]) + FOLD_WINDOW / 2, *(q.ts[-1] for q in pair))
             lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
@@ -627,7 +640,8 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
                      and p.ts[0] <= t <= p.ts[-1]]
             below = [n for n in alive if rho(n, t) < e["rho1"][0]]
             changes.append(Change("birth", (lo, hi),
-                                  after=max(below, key=lambda n: rho(n, t)) if below else None))
+                                  after=max(below, key=lambda n: rho(n, t)) if below else None,
+                                  pairs=pairs))
         else:
             notes.append("a fold whose two points neither both end nor both start there: "
                          "segments by exact analyses")

@@ -54,22 +54,26 @@ def _dyadic(v: float | Fraction, bits: int) -> Fraction:
 class EventCertificate:
     """A Krawczyk certificate: ``box`` (exact, one interval per unknown of the event system,
     ``variables`` names them) holds exactly one solution of the event system, with the checks
-    of the module docstring; ``t`` = (t_lo, t_hi) encloses t*; ``minors`` the k used (0-based)."""
+    of the module docstring; ``t`` = (t_lo, t_hi) encloses t*; ``minors`` the k used (0-based).
+    ``singular`` (a fold only): every check but the tangent's holds, the tangent of Gamma_k
+    is not proven non-zero over the box (``certify_fold`` says what is proven then)."""
     kind: str
     variables: tuple[str, ...]
     box: tuple[Bounds, ...]
     minors: tuple[int, ...]
     radius: Fraction
+    singular: bool = False
 
     @property
     def t(self) -> Bounds:
         return self.box[-1]
 
     def to_dict(self) -> dict:
-        return {"kind": self.kind, "minors": [k + 1 for k in self.minors],
-                "radius": to_str(self.radius),
-                "box": {v: [to_str(lo), to_str(hi)]
-                        for v, (lo, hi) in zip(self.variables, self.box)}}
+        out = {"kind": self.kind, "minors": [k + 1 for k in self.minors],
+               "radius": to_str(self.radius),
+               "box": {v: [to_str(lo), to_str(hi)]
+                       for v, (lo, hi) in zip(self.variables, self.box)}}
+        return out | ({"singular": True} if self.singular else {})
 
 
 # -- the event systems ------------------------------------------------------------------------
@@ -188,29 +192,33 @@ class _FoldSystem:
                    flint.arb(0)) for l in range(7)]
         return A + [row]
 
-    def side_checks(self, centre, rho) -> bool:
-        return _on_curve(self.seg.exact(self.minors[0]), list(centre), rho, self.seg.sigma)
+    def side_checks(self, centre, rho, tangent: bool = True) -> bool:
+        return _on_curve(self.seg.exact(self.minors[0]), list(centre), rho, self.seg.sigma,
+                         tangent)
 
 
-def on_curve(E: ExactLocal, pt, b_bounds, sigma: int) -> bool:
+def on_curve(E: ExactLocal, pt, b_bounds, sigma: int, tangent: bool = True) -> bool:
     """Over the box ``pt``: sign(b) = sigma (``b_bounds`` its bounds), the rows
     {dE_i : i != k} independent (the solution lies on the cusp curve C, which is Gamma_k =
-    {E4 = J = M_k = 0} there: section 11, step 1) and the tangent T of Gamma_k (the 3x3 minors
-    of [dE4; dJ; dM_k]) non-zero, so that D_k = grad r . T = 0 makes the solution a critical
-    point of rho1 on C: a DV point."""
+    {E4 = J = M_k = 0} there: section 11, step 1) and (``tangent``) the tangent T of Gamma_k
+    (the 3x3 minors of [dE4; dJ; dM_k]) non-zero, so that D_k = grad r . T = 0 makes the
+    solution a critical point of rho1 on C: a DV point."""
     blo, bhi = b_bounds
     if not ((blo > 0) if sigma > 0 else (bhi < 0)):
         return False
     rows = [[m.enclose(pt) for m in E.rows[i]] for i in range(4) if i != E.k]
     if not any(not d.contains(0) for d in minors(rows)):
         return False
+    if not tangent:
+        return True
     tangent_rows = [[E.dG[i][j].enclose(pt) for j in range(4)] for i in range(3)]
     return any(not d.contains(0) for d in minors(tangent_rows))
 
 
-def _on_curve(E: ExactLocal, z, rho, sigma) -> bool:
+def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True) -> bool:
     """``on_curve`` over the box of radius rho around z."""
-    return on_curve(E, box_point(list(z), rho, E.degree), (z[4] - rho, z[4] + rho), sigma)
+    return on_curve(E, box_point(list(z), rho, E.degree), (z[4] - rho, z[4] + rho), sigma,
+                    tangent)
 
 
 def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
@@ -264,9 +272,15 @@ def _certify(system, u0, radii=_RADII) -> EventCertificate | None:
     if centre is None:
         return None
     for r in radii:
-        if _krawczyk(system, centre, r) and system.side_checks(centre, r):
-            return EventCertificate(system.kind, system.variables,
-                                    tuple((c - r, c + r) for c in centre), system.minors, r)
+        if not _krawczyk(system, centre, r):
+            continue
+        box = tuple((c - r, c + r) for c in centre)
+        if system.side_checks(centre, r):
+            return EventCertificate(system.kind, system.variables, box, system.minors, r)
+        if system.kind == "fold" and system.side_checks(centre, r, tangent=False):
+            # the tangent only is not proven non-zero (a smaller box does not prove more)
+            return EventCertificate(system.kind, system.variables, box, system.minors, r,
+                                    singular=True)
     return None
 
 
@@ -294,5 +308,10 @@ def certify_fold(seg: SegmentSystem, k: int, u0) -> EventCertificate | None:
     Proven when returned: the box holds exactly one solution of {G_k, det F_X}: a t* in
     [t_lo, t_hi] and a real point of the cusp curve of p(t*) (sign(b) = sigma), a critical
     point of rho1 on C with F_X = d(E4, J, M_k, D_k)/dX singular (a degenerate critical
-    point: where two DV points merge), the fold system being regular there (isolated)."""
+    point: where two DV points merge), the fold system being regular there (isolated).  With
+    ``singular`` the tangent of Gamma_k is not proven non-zero: the solution is a point of C
+    where D_k = grad r . T = 0 and F_X is singular, a degenerate critical point of rho1 on C
+    or a point where [dE4; dJ; dM_k] has rank 2 (a singular point of C: near one, as C
+    resolves into two branches, a pair of DV points, one on each, is born or dies as at a
+    fold; found on the 14-cusp plane, docs/design.md section 9)."""
     return _certify(_FoldSystem(seg, k), u0)

@@ -339,10 +339,14 @@ def _vertex_rows(m, plane, kept, chains, certs, regions) -> list[dict]:
             counts_ab = side_counts(regions, v["tu"], cr["axis"], delta)
             fixed, own_name = (m.y, m.x) if cr["axis"] == "u" else (m.x, m.y)
             if ok:
+                singular = json.loads(cert["certificate"] or "{}").get("singular", False)
                 why = (f"Krawczyk certificate (arb) of the {kind} system on the lattice line "
                        f"{fixed} = {exact_str(m.value(fixed, cr['index']))}: {own_name} in "
-                       "[x_lo, x_hi] x [y_lo, y_hi]; counts: the regions on either side (each "
-                       "an exact analysis at its sample point)")
+                       "[x_lo, x_hi] x [y_lo, y_hi]"
+                       + (" (the tangent of the cusp curve not proven non-zero there: a "
+                          "singular point of it)" if singular else "")
+                       + "; counts: the regions on either side (each an exact analysis at its "
+                       "sample point)")
             else:
                 why = ("not certified ("
                        + ("no certificate found" if cert is not None and cert["status"] == "ok"

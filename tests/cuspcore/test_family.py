@@ -259,12 +259,14 @@ def test_two_one_sided_folds_of_one_pair_give_one_partner():
     partners, searched in one round, are the same DV point.  It is tracked once (a second track
     of it swapped with the first at every step: 299 events, 604 s), no event stands for a DV
     count the tracking does not explain, and the DV count is 2 higher between the two folds
-    than outside them (exact analyses of the segments)."""
+    than outside them.  The death is at a singular point of the cusp curve (its fold
+    certificate ``singular``; the pair a maximum below a minimum): every ladder by arithmetic,
+    each equal to an exact analysis inside its segment (computed here)."""
     g0 = Geometry("24.47", "17.26", "21.73", "10.8", "3.6", "8.02", 1)
     g1 = Geometry("24.47", "17.26", "21.73", "10.8", "4.2", "8.02", 1)
     fam = family(g0, g1)
-    assert len(fam.events) < 60
-    assert all(e.labels for e in fam.events)
+    assert len(fam.events) < 60 and all(e.certified for e in fam.events)
+    assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
     folds = [e for e in fam.events if e.kind == "fold"]
     assert len(folds) == 2 and all(len(f.labels) == 2 for f in folds)
     birth, death = sorted(folds, key=lambda f: f.t_lo)
@@ -273,3 +275,37 @@ def test_two_one_sided_folds_of_one_pair_give_one_partner():
     inside = {s.dv_points for s in fam.segments if birth.t_hi <= s.t_lo and s.t_hi <= death.t_lo}
     outside = {s.dv_points for s in fam.segments if s.t_hi <= birth.t_lo or death.t_hi <= s.t_lo}
     assert len(inside) == len(outside) == 1 and inside.pop() == outside.pop() + 2
+    assert death.certificate.singular and not birth.certificate.singular
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+
+
+# the death at t ~ 0.9577 on that line, the centre of its certificate (floats: a start)
+SINGULAR_FOLD = [9.074261960301857, -24.92827718041641, -0.2952856296629537, 0.955409020741668,
+                 2.6459335469448835, 7.570960022688778, 0.9577421924393748]
+
+
+def test_a_fold_at_a_singular_point_of_the_cusp_curve_is_certified_as_such():
+    """Krawczyk proves the fold system's solution there but not the tangent of the cusp curve:
+    the certificate says ``singular``.  Independently: the three gradients [dE4; dJ; dM_k] have
+    rank 2 there for every minor k (floats: the smallest singular value of the row-normalised
+    3 x 4 matrix ~1e-16), and exact analyses just before and after the certified t* differ by
+    a pair of DV points, a maximum below a minimum (-2, +2) that dies."""
+    import numpy as np
+    g0 = Geometry("24.47", "17.26", "21.73", "10.8", "3.6", "8.02", 1)
+    g1 = Geometry("24.47", "17.26", "21.73", "10.8", "4.2", "8.02", 1)
+    seg = SegmentSystem.between(g0, g1)
+    cert = certify_fold(seg, 0, SINGULAR_FOLD)
+    assert cert is not None and cert.singular and cert.to_dict()["singular"] is True
+    lo, hi = cert.t
+    z = [float((a + b) / 2) for a, b in cert.box]
+    for k in range(4):
+        T = seg.floats(k)(z)[1][:3, :4]
+        T = T / np.linalg.norm(T, axis=1)[:, None]
+        assert np.linalg.svd(T, compute_uv=False)[-1] < 1e-12
+    before = analyze(seg.geometry(simplest_between(lo - Fraction(1, 10 ** 4), lo)), workers=1)
+    after = analyze(seg.geometry(simplest_between(hi, hi + Fraction(1, 10 ** 4))), workers=1)
+    assert len(before.dv_points) == len(after.dv_points) + 2
+    steps = lambda a: [b - c for b, c in zip(a[1:], a)]  # noqa: E731
+    cb, ca = [iv.cusps for iv in before.intervals], [iv.cusps for iv in after.intervals]
+    i = next(n for n, (x, y) in enumerate(zip(steps(cb), steps(ca))) if x != y)
+    assert steps(cb)[i:i + 2] == [-2, 2] and steps(cb)[i + 2:] == steps(ca)[i:]
