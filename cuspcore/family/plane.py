@@ -11,10 +11,10 @@ lattice lines t = t_i and u = u_j it is given: each such point is an event of th
 that line, which ``certify_crossing`` proves with the Krawczyk test of the line's own event
 system (``certify_swap`` / ``certify_fold`` on ``PlaneSystem.line``), an exact enclosure of the
 crossing on the line.  Along a swap curve it also returns the junctions where the curve touches
-a fold curve (one of the two DV points at its fold: the pair that point belongs to dies there,
-and the swap's curve turns back, tangent to the fold's, instead of crossing it); a map's
-polygons need both curves to pass through that point, or the faces on either side of the apex
-join.  Floats only steer: between two certified crossings the curve is what the tracking
+a fold curve (one of the two DV points at its fold: the pair that point belongs to is born or
+dies there, and the swap's curve turns back, tangent to the fold's, instead of crossing it); a
+map's polygons need both curves to pass through that point, or the faces on either side of the
+apex join.  Floats only steer: between two certified crossings the curve is what the tracking
 followed, not a proof; a junction is located in floats; what ends a curve (the frame, a fold, a
 stall) is said.
 """
@@ -188,9 +188,9 @@ class Crossing:
 class Junction:
     """A point where a traced swap curve touches a fold curve: one of the swap's two DV points
     (``point`` 0: X_i, 1: X_j) is at its fold there (its det F_X changes sign along the curve),
-    so the swap's curve turns back along the fold's (the pair that point belongs to dies
-    there) instead of crossing it.  ``after``: the number of the curve's crossings before it;
-    ``w``: the floats of the curve's unknowns (located to ~1e-12 in the curve's step)."""
+    so the swap's curve turns back along the fold's (the pair that point belongs to is born
+    or dies there) instead of crossing it.  ``after``: the number of the curve's crossings
+    before it; ``w``: the floats of the curve's unknowns (located to ~1e-12 in the step)."""
     after: int
     point: int
     w: tuple

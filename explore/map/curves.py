@@ -38,7 +38,8 @@ from ..study.design import exact_str
 from ..study.spec import FIELDS
 
 __all__ = ["Plane", "TraceTask", "LineTask", "trace_work", "certify_work", "seed_starts",
-           "keep_vertices", "vertex_chain", "nearest_segment", "junction_starts", "covers", "start_of", "CURVE_SCHEMA", "LINE_SCHEMA", "stored_curves", "stored_lines",
+           "keep_vertices", "vertex_chain", "nearest_segment", "junction_starts", "covers",
+           "start_of", "CURVE_SCHEMA", "LINE_SCHEMA", "stored_curves", "stored_lines",
            "run_tasks"]
 
 DIRECTORY = "traces"
@@ -166,8 +167,8 @@ def trace_work(task: TraceTask) -> dict:
     crossings and path, or error / timeout with why."""
     out = call_in_child(_trace, task, timeout=task.limit)
     row = {"key": task.key, "kind": task.kind, "minors": json.dumps(list(task.minors)),
-           "start": _start_json(task), "elapsed_s": out.elapsed, "status": "ok", "error": None, "closed": None,
-           "ends": None, "crossings": None, "junctions": None, "path": None}
+           "start": _start_json(task), "elapsed_s": out.elapsed, "status": "ok", "error": None,
+           "closed": None, "ends": None, "crossings": None, "junctions": None, "path": None}
     if out.kind == "ok":
         v = out.value
         row.update(closed=v["closed"], ends=json.dumps(v["ends"]),
@@ -279,8 +280,9 @@ def run_tasks(path: Path, tasks, work, backend, *, kind: str) -> dict:
 
 def _lost_curve(task: TraceTask, lost: Lost) -> dict:
     return {"key": task.key, "kind": task.kind, "minors": json.dumps(list(task.minors)),
-            "start": _start_json(task), "status": lost.status, "error": lost.message, "closed": None, "ends": None,
-            "crossings": None, "junctions": None, "path": None, "elapsed_s": lost.elapsed}
+            "start": _start_json(task), "status": lost.status, "error": lost.message,
+            "closed": None, "ends": None, "crossings": None, "junctions": None, "path": None,
+            "elapsed_s": lost.elapsed}
 
 
 # -- from the seed lines to the curves --------------------------------------------------------

@@ -27,8 +27,8 @@ from ..family.run import FamilyTask, run_segments
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.spec import FIELDS
 from .curves import (LineTask, Plane, TraceTask, certify_work, covers, junction_starts,
-                     keep_vertices, nearest_segment, run_tasks, seed_starts, start_of, stored_curves,
-                     stored_lines, trace_work, vertex_chain)
+                     keep_vertices, nearest_segment, run_tasks, seed_starts, start_of,
+                     stored_curves, stored_lines, trace_work, vertex_chain)
 from .evaluate import evaluate_candidates
 from .regions import (faces, merge_regions, region_row, sample_point, seed_disagreements,
                       side_counts, vertex_row, write_regions, write_vertices)
