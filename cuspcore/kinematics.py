@@ -57,7 +57,8 @@ def dk_polynomial(g: Geometry, rotated: bool) -> DKPolynomial:
     def homog(p):   # p(c, s, b) of degree <= 2 in (c, s), times w^2, in t
         out = 0 * t
         for (ex, ey, ec, es, eb), cf in p.to_dict().items():
-            assert ex == ey == 0 and ec + es <= 2
+            if not (ex == ey == 0 and ec + es <= 2):
+                raise ValueError("a leg equation is not of degree <= 2 in (c, s) without x, y")
             out += cf * C ** ec * S ** es * w ** (2 - ec - es) * b ** eb
         return out
 

@@ -195,18 +195,23 @@ def _parse_real(text: str, nvars: int) -> list[Box]:
         return []
     if len(tree) == 4 and tree[0] == 1 and tree[2] == -1:
         raise PositiveDimensional("the system has infinitely many complex solutions")
+    garbled = MsolveError("unexpected structure in msolve output")
+    # explicit checks, not asserts: they must hold under python -O too
     try:
         flag, (one, sols) = tree
-        assert flag == 0 and one == 1 and isinstance(sols, list)
+        if not (flag == 0 and one == 1 and isinstance(sols, list)):
+            raise garbled
         boxes = []
         for sol in sols:
-            assert len(sol) == nvars
+            if len(sol) != nvars:
+                raise garbled
             lo = tuple(iv[0] for iv in sol)
             hi = tuple(iv[1] for iv in sol)
-            assert all(len(iv) == 2 and a <= b for iv, a, b in zip(sol, lo, hi))
+            if not all(len(iv) == 2 and a <= b for iv, a, b in zip(sol, lo, hi)):
+                raise garbled
             boxes.append(Box(lo, hi))
-    except (AssertionError, TypeError, ValueError) as exc:
-        raise MsolveError("unexpected structure in msolve output") from exc
+    except (TypeError, ValueError) as exc:
+        raise garbled from exc
     return boxes
 
 

@@ -118,7 +118,10 @@ class LagrangeSystem:
         names = TUBE_VARIABLES
         self.jac = [[p.derivative(names[j]) for j in UNKNOWNS] for p in self.polys]
         # certify_piece reuses rows 0..2 for the multipliers' columns of the Lagrange rows
-        assert all(self.jac[3 + i][6 + c] == -self.jac[c][i] for i in range(4) for c in range(3))
+        if not all(self.jac[3 + i][6 + c] == -self.jac[c][i] for i in range(4)
+                   for c in range(3)):
+            raise RuntimeError("the Lagrange system's multiplier columns are not -dE4, -dJ, "
+                               "-dM_k (please report this design)")
         self.abs_jac, self.abs_dt = _absolute_derivatives(self.polys)
         rows = [g(seg.E[i]) for i in range(4) if i != k]
         self.minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])

@@ -31,6 +31,24 @@ def test_garbled_output_is_an_error(text):
         _parse_real(text, 2)
 
 
+def test_garbled_output_is_an_error_under_python_O_too():
+    """The checks are not asserts: python -O (which strips them) refuses the same outputs."""
+    import subprocess
+    import sys
+    code = ("from cuspcore.msolve import _parse_real\n"
+            "from cuspcore.errors import MsolveError\n"
+            "for text in ['[0, [1, [[[2, 1], [1, 1]]]]]:', '[0, [1, [[[1, 2]]]]]:',\n"
+            "             '[0, [2, [[[1, 2], [3, 4]]]]]:']:\n"
+            "    try:\n"
+            "        _parse_real(text, 2)\n"
+            "    except MsolveError:\n"
+            "        continue\n"
+            "    raise SystemExit('accepted: ' + text)\n")
+    out = subprocess.run([sys.executable, "-O", "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
 def test_real_solutions_are_certified_boxes():
     ctx = flint.fmpq_mpoly_ctx.get(("x", "y"), "degrevlex")
     x, y = ctx.gens()
