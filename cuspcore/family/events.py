@@ -278,7 +278,7 @@ def _certify(system, u0, radii=_RADII) -> EventCertificate | None:
         if system.side_checks(centre, r):
             return EventCertificate(system.kind, system.variables, box, system.minors, r)
         if system.kind == "fold" and system.side_checks(centre, r, tangent=False):
-            # the tangent only is not proven non-zero (a smaller box does not prove more)
+            # the tangent only is not proven non-zero (the larger boxes next prove no more)
             return EventCertificate(system.kind, system.variables, box, system.minors, r,
                                     singular=True)
     return None
