@@ -23,27 +23,8 @@ from explore.map.curves import Plane
 from explore.map.query import MapNotDrawn, parse_point, query
 from explore.map.run import run_map
 from explore.map.spec import load_map
+from map_standins import analysis, map_study, unit
 
-MAP = """
-name = "drawn"
-decimals = 4
-sigma = 1
-timeout = 60
-workers = 1
-batch_size = 8
-[params]
-A2x = {{ range = [5, 8] }}
-A3x = 1
-A3y = {{ range = [4, 6] }}
-d1 = 3.7
-d2 = 3.3
-d3 = 3.8
-[map]
-x = "A2x"
-y = "A3y"
-resolution = 4
-finest = {finest}
-"""
 
 # the stand-in's curves: circles (centre, radius) and lines u = a t + b
 CIRCLES = {1: ((0.5, 0.5), 0.3), 3: ((0.15, 0.78), 0.04), 4: ((0.4, 0.1), 0.03)}
@@ -55,10 +36,6 @@ def count(t, u) -> int:
     band = 0.6 * t + 0.1 < u < 0.6 * t + 0.12
     islands = sum(math.hypot(t - c[0], u - c[1]) < r for k, (c, r) in CIRCLES.items() if k > 2)
     return 8 + 2 * disc + 4 * band + 2 * islands
-
-
-def unit(values) -> tuple[float, float]:
-    return (float(Fraction(values["A2x"]) - 5) / 3, float(Fraction(values["A3y"]) - 4) / 2)
 
 
 def distance_to_curve(k, t, u) -> float:
@@ -183,21 +160,12 @@ def fake_certify(task):
     return out
 
 
-def fake_analysis(values, sigmas, timeout):
-    c = count(*unit(values))
-    for _ in sigmas:
-        yield {"status": "ok", "error": None, "max_cusps": c, "n_boundaries": 1,
-               "boundaries": [1.0], "boundaries_exact": [{"lo": "1", "hi": "1"}],
-               "intervals": [{"lo": 0.0, "hi": 1.0, "cusps": 0},
-                             {"lo": 1.0, "hi": None, "cusps": c}]}
-
-
 def failing(task):
     raise AssertionError(f"{task} computed again")
 
 
 def run(spec, results, **kw):
-    work = functools.partial(evaluate, work=fake_analysis)
+    work = functools.partial(evaluate, work=analysis(count))
     kw = {"_edge_work": fake_seed, "_trace_work": fake_trace, "_certify_work": fake_certify,
           "echo": lambda line: None, **kw}
     return run_map(spec, results=results, progress=False, _evaluate=work, **kw)
@@ -207,7 +175,7 @@ def run(spec, results, **kw):
 def drawn(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("drawn")
     spec = tmp / "drawn.toml"
-    spec.write_text(MAP.format(finest=32))
+    spec.write_text(map_study("drawn", 32))
     return spec, run(spec, tmp / "results")
 
 

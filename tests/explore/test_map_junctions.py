@@ -28,28 +28,7 @@ from explore.engine.evaluate import evaluate
 from explore.map.query import parse_point, query
 from explore.map.run import run_map
 from explore.map.spec import load_map
-
-MAP = """
-name = "junction"
-decimals = 4
-sigma = 1
-timeout = 60
-workers = 1
-batch_size = 8
-[params]
-A2x = { range = [5, 8] }
-A3x = 1
-A3y = { range = [4, 6] }
-d1 = 3.7
-d2 = 3.3
-d3 = 3.8
-[map]
-x = "A2x"
-y = "A3y"
-resolution = 4
-finest = 16
-"""
-
+from map_standins import analysis, map_study, unit
 
 A, C, K, T0 = 0.33, 0.05, 3.0, 0.47
 CENTRE, R = (0.4, 0.35), 0.05
@@ -156,10 +135,6 @@ HANDOVER = Scene(
     _handover_count, (None, None))
 
 
-def unit(values):
-    return (float(Fraction(values["A2x"]) - 5) / 3, float(Fraction(values["A3y"]) - 4) / 2)
-
-
 def _unknowns(k, kind, t, u):
     """A curve's floats as the real tracer stores them: (X_i, X_j, b, b3x, t, u) for a swap,
     (X, b, b3x, t, u) for a fold; the first of them the curve's id (the stand-in's label)."""
@@ -252,23 +227,14 @@ def fake_certify(scene, task):
     return out
 
 
-def fake_analysis(scene, values, sigmas, timeout):
-    c = scene.count(*unit(values))
-    for _ in sigmas:
-        yield {"status": "ok", "error": None, "max_cusps": c, "n_boundaries": 1,
-               "boundaries": [1.0], "boundaries_exact": [{"lo": "1", "hi": "1"}],
-               "intervals": [{"lo": 0.0, "hi": 1.0, "cusps": 0},
-                             {"lo": 1.0, "hi": None, "cusps": c}]}
-
-
 def draw(tmp_path, scene, junctions=True):
     tmp_path.mkdir(parents=True, exist_ok=True)
     spec = tmp_path / "junction.toml"
-    spec.write_text(MAP)
+    spec.write_text(map_study("junction", 16))
     p = functools.partial
     report = run_map(spec, results=tmp_path / "results", progress=False,
                      echo=lambda line: None,
-                     _evaluate=p(evaluate, work=p(fake_analysis, scene)),
+                     _evaluate=p(evaluate, work=analysis(scene.count)),
                      _edge_work=p(fake_seed, scene),
                      _trace_work=p(fake_trace, scene, junctions=junctions),
                      _certify_work=p(fake_certify, scene))
