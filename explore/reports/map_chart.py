@@ -225,9 +225,10 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
                           ms=2 * ms, color="black", gid="uncertified-vertices")
             if len(joins):
                 axes.plot(joins["x_float"], joins["y_float"], linestyle="none", marker="o",
-                          ms=2 * ms, mfc="none", color="black", gid="junctions")
+                          ms=5, mfc="none", color="black", gid="junctions")
 
-    draw(ax, ms=2.5)
+    # thousands of vertices (finest 256) as full-size dots hide the curves and their dashes
+    draw(ax, ms=max(0.6, 2.5 * min(1.0, (300 / max(len(vertices), 1)) ** 0.5)))
     counts = sorted({int(c) for c in regions["max_cusps"].dropna()}) if len(regions) else []
     handles = [Patch(facecolor=_colour(c), edgecolor="0.5", label=f"{c} cusps") for c in counts]
     handles += [Line2D([], [], color="black", lw=0.8, label="swap curve"),

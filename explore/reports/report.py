@@ -240,6 +240,18 @@ def _established(r, fresh: dict) -> str:
     return "re-established" if a.max_cusps == int(r.max_cusps) else "DIFFERS"
 
 
+SHORT = 16
+
+
+def _short(value) -> str:
+    """A stored exact value as the table shows it: itself, or to 10 digits with an ellipsis
+    when longer than ``SHORT`` characters."""
+    text = str(value)
+    if len(text) <= SHORT:
+        return text
+    return f"{float(Fraction(text)):.10g}\u2026"
+
+
 def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout) -> str:
     best = top(df, n_top)
     out = [f"<h2>Top {len(best)} designs</h2>",
@@ -249,12 +261,14 @@ def _top_section(df: pd.DataFrame, n_top: int, n_figures: int, workers, timeout)
            "re-established now by a fresh certified analysis (the first "
            f"{min(n_figures, len(best))}, drawn below) and which are only stored (a stored "
            "row is checked for corruption, not re-proven: <code>explore verify --all</code> "
-           "and <code>explore records</code> re-establish them).</p>"]
+           "and <code>explore records</code> re-establish them). An exact value longer than "
+           f"{SHORT} characters (a map's sample point in a thin region) is shown to 10 "
+           "digits, marked with an ellipsis; the dataset holds it exactly.</p>"]
     if best.empty:
         out.append("<p>No ok rows.</p>")
         return "\n".join(out)
     fresh = _reanalysed(best, n_figures, workers, timeout)
-    rows = [[i + 1, r.geometry_id, *(r[f] for f in FIELDS), f"{int(r.sigma):+d}",
+    rows = [[i + 1, r.geometry_id, *(_short(r[f]) for f in FIELDS), f"{int(r.sigma):+d}",
              r.max_cusps, _established(r, fresh), _width(r.width), r.n_boundaries,
              _fmt(r.elapsed_s, 2)]
             for i, r in best.iterrows()]
@@ -482,25 +496,44 @@ def families_section(fams: pd.DataFrame) -> str:
     at both ends and along it) and the figure ``families_figure``; "" without families."""
     if fams.empty:
         return ""
+    # one start (families from a design to its neighbours): each row names its end by what
+    # moved; several (a map's seed lines and checks): each row names both ends by the
+    # parameters that differ between the families
+    one_start = all(fams["from_" + f].nunique() == 1 for f in FIELDS)
+    varying = [f for f in FIELDS
+               if len(set(fams["from_" + f]) | set(fams["to_" + f])) > 1]
     rows = []
     for n, (_, r) in enumerate(fams.iterrows(), 1):
-        moved = ", ".join(f"{f}={r['to_' + f]}" for f in FIELDS
-                          if r["to_" + f] != r["from_" + f]) or "(same)"
+        if one_start:
+            ends = [", ".join(f"{f}={r['to_' + f]}" for f in FIELDS
+                              if r["to_" + f] != r["from_" + f]) or "(same)"]
+        else:
+            ends = [", ".join(f"{f}={r[side + f]}" for f in varying)
+                    for side in ("from_", "to_")]
         if r["status"] == "ok":
-            rows.append([n, moved, r["status"], f"{r['n_certified']}/{r['n_events']}",
+            rows.append([n, *ends, r["status"], f"{r['n_certified']}/{r['n_events']}",
                          f"{r['max_cusps_from']} -> {r['max_cusps_to']}",
                          f"{r['max_cusps_min']}..{r['max_cusps_max']}", _fmt(r["elapsed_s"], 1)])
         else:
-            rows.append([n, moved, r["status"], "-", "-", (r["error"] or "")[:80],
+            rows.append([n, *ends, r["status"], "-", "-", (r["error"] or "")[:80],
                          _fmt(r["elapsed_s"], 1)])
     start = fams.iloc[0]
-    begin = ", ".join(f"{f}={start['from_' + f]}" for f in FIELDS)
+    if one_start:
+        begin = ", ".join(f"{f}={start['from_' + f]}" for f in FIELDS)
+        what = f"{len(fams)} families from {_esc(begin)}"
+    else:
+        fixed = ", ".join(f"{f}={start['from_' + f]}" for f in FIELDS if f not in varying)
+        what = (f"{len(fams)} families between designs with {_esc(fixed or 'nothing fixed')}"
+                f" (the rows give {_esc(', '.join(varying))} at both ends)")
+    heads = ["#", "to"] if one_start else ["#", "from", "to"]
+    k = len(heads) - 1
     out = ["<h2>Families</h2>",
-           f'<p class="note">{len(fams)} families from {_esc(begin)}, sigma '
-           f"{int(start['sigma']):+d}. Counts are exact analyses; events marked certified are "
-           "Krawczyk proofs (see the guarantee in each family's JSON).</p>",
-           _table(rows, ["#", "to", "status", "events certified/found", "max_cusps from -> to",
-                         "along (min..max)", "elapsed (s)"], text_cols=(1, 2), err_cols=(5,))]
+           f'<p class="note">{what}, sigma {int(start["sigma"]):+d}. Counts are exact analyses; '
+           "events marked certified are Krawczyk proofs (see the guarantee in each family's "
+           "JSON).</p>",
+           _table(rows, heads + ["status", "events certified/found", "max_cusps from -> to",
+                                 "along (min..max)", "elapsed (s)"],
+                  text_cols=tuple(range(1, k + 2)), err_cols=(k + 4,))]
     if (fams["status"] == "ok").any():
         out.append(_figure(families_figure(fams)))
     return "\n".join(out)
