@@ -343,8 +343,8 @@ def _same_points(w, v, kind: str, tol: float) -> bool:
     return min(a, b) < tol
 
 
-def keep_vertices(crossings: list[dict], spacing: float, plane: Plane, seeds: set,
-                  finest: int, junctions: list[dict] = ()) -> list[int]:
+def keep_vertices(crossings: list[dict], spacing: float, seeds: set, finest: int,
+                  junctions: list[dict] = ()) -> list[int]:
     """The indices of the crossings a curve keeps as vertices: every crossing of a seed line
     (``seeds``: (axis, index)) or of the frame, and enough others that consecutive vertices are
     at most ``spacing`` apart in each of t and u (the curve's own tracked crossings between

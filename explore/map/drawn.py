@@ -234,7 +234,7 @@ def _certify(m, plane, path, kept, certs: dict, backend, certify_fn, say) -> lis
     for c in kept:
         crossings, joins = json.loads(c["crossings"]), json.loads(c.get("junctions") or "[]")
         chains.append(vertex_chain(c["key"], crossings, keep_vertices(
-            crossings, 1 / m.finest, plane, seed_set, m.finest, joins), joins))
+            crossings, 1 / m.finest, seed_set, m.finest, joins), joins))
     by_line: dict = {}
     for n, chain in enumerate(chains):
         for v in chain:
