@@ -35,7 +35,7 @@ def _homogeneous(names: tuple[str, ...]):
 
 class Majorant:
     """One polynomial, ready to be evaluated exactly at a box's centre and enclosed over it."""
-    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable")
+    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable", "_without")
 
     def __init__(self, p):
         monoms = p.monoms()
@@ -58,6 +58,15 @@ class Majorant:
         self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
         self.per_variable = [(d - 1, [flint.fmpq(x, self.den) for x in w])
                              for d, w in by_var.items()]
+        self._without = {}
+
+    def _terms_without(self, fixed: int) -> list:
+        """``terms`` without the variable ``fixed``'s part (a box of radius 0 in it)."""
+        out = self._without.get(fixed)
+        if out is None:
+            out = self._without[fixed] = [(j, sum(ws, flint.fmpq(0)) - ws[fixed])
+                                          for j, ws in self.per_variable]
+        return out
 
     def exact(self, pt: BoxPoint) -> flint.fmpq:
         """p at the box's centre, exactly."""
@@ -74,7 +83,8 @@ class Majorant:
                 out = value
             else:
                 if pt.radii is None:
-                    bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in self.terms),
+                    terms = self.terms if pt.fixed is None else self._terms_without(pt.fixed)
+                    bound = pt.rho * sum((dw * pt.K_powers[j] for j, dw in terms),
                                          flint.fmpq(0))
                 else:
                     bound = sum((pt.K_powers[j] * sum((w * r for w, r in zip(ws, pt.radii)
@@ -88,8 +98,9 @@ class Majorant:
 @dataclass
 class BoxPoint:
     """A box as centre N / D (``integers`` = N and D), its radius (``rho``, or one per variable
-    in ``radii``) and the exact powers of D and of K = max |centre_i| + rho_i the majorants
-    need, with the enclosures computed so far."""
+    in ``radii``; with ``fixed``, rho in every variable but that one, where it is 0) and the
+    exact powers of D and of K = max |centre_i| + rho_i the majorants need, with the
+    enclosures computed so far."""
     integers: list
     D_powers: list
     centre: list
@@ -97,11 +108,13 @@ class BoxPoint:
     K_powers: list
     memo: dict = field(default_factory=dict)
     radii: list | None = None
+    fixed: int | None = None
 
 
-def box_point(centre: list[Fraction], rho, degree: int) -> BoxPoint:
+def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None) -> BoxPoint:
     """The box around ``centre`` (one value per variable of the polynomials) of radius ``rho``
-    (one rational, or one per variable), for polynomials of total degree at most ``degree``."""
+    (one rational, or one per variable; with ``fixed`` one rational, and 0 in that variable),
+    for polynomials of total degree at most ``degree``."""
     q = fmpq
     centre = [Fraction(c) for c in centre]
     D = lcm(*(c.denominator for c in centre))
@@ -119,7 +132,8 @@ def box_point(centre: list[Fraction], rho, degree: int) -> BoxPoint:
     for _ in range(degree):
         powers.append(powers[-1] * K)
         D_powers.append(D_powers[-1] * D)
-    return BoxPoint(integers, D_powers, centre_q, rho_q, powers, radii=radii)
+    return BoxPoint(integers, D_powers, centre_q, rho_q, powers, radii=radii,
+                    fixed=None if radii is not None else fixed)
 
 
 def det3(m):

@@ -52,6 +52,29 @@ class FloatPolynomials:
         self.starts = np.searchsorted(self.owner, np.arange(self.n))
         if len(set(self.starts.tolist())) != self.n:
             self.starts = None      # a zero polynomial: ``batch`` falls back to ``__call__``
+        # the monomials as products of a few table lookups: variables in groups whose table
+        # of power products (at most ~ as large as the number of terms) is built per point
+        T = self.top + 1
+        size = max(T, min(4096, len(self.coeffs)))
+        per = max(1, int(np.log(size) / np.log(T))) if T > 1 else max(1, self.nvars)
+        self.groups = [list(range(g, min(self.nvars, g + per)))
+                       for g in range(0, self.nvars, per)]
+        self.group_index = []
+        for grp in self.groups:
+            idx = np.zeros(len(self.coeffs), dtype=np.int64)
+            for v in grp:
+                idx = idx * T + self.exps[:, v]
+            self.group_index.append(idx)
+
+    def _monomials(self, pw, coeffs):
+        """coeffs times the monomials at the point whose powers are ``pw`` (nvars, top + 1)."""
+        mono = coeffs.copy()
+        for grp, idx in zip(self.groups, self.group_index):
+            table = pw[grp[0]]
+            for v in grp[1:]:
+                table = np.multiply.outer(table, pw[v]).ravel()
+            mono *= table[idx]
+        return mono
 
     def values(self, z) -> np.ndarray:
         """The values (n,) at z, without the Jacobian, computed in long double (returned as
@@ -59,9 +82,9 @@ class FloatPolynomials:
         z = np.asarray(z, dtype=np.longdouble)
         pw = z[:, None] ** np.arange(self.top + 1)[None, :]
         with np.errstate(over="ignore", invalid="ignore"):   # a diverging corrector: inf/nan
-            mono = self.coeffs_long.copy()
-            for v in range(len(z)):
-                mono *= pw[v, self.exps[:, v]]
+            mono = self._monomials(pw, self.coeffs_long)
+            if self.starts is not None:                     # contiguous runs per polynomial
+                return np.add.reduceat(mono, self.starts).astype(float)
             out = np.zeros(self.n, dtype=np.longdouble)
             np.add.at(out, self.owner, mono)
             return out.astype(float)
@@ -106,6 +129,27 @@ class FloatPolynomials:
     def __call__(self, z) -> tuple[np.ndarray, np.ndarray]:
         """(values (n,), Jacobian (n, nvars)) at the point z."""
         z = np.asarray(z, dtype=float)
+        if self.starts is None:
+            return self._call_products(z)
+        nv = len(z)
+        pw = z[:, None] ** np.arange(self.top + 1)[None, :]
+        mono = self._monomials(pw, self.coeffs)
+        val = np.add.reduceat(mono, self.starts)
+        jac = np.empty((self.n, nv))
+        for v in range(nv):
+            if z[v] != 0:
+                # d/dz_v of c z^a is a_v (c z^a) / z_v: one product per variable
+                jac[:, v] = np.add.reduceat(self.exps[:, v] * mono, self.starts) / z[v]
+            else:
+                rest = self.coeffs * self.exps[:, v]
+                for w in range(nv):
+                    rest = rest * (pw[w, self.exps[:, w]] if w != v
+                                   else pw[v, np.maximum(self.exps[:, v] - 1, 0)])
+                jac[:, v] = np.add.reduceat(rest, self.starts)
+        return val, jac
+
+    def _call_products(self, z) -> tuple[np.ndarray, np.ndarray]:
+        """``__call__`` by prefix and suffix products (any z, a zero polynomial allowed)."""
         nv = len(z)
         pw = z[:, None] ** np.arange(self.top + 1)[None, :]
         cols = [pw[v, self.exps[:, v]] for v in range(nv)]

@@ -34,7 +34,7 @@ import flint
 import numpy as np
 
 from ..arith.balls import PRECISION, arb_precision, ball, fmpq as _q
-from ..arith.enclosure import box_point, det3, minors
+from ..arith.enclosure import det3, minors
 from ..arith.exact import Bounds, to_str
 from ..arith.floats import newton
 from ..arith.krawczyk import inside, krawczyk
@@ -111,7 +111,7 @@ class _SwapSystem:
         """Exact values (fmpq) of the system at a rational centre."""
         zi, zj = self.blocks(centre)
         Ei, Ej = self.seg.exact(self.minors[0]), self.seg.exact(self.minors[1])
-        pi, pj = box_point(zi, Fraction(0), Ei.degree), box_point(zj, Fraction(0), Ej.degree)
+        pi, pj = Ei.point(zi, Fraction(0)), Ej.point(zj, Fraction(0))
         f = [m.exact(pi) for m in Ei.G[:4]] + [m.exact(pj) for m in Ej.G[:4]]
         f += [m.exact(pi) for m in Ei.G[4:6]]
         f.append(_q(centre[0] ** 2 + centre[1] ** 2 - centre[4] ** 2 - centre[5] ** 2))
@@ -120,7 +120,7 @@ class _SwapSystem:
     def jac_enclosure(self, centre, rho):
         zi, zj = self.blocks(centre)
         Ei, Ej = self.seg.exact(self.minors[0]), self.seg.exact(self.minors[1])
-        pi, pj = box_point(zi, rho, Ei.degree), box_point(zj, rho, Ej.degree)
+        pi, pj = Ei.point(zi, rho), Ej.point(zj, rho)
         zero = flint.arb(0)
         A = [[zero] * 11 for _ in range(11)]
         ci = [0, 1, 2, 3, 8, 9, 10]
@@ -173,7 +173,7 @@ class _FoldSystem:
 
     def exact_f(self, centre):
         E = self.seg.exact(self.minors[0])
-        pt = box_point(list(centre), Fraction(0), E.degree)
+        pt = E.point(centre, Fraction(0))
         f = [m.exact(pt) for m in E.G]
         A = flint.fmpq_mat(4, 4, [E.dG[i][j].exact(pt) for i in range(4) for j in range(4)])
         f.append(A.det())
@@ -181,7 +181,7 @@ class _FoldSystem:
 
     def jac_enclosure(self, centre, rho):
         E = self.seg.exact(self.minors[0])
-        pt = box_point(list(centre), rho, E.degree)
+        pt = E.point(centre, rho)
         A = [[E.dG[r][a].enclose(pt) for a in range(7)] for r in range(6)]
         FX = [[A[i][j] for j in range(4)] for i in range(4)]
         cof = [[(-1) ** (i + j) * det3([[FX[r][c] for c in range(4) if c != j]
@@ -217,7 +217,7 @@ def on_curve(E: ExactLocal, pt, b_bounds, sigma: int, tangent: bool = True) -> b
 
 def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True) -> bool:
     """``on_curve`` over the box of radius rho around z."""
-    return on_curve(E, box_point(list(z), rho, E.degree), (z[4] - rho, z[4] + rho), sigma,
+    return on_curve(E, E.point(z, rho), (z[4] - rho, z[4] + rho), sigma,
                     tangent)
 
 

@@ -24,6 +24,7 @@ import math
 import time
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import cached_property
 
 import flint
 import numpy as np
@@ -32,7 +33,7 @@ from ..arith.balls import fmpq as _q
 from ..arith.floats import FloatPolynomials
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
 from .events import EventCertificate, certify_fold, certify_swap, fold_float_eval
-from .system import PARAMS, SegmentSystem, design_vector, gradient
+from .system import PARAMS, ExactLocal, SegmentSystem, design_vector, gradient
 
 __all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Junction", "Curve", "trace_curve",
            "certify_crossing", "line_unknowns"]
@@ -61,6 +62,7 @@ class PlaneSystem:
         self.BX = 2 * d1 * bx - (d1 ** 2 + d3 ** 2 - d2 ** 2)
         self.B = b ** 2 + bx ** 2 - d3 ** 2
         self._float: dict[int, FloatPolynomials] = {}
+        self._exact: dict[int, ExactLocal] = {}
 
     @classmethod
     def frame(cls, base: Geometry, x: str, x_range, y: str, y_range) -> "PlaneSystem":
@@ -93,16 +95,102 @@ class PlaneSystem:
             self._float[k] = FloatPolynomials(self.local(k))
         return self._float[k]
 
-    def line(self, axis: str, value) -> SegmentSystem:
+    def exact(self, k: int) -> ExactLocal:
+        """G_k in the 8 variables, ready for exact values and enclosures (built once)."""
+        if k not in self._exact:
+            self._exact[k] = ExactLocal(self, k, PLANE_VARIABLES)
+        return self._exact[k]
+
+    def line(self, axis: str, value) -> "PlaneLine":
         """The lattice line u = value (``axis`` "u": a horizontal line, its own parameter is t)
         or t = value (``axis`` "t": a vertical line, its own parameter is u), as the segment
-        system of the designs along it (parameter 0 .. 1 across the frame)."""
+        system of the designs along it (parameter 0 .. 1 across the frame), sharing this
+        plane's polynomials."""
+        if axis not in ("t", "u"):
+            raise ValueError(f"axis: 't' or 'u', got {axis!r}")
+        return PlaneLine(self, axis, Fraction(value))
+
+    def segment(self, axis: str, value) -> SegmentSystem:
+        """The same line as ``line``, as a ``SegmentSystem`` of its own (its polynomials built
+        from its designs)."""
         value = Fraction(value)
         if axis == "u":
             return SegmentSystem(self.design(0, value), self.dx, self.sigma)
         if axis == "t":
             return SegmentSystem(self.design(value, 0), self.dy, self.sigma)
         raise ValueError(f"axis: 't' or 'u', got {axis!r}")
+
+
+class PlaneLine:
+    """A lattice line of a ``PlaneSystem`` as the event systems of ``cuspcore.family.events``
+    see a ``SegmentSystem`` (``floats``, ``exact``, ``sigma``), made of the plane's own
+    polynomials with the other parameter fixed to the line's exact value: at that value they
+    are the line's polynomials (the same designs), so values are the same exactly, and the
+    plane's majorants, over a box of radius 0 in that parameter, enclose the line's.  The
+    lines of one plane then share one set of majorants (a line's own cost ~0.9 s)."""
+
+    def __init__(self, plane: PlaneSystem, axis: str, value: Fraction):
+        self.plane, self.axis, self.value, self.sigma = plane, axis, value, plane.sigma
+        # the line's unknowns (x, y, c, s, b, b3x, own) among the plane's 8; ``fixed`` the other
+        self.fixed = 7 if axis == "u" else 6
+        self.columns = (0, 1, 2, 3, 4, 5, 6 if axis == "u" else 7)
+        self._float: dict[int, _LineFloats] = {}
+        self._exact: dict[int, _LineExact] = {}
+
+    def floats(self, k: int) -> "_LineFloats":
+        if k not in self._float:
+            self._float[k] = _LineFloats(self, self.plane.floats(k))
+        return self._float[k]
+
+    def exact(self, k: int) -> "_LineExact":
+        if k not in self._exact:
+            self._exact[k] = _LineExact(self, self.plane.exact(k))
+        return self._exact[k]
+
+    def widen(self, z, fixed) -> list:
+        """The plane's 8 coordinates of the line's 7 ``z``, ``fixed`` in the fixed one's
+        place."""
+        z = list(z)
+        return z[:self.fixed] + [fixed] + z[self.fixed:]
+
+
+class _LineFloats:
+    """A plane's ``FloatPolynomials`` seen on one of its lines (values and the 6 x 7
+    Jacobian)."""
+
+    def __init__(self, line: PlaneLine, fl: FloatPolynomials):
+        self.fl, self.fixed, self.value = fl, line.fixed, float(line.value)
+        self.columns = list(line.columns)
+
+    def _z(self, z):
+        return np.insert(np.asarray(z, dtype=float), self.fixed, self.value)
+
+    def __call__(self, z):
+        v, J = self.fl(self._z(z))
+        return v, J[:, self.columns]
+
+    def values(self, z):
+        return self.fl.values(self._z(z))
+
+
+class _LineExact:
+    """A plane's ``ExactLocal`` seen on one of its lines: the same majorants, derivatives in
+    the line's 7 unknowns, boxes with radius 0 in the fixed parameter."""
+
+    def __init__(self, line: PlaneLine, E: ExactLocal):
+        self.line, self._E = line, E
+        self.k, self.degree, self.G, self.rows = E.k, E.degree, E.G, E.rows
+        self.dG = [[row[c] for c in line.columns] for row in E.dG]
+
+    @cached_property
+    def d2F(self):
+        return [[[d[c] for c in self.line.columns] for d in row] for row in self._E.d2F]
+
+    def point(self, z, rho):
+        centre = self.line.widen(z, self.line.value)
+        if isinstance(rho, (list, tuple)):
+            return self._E.point(centre, self.line.widen(rho, 0))
+        return self._E.point(centre, rho, fixed=self.line.fixed)
 
 
 # -- the curve systems, in floats -----------------------------------------------------------

@@ -14,7 +14,6 @@ import flint
 import numpy as np
 
 from ..arith.balls import PRECISION, arb_precision, ball, bounds
-from ..arith.enclosure import box_point
 from ..arith.exact import to_ratio
 from ..analysis.counting import Analysis, analyze
 from ..analysis.discriminant import DVSolutions
@@ -67,7 +66,7 @@ def _enclosure(seg: SegmentSystem, k: int, box, b3x, sigma: int):
     centre = [(lo + hi) / 2 for lo, hi in zip(box.lo, box.hi)] + [b3x, Fraction(0)]
     radii = [(hi - lo) / 2 for lo, hi in zip(box.lo, box.hi)] + [Fraction(0), Fraction(0)]
     with arb_precision(PRECISION["events"]):
-        pt = box_point(centre, radii, E.degree)
+        pt = E.point(centre, radii)
         if not on_curve(E, pt, (box.lo[4], box.hi[4]), sigma):
             return None
         rows = [[m.enclose(pt) for m in row] for row in E.dG]

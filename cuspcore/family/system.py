@@ -24,7 +24,7 @@ import flint
 
 from ..arith.balls import bounds, fmpq as _q
 from ..arith.exact import Bounds
-from ..arith.enclosure import Majorant
+from ..arith.enclosure import BoxPoint, Majorant, box_point
 from ..arith.floats import FloatPolynomials
 from ..errors import GeometryError
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
@@ -125,15 +125,17 @@ class SegmentSystem:
 
 
 class ExactLocal:
-    """G_k, its Jacobian in the 7 variables, the rows dE_i in X and (for folds) the second
-    derivatives of F = (E4, J, M_k, D_k), ready for enclosures."""
+    """G_k, its Jacobian in the variables of its system (the 7 of a segment, or the 8 of a
+    plane), the rows dE_i in X and (for folds) the second derivatives of F = (E4, J, M_k, D_k),
+    ready for enclosures."""
 
-    def __init__(self, seg: SegmentSystem, k: int):
+    def __init__(self, system, k: int, variables=SEG_VARIABLES):
         self.k = k
-        polys = seg.local(k)
+        self.variables = tuple(variables)
+        polys = system.local(k)
         self.G = [Majorant(p) for p in polys]
-        self.dG = [[Majorant(p.derivative(v)) for v in SEG_VARIABLES] for p in polys]
-        self.rows = [[Majorant(q) for q in gradient(e)] for e in seg.E]
+        self.dG = [[Majorant(p.derivative(v)) for v in self.variables] for p in polys]
+        self.rows = [[Majorant(q) for q in gradient(e)] for e in system.E]
         self._polys = polys
         self.degree = max(p.total_degree() for p in polys)
 
@@ -141,7 +143,12 @@ class ExactLocal:
     def d2F(self):
         """d2F[i][j][l] = d^2 F_i / dX_j du_l (F the first 4 polynomials of G_k)."""
         return [[[Majorant(self._polys[i].derivative(POSE[j]).derivative(v))
-                  for v in SEG_VARIABLES] for j in range(4)] for i in range(4)]
+                  for v in self.variables] for j in range(4)] for i in range(4)]
+
+    def point(self, z, rho, fixed: int | None = None) -> BoxPoint:
+        """The box of radius ``rho`` (one, or one per variable; ``fixed``: a variable where it
+        is 0) around ``z`` (one value per variable), for these polynomials."""
+        return box_point(list(z), rho, self.degree, fixed)
 
 
 def similar_designs(seg: SegmentSystem) -> list[Bounds]:

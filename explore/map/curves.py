@@ -10,9 +10,9 @@ again what is stored):
 * ``TraceTask``: from a certified event of a seed line that changes max_cusps, its curve in the
   plane (``cuspcore.family.plane.trace_curve``, floats) and its crossings of the lattice lines;
   one file ``traces/curve-<key>.parquet`` per curve;
-* ``LineTask``: the crossings of one lattice line, each certified as an event of that line (the
-  Krawczyk test of ``certify_crossing``: an exact enclosure of the crossing on the line); one
-  file ``traces/line-<axis><index>-<hash>.parquet`` per task.
+* ``LineBatch``: the crossings of some lattice lines (``LineTask``), each certified as an event
+  of its line (the Krawczyk test of ``certify_crossing``: an exact enclosure of the crossing on
+  the line); one file ``traces/line-<hash>.parquet`` per batch.
 
 A curve keeps a vertex at least every 1/finest of the ranges (the crossings of the lines the
 curve is steepest across, plus those needed to keep the gaps below 1/finest), every crossing of
@@ -31,14 +31,15 @@ from pathlib import Path
 
 import pyarrow as pa
 
-from ..dataset.sealed import Damaged, read_sealed, write_sealed
+from ..dataset.sealed import Damaged, move_aside, read_sealed, write_sealed
 from ..engine.backends import Lost, execute
 from ..engine.sandbox import call_in_child
 from ..study.design import exact_str
 from ..study.spec import FIELDS
 
-__all__ = ["Plane", "TraceTask", "LineTask", "trace_work", "certify_work", "seed_starts",
-           "keep_vertices", "vertex_chain", "nearest_segment", "junction_starts", "covers",
+__all__ = ["Plane", "TraceTask", "LineTask", "LineBatch", "line_batches", "trace_work",
+           "certify_work", "seed_starts", "keep_vertices", "vertex_chain", "nearest_segment",
+           "junction_starts", "covers",
            "start_of", "CURVE_SCHEMA", "LINE_SCHEMA", "stored_curves", "stored_lines",
            "run_tasks"]
 
@@ -191,71 +192,113 @@ class LineTask:
     axis: str
     index: int
     vertices: tuple
-    timeout: float | None
 
     @property
     def key(self) -> str:
         return f"{self.axis}{self.index}-" + _key(sorted(v[0] for v in self.vertices))
+
+
+@dataclass(frozen=True)
+class LineBatch:
+    """Certify the crossings of several lattice lines (``lines``: ``LineTask``, ...) in one
+    task: the lines of a plane share its polynomials (``PlaneSystem.line``), built once per
+    task."""
+    plane: Plane
+    lines: tuple
+    timeout: float | None
+
+    @property
+    def key(self) -> str:
+        return _key(sorted(line.key for line in self.lines))
 
     @property
     def limit(self) -> float | None:
         return None if self.timeout is None else self.timeout * TRACE_FACTOR
 
 
-def _certify(task: LineTask) -> list[dict]:
-    from cuspcore.family.plane import Crossing, certify_crossing
-    plane = task.plane.system()
-    line = plane.line(task.axis, task.plane.value(task.axis, task.index))
-    value = float(task.plane.value(task.axis, task.index))
-    out = []
-    for vkey, kind, minors, w in task.vertices:
-        cert = certify_crossing(line, kind, tuple(minors), Crossing(task.axis, task.index,
-                                                                    value, tuple(w)))
-        out.append({"vertex": vkey, "certified": cert is not None,
-                    "lo": None if cert is None else exact_str(cert.t[0]),
-                    "hi": None if cert is None else exact_str(cert.t[1]),
-                    "certificate": None if cert is None else json.dumps(cert.to_dict())})
+def line_batches(plane: Plane, by_line: dict, timeout, parts: int) -> list[LineBatch]:
+    """The lines of ``by_line`` ((axis, index) -> vertices) in at most ``parts`` batches of
+    consecutive lines with about as many vertices each."""
+    lines = [LineTask(plane, axis, index, tuple(vs)) for (axis, index), vs in
+             sorted(by_line.items())]
+    total = sum(len(t.vertices) for t in lines)
+    share = max(1, math.ceil(total / max(1, parts)))
+    out, chunk, size = [], [], 0
+    for t in lines:
+        chunk.append(t)
+        size += len(t.vertices)
+        if size >= share:
+            out.append(LineBatch(plane, tuple(chunk), timeout))
+            chunk, size = [], 0
+    if chunk:
+        out.append(LineBatch(plane, tuple(chunk), timeout))
     return out
 
 
-def certify_work(task: LineTask) -> list[dict]:
-    """The stored rows of a line's crossings (computed in a sandboxed child): each certified
-    (its exact enclosure lo..hi of the line's parameter, the certificate) or not (no
-    certificate found), or the task's error / timeout on every row."""
-    out = call_in_child(_certify, task, timeout=task.limit)
-    base = {"axis": task.axis, "index": task.index}
+def _certify(batch: LineBatch) -> list[dict]:
+    from cuspcore.family.plane import Crossing, certify_crossing
+    plane = batch.plane.system()
+    out = []
+    for task in batch.lines:
+        value = task.plane.value(task.axis, task.index)
+        line = plane.line(task.axis, value)
+        for vkey, kind, minors, w in task.vertices:
+            cert = certify_crossing(line, kind, tuple(minors),
+                                    Crossing(task.axis, task.index, float(value), tuple(w)))
+            out.append({"vertex": vkey, "axis": task.axis, "index": task.index,
+                        "certified": cert is not None,
+                        "lo": None if cert is None else exact_str(cert.t[0]),
+                        "hi": None if cert is None else exact_str(cert.t[1]),
+                        "certificate": None if cert is None else json.dumps(cert.to_dict())})
+    return out
+
+
+def certify_work(batch: LineBatch) -> list[dict]:
+    """The stored rows of the crossings of a batch of lines (computed in a sandboxed child):
+    each certified (its exact enclosure lo..hi of the line's parameter, the certificate) or
+    not (no certificate found), or the task's error / timeout on every row."""
+    out = call_in_child(_certify, batch, timeout=batch.limit)
     if out.kind == "ok":
-        return [{**base, **r, "status": "ok", "error": None} for r in out.value]
-    why = (f"the certification exceeded {task.limit:g} s (killed)" if out.kind == "timeout"
+        return [{**r, "status": "ok", "error": None} for r in out.value]
+    why = (f"the certification exceeded {batch.limit:g} s (killed)" if out.kind == "timeout"
            else str(out.value)[:500])
-    return [{**base, "vertex": v[0], "status": "timeout" if out.kind == "timeout" else "error",
-             "error": why, "certified": False, "lo": None, "hi": None, "certificate": None}
-            for v in task.vertices]
+    return lost_lines(batch, "timeout" if out.kind == "timeout" else "error", why)
+
+
+def lost_lines(batch: LineBatch, status: str, why: str) -> list[dict]:
+    """The rows of a batch none of whose crossings was certified (``status``, ``why``)."""
+    return [{"vertex": v[0], "axis": t.axis, "index": t.index, "status": status, "error": why,
+             "certified": False, "lo": None, "hi": None, "certificate": None}
+            for t in batch.lines for v in t.vertices]
 
 
 # -- storage ----------------------------------------------------------------------------------
 
-def _scan(path: Path, prefix: str, schema) -> tuple[list[dict], list[str]]:
+def _scan(path: Path, prefix: str, schema) -> tuple[list[dict], list[tuple[Path, str]]]:
     folder = Path(path) / DIRECTORY
     rows, damaged = [], []
     for f in sorted(folder.glob(f"{prefix}-*.parquet")) if folder.is_dir() else []:
         try:
             rows += read_sealed(f, schema)
         except Damaged as exc:
-            damaged.append(f"{f}: {exc}")
+            damaged.append((f, str(exc)))
     return rows, damaged
 
 
 def stored_curves(path) -> tuple[dict, list[str]]:
-    """key -> curve row of the traces stored, and one line per file left out (damaged)."""
+    """key -> curve row of the traces stored, and one line per file left out (damaged; traced
+    again under the same name)."""
     rows, damaged = _scan(path, "curve", CURVE_SCHEMA)
-    return {r["key"]: r for r in rows}, damaged
+    return {r["key"]: r for r in rows}, [f"{f}: {why}" for f, why in damaged]
 
 
 def stored_lines(path) -> tuple[dict, list[str]]:
-    """vertex key -> certification row of the lines stored, and the files left out."""
+    """vertex key -> certification row of the lines stored, and one line per file left out
+    (moved into ``traces/_damaged/``: its vertices are certified again, maybe in other
+    batches)."""
     rows, damaged = _scan(path, "line", LINE_SCHEMA)
-    return {r["vertex"]: r for r in rows}, damaged
+    return ({r["vertex"]: r for r in rows},
+            [f"{f}: {why}; moved to {move_aside(f).parent.name}/" for f, why in damaged])
 
 
 def run_tasks(path: Path, tasks, work, backend, *, kind: str) -> dict:
@@ -267,10 +310,7 @@ def run_tasks(path: Path, tasks, work, backend, *, kind: str) -> dict:
     for task, result in execute(list(tasks), work, backend):
         if isinstance(result, Lost):
             result = (_lost_curve(task, result) if kind == "curve"
-                      else [{"vertex": v[0], "axis": task.axis, "index": task.index,
-                             "status": result.status, "error": result.message,
-                             "certified": False, "lo": None, "hi": None, "certificate": None}
-                            for v in task.vertices])
+                      else lost_lines(task, result.status, result.message))
         rows = [result] if kind == "curve" else result
         write_sealed(folder / f"{kind}-{task.key}.parquet", rows,
                      CURVE_SCHEMA if kind == "curve" else LINE_SCHEMA)

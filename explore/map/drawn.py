@@ -26,8 +26,8 @@ from fractions import Fraction
 from ..family.run import FamilyTask, run_segments
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.spec import FIELDS
-from .curves import (LineTask, Plane, TraceTask, certify_work, covers, junction_starts,
-                     keep_vertices, nearest_segment, run_tasks, seed_starts, start_of,
+from .curves import (Plane, TraceTask, certify_work, covers, junction_starts, keep_vertices,
+                     line_batches, nearest_segment, run_tasks, seed_starts, start_of,
                      stored_curves, stored_lines, trace_work, vertex_chain)
 from .evaluate import evaluate_candidates
 from .regions import (faces, merge_regions, region_row, sample_point, seed_disagreements,
@@ -98,6 +98,7 @@ def _distinct(curves: list[dict]) -> list[dict]:
 
 
 CHECK_ROUNDS = 3       # rounds of handover checks (new curves found, drawn again), at most
+BATCHES = 4            # line batches per worker slot (each builds the plane's polynomials)
 
 
 def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool,
@@ -243,11 +244,10 @@ def _certify(m, plane, path, kept, certs: dict, backend, certify_fn, say) -> lis
                 by_line.setdefault((cr["axis"], cr["index"]), []).append(
                     (v["key"], kept[n]["kind"], tuple(json.loads(kept[n]["minors"])),
                      tuple(cr["w"])))
-    tasks = [LineTask(plane, axis, index, tuple(vs), m.study.timeout)
-             for (axis, index), vs in sorted(by_line.items())]
+    tasks = line_batches(plane, by_line, m.study.timeout, BATCHES * backend.slots)
     if tasks:
-        say(f"certifying {sum(len(t.vertices) for t in tasks)} vertices on {len(tasks)} "
-             "lattice lines")
+        say(f"certifying {sum(len(v) for v in by_line.values())} vertices on {len(by_line)} "
+            "lattice lines")
     for result in run_tasks(path, tasks, certify_fn, backend, kind="line").values():
         certs.update({r["vertex"]: r for r in result})
     for v in (v for chain in chains for v in chain):

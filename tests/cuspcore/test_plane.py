@@ -9,7 +9,7 @@ its fold: the curve touches the fold curve there (docs/design.md section 18).
 from fractions import Fraction
 
 from cuspcore import Geometry
-from cuspcore.family.events import certify_fold
+from cuspcore.family.events import certify_fold, certify_swap
 from cuspcore.family.plane import PlaneSystem, certify_crossing, trace_curve
 
 BASE = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", sigma=1)
@@ -42,3 +42,40 @@ def test_a_swap_curve_that_touches_a_fold_curve_has_a_junction_there():
     for c in curve.crossings[j.after - 1:j.after + 1]:
         value = Fraction(c.index, 16)
         assert certify_crossing(plane.line(c.axis, value), "swap", (0, 0), c) is not None
+
+
+def test_a_line_of_the_plane_is_the_segment_of_its_designs():
+    """``PlaneSystem.line`` (the plane's polynomials, the other parameter fixed) against
+    ``PlaneSystem.segment`` (the line's own polynomials, built from its designs): the same
+    exact values of G_k, of its Jacobian in the line's unknowns and of the rows dE_i at a
+    rational point, on a horizontal and a vertical line; the plane's enclosures over a box hold
+    the line's exact values at its corners; the swap the tracer starts from certified on its
+    seed line by both, the two enclosures of t* overlapping."""
+    import itertools
+
+    plane = PlaneSystem.frame(BASE, "d1", ("10.2", "11.0"), "d2", ("3.6", "4.2"))
+    z = [Fraction(v).limit_denominator(10 ** 6) for v in (*W0[:4], *W0[8:10])]
+    for axis, value, own in (("u", Fraction(7, 16), Fraction(1, 3)),
+                             ("t", Fraction(1, 2), Fraction(2, 5))):
+        view, seg = plane.line(axis, value), plane.segment(axis, value)
+        pt = [*z, own]
+        for k in range(4):
+            a, b = view.exact(k), seg.exact(k)
+            pa, pb = a.point(pt, Fraction(0)), b.point(pt, Fraction(0))
+            assert [m.exact(pa) for m in a.G] == [m.exact(pb) for m in b.G]
+            assert [[m.exact(pa) for m in r] for r in a.dG] == \
+                [[m.exact(pb) for m in r] for r in b.dG]
+            assert [[m.exact(pa) for m in r] for r in a.rows] == \
+                [[m.exact(pb) for m in r] for r in b.rows]
+        rho = Fraction(1, 1000)
+        wide = view.exact(0).point(pt, rho)
+        for corner in itertools.islice(itertools.product((-rho, rho), repeat=7), 0, 128, 9):
+            at = seg.exact(0).point([c + d for c, d in zip(pt, corner)], Fraction(0))
+            for m_view, m_seg in zip(view.exact(0).G, seg.exact(0).G):
+                assert m_view.enclose(wide).contains(m_seg.exact(at))
+    u0 = (*W0[:10], W0[11])                       # the seed line t = 1/2: its own parameter u
+    both = [certify_swap(line, 0, 0, u0) for line in (plane.line("t", Fraction(1, 2)),
+                                                     plane.segment("t", Fraction(1, 2)))]
+    assert all(c is not None for c in both)
+    (lo1, hi1), (lo2, hi2) = (c.t for c in both)
+    assert max(lo1, lo2) <= min(hi1, hi2) and hi1 - lo1 < 1e-20

@@ -141,8 +141,12 @@ def fake_trace(task):
             "elapsed_s": 0.0}
 
 
-def fake_certify(task):
+def fake_certify(batch):
     """The stand-in certificate: the exact crossing of the vertex's curve with its line."""
+    return [r for task in batch.lines for r in _fake_line(task)]
+
+
+def _fake_line(task):
     value = float(task.plane.value(task.axis, task.index))
     out = []
     for vkey, kind, minors, w in task.vertices:
@@ -296,8 +300,15 @@ def test_damaged_traces_are_said_and_computed_again(drawn, tmp_path):
     # computed again (in the sandbox's children) and written whole: the files read sealed
     from explore.map.curves import CURVE_SCHEMA, LINE_SCHEMA
     from explore.dataset.sealed import read_sealed
-    for f, schema in ((curve_a, CURVE_SCHEMA), (curve_b, CURVE_SCHEMA), (line, LINE_SCHEMA)):
+    for f, schema in ((curve_a, CURVE_SCHEMA), (curve_b, CURVE_SCHEMA)):
         assert read_sealed(f, schema)
+    # the garbage is moved aside (not said again), the vertices certified in new batches
+    assert (traces / "_damaged" / line.name).read_bytes() == b"not a parquet file"
+    assert not line.exists()
+    again = []
+    run(spec, copy, _edge_work=failing, _trace_work=failing, _certify_work=failing,
+        echo=again.append)
+    assert not [x for x in again if "left out" in x], again
     assert explore.load_regions(copy / report.path.name).drop(columns="elapsed_s",
                                                              errors="ignore").equals(
         explore.load_regions(report.path).drop(columns="elapsed_s", errors="ignore"))

@@ -212,8 +212,12 @@ def fake_trace(scene, task, junctions=True):
             "path": json.dumps(inside[::50] + inside[-1:]), "elapsed_s": 0.0}
 
 
-def fake_certify(scene, task):
+def fake_certify(scene, batch):
     """The crossing of the vertex's curve with its line, in a tiny enclosure."""
+    return [r for task in batch.lines for r in _fake_line(scene, task)]
+
+
+def _fake_line(scene, task):
     value = float(task.plane.value(task.axis, task.index))
     out = []
     for vkey, kind, minors, w in task.vertices:
