@@ -7,6 +7,7 @@ the quadtree's figure in the README was 136 min for 32 x 32 -> 1/256.
     .venv/bin/python bench/bench_map.py                                   # map_record14
     .venv/bin/python bench/bench_map.py --resolution 4 --finest 64        # a smaller one
     .venv/bin/python bench/bench_map.py --quadtree-resolution 8 --quadtree-finest 32
+    .venv/bin/python bench/bench_map.py --steps        # each step of the drawn map, timed
 
 Runs ``explore.map.run.run_map`` twice into fresh results directories: the map drawn from its
 boundaries (the study's resolution and finest unless given), then the quadtree of the same
@@ -38,10 +39,11 @@ from explore.map.spec import load_map  # noqa: E402
 from explore.reports.map_chart import KNOWN_DESIGNS  # noqa: E402
 
 
-def timed(m, results: str, workers: int):
+def timed(m, results: str, workers: int, steps: bool = False):
     t = time.perf_counter()
-    rep = run_map(m, results=results, workers=workers, progress=False,
-                  echo=lambda line: print(f"  {line}", flush=True))
+    rep = run_map(m, results=results, workers=workers, progress=steps,
+                  echo=lambda line: print(f"  {time.perf_counter() - t:7.1f} s  {line}",
+                                          flush=True))
     return rep, time.perf_counter() - t
 
 
@@ -57,12 +59,14 @@ def main(argv=None) -> int:
     ap.add_argument("--quadtree-finest", type=int, default=32)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-quadtree", action="store_true")
+    ap.add_argument("--steps", action="store_true", help="print the drawn map's steps as they "
+                    "start (the time of each phase)")
     ns = ap.parse_args(argv)
     print(f"load average at start: {os.getloadavg()}", flush=True)
     m = load_map(ns.study)
     drawn = replace(m, method="boundaries", resolution=ns.resolution or m.resolution,
                     finest=ns.finest or m.finest)
-    rep, wall = timed(drawn, tempfile.mkdtemp(prefix="bench_map_drawn_"), ns.workers)
+    rep, wall = timed(drawn, tempfile.mkdtemp(prefix="bench_map_drawn_"), ns.workers, ns.steps)
     d = rep.drawn
     print(f"drawn from its boundaries ({drawn.resolution} seed lines per axis, vertices every "
           f"1/{drawn.finest}): {wall:.0f} s ({wall / 60:.1f} min)")

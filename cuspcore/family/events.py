@@ -41,7 +41,7 @@ from ..arith.krawczyk import inside, krawczyk
 from .system import ExactLocal, SegmentSystem
 
 __all__ = ["EventCertificate", "certify_swap", "certify_fold", "fold_point", "fold_float_eval",
-           "on_curve"]
+           "fold_det", "fold_gradient", "on_curve"]
 
 
 # -- exact enclosures ------------------------------------------------------------------------
@@ -78,19 +78,22 @@ class EventCertificate:
 
 # -- the event systems ------------------------------------------------------------------------
 
-class _SwapSystem:
-    """u = (X_i, X_j, b, b3x, t): G_{k_i}(X_i, b, b3x, t) (6), the first 4 of G_{k_j}(X_j, ...),
-    and |P_i|^2 - |P_j|^2."""
+class SwapSystem:
+    """u = (X_i, X_j, b, b3x, params...): G_{k_i}(X_i, b, b3x, params) (6), the first 4 of
+    G_{k_j}(X_j, ...), and |P_i|^2 - |P_j|^2 (``params``: ("t",) on a segment, ("t", "u") in
+    a plane, ``cuspcore.family.plane``)."""
     kind = "swap"
-    variables = ("x_i", "y_i", "c_i", "s_i", "x_j", "y_j", "c_j", "s_j", "b", "b3x", "t")
 
-    def __init__(self, seg: SegmentSystem, ki: int, kj: int):
+    def __init__(self, seg: SegmentSystem, ki: int, kj: int, params=("t",)):
         self.seg, self.minors = seg, (ki, kj)
         self.fi, self.fj = seg.floats(ki), seg.floats(kj)
+        self.variables = ("x_i", "y_i", "c_i", "s_i", "x_j", "y_j", "c_j", "s_j", "b", "b3x",
+                          *params)
+        n = self.n = len(self.variables)
+        self.ci, self.cj = [0, 1, 2, 3, *range(8, n)], [4, 5, 6, 7, *range(8, n)]
 
-    @staticmethod
-    def blocks(u):
-        return [*u[0:4], *u[8:11]], [*u[4:8], *u[8:11]]
+    def blocks(self, u):
+        return [*u[0:4], *u[8:self.n]], [*u[4:8], *u[8:self.n]]
 
     def float_eval(self, u):
         zi, zj = self.blocks(u)
@@ -98,12 +101,10 @@ class _SwapSystem:
         vj, Jj = self.fj(zj)
         swap = u[0] ** 2 + u[1] ** 2 - u[4] ** 2 - u[5] ** 2
         f = np.concatenate([vi[:4], vj[:4], vi[4:6], [swap]])
-        A = np.zeros((11, 11))
-        ci = [0, 1, 2, 3, 8, 9, 10]
-        cj = [4, 5, 6, 7, 8, 9, 10]
-        A[np.ix_(range(4), ci)] = Ji[:4]
-        A[np.ix_(range(4, 8), cj)] = Jj[:4]
-        A[np.ix_(range(8, 10), ci)] = Ji[4:6]
+        A = np.zeros((11, self.n))
+        A[np.ix_(range(4), self.ci)] = Ji[:4]
+        A[np.ix_(range(4, 8), self.cj)] = Jj[:4]
+        A[np.ix_(range(8, 10), self.ci)] = Ji[4:6]
         A[10, [0, 1, 4, 5]] = [2 * u[0], 2 * u[1], -2 * u[4], -2 * u[5]]
         return f, A
 
@@ -122,16 +123,14 @@ class _SwapSystem:
         Ei, Ej = self.seg.exact(self.minors[0]), self.seg.exact(self.minors[1])
         pi, pj = Ei.point(zi, rho), Ej.point(zj, rho)
         zero = flint.arb(0)
-        A = [[zero] * 11 for _ in range(11)]
-        ci = [0, 1, 2, 3, 8, 9, 10]
-        cj = [4, 5, 6, 7, 8, 9, 10]
+        A = [[zero] * self.n for _ in range(11)]
         for r in range(4):
-            for a, col in enumerate(ci):
+            for a, col in enumerate(self.ci):
                 A[r][col] = Ei.dG[r][a].enclose(pi)
-            for a, col in enumerate(cj):
+            for a, col in enumerate(self.cj):
                 A[4 + r][col] = Ej.dG[r][a].enclose(pj)
         for r in (4, 5):
-            for a, col in enumerate(ci):
+            for a, col in enumerate(self.ci):
                 A[4 + r][col] = Ei.dG[r][a].enclose(pi)
         X = [ball(c - rho, c + rho) for c in centre]
         A[10][0], A[10][1], A[10][4], A[10][5] = 2 * X[0], 2 * X[1], -2 * X[4], -2 * X[5]
@@ -143,6 +142,23 @@ class _SwapSystem:
             _on_curve(self.seg.exact(self.minors[1]), zj, rho, self.seg.sigma)
         # two distinct DV points: the pose boxes are disjoint
         return ok and any(abs(centre[a] - centre[a + 4]) > 2 * rho for a in range(4))
+
+
+def fold_det(E: ExactLocal, pt) -> flint.fmpq:
+    """det F_X at the centre of ``pt``, exactly (F = (E4, J, M_k, D_k), X the pose)."""
+    return flint.fmpq_mat(4, 4, [E.dG[i][j].exact(pt) for i in range(4) for j in range(4)]).det()
+
+
+def fold_gradient(E: ExactLocal, pt) -> list:
+    """Enclosures over the box ``pt`` of the gradient of det F_X in every variable of ``E``
+    (Jacobi's formula: sum of the cofactors of F_X times the second derivatives of F)."""
+    FX = [[E.dG[i][j].enclose(pt) for j in range(4)] for i in range(4)]
+    cof = [[(-1) ** (i + j) * det3([[FX[r][c] for c in range(4) if c != j]
+                                    for r in range(4) if r != i]) for j in range(4)]
+           for i in range(4)]
+    d2 = E.d2F
+    return [sum((cof[i][j] * d2[i][j][l].enclose(pt) for i in range(4) for j in range(4)),
+                flint.arb(0)) for l in range(len(d2[0][0]))]
 
 
 def fold_float_eval(fl, u):
@@ -159,7 +175,7 @@ def fold_float_eval(fl, u):
     return np.concatenate([v, [np.linalg.det(J[:4, :4])]]), np.vstack([J, row])
 
 
-class _FoldSystem:
+class FoldSystem:
     """u = (X, b, b3x, t): G_k (6) and det F_X."""
     kind = "fold"
     variables = ("x", "y", "c", "s", "b", "b3x", "t")
@@ -174,23 +190,13 @@ class _FoldSystem:
     def exact_f(self, centre):
         E = self.seg.exact(self.minors[0])
         pt = E.point(centre, Fraction(0))
-        f = [m.exact(pt) for m in E.G]
-        A = flint.fmpq_mat(4, 4, [E.dG[i][j].exact(pt) for i in range(4) for j in range(4)])
-        f.append(A.det())
-        return f
+        return [m.exact(pt) for m in E.G] + [fold_det(E, pt)]
 
     def jac_enclosure(self, centre, rho):
         E = self.seg.exact(self.minors[0])
         pt = E.point(centre, rho)
         A = [[E.dG[r][a].enclose(pt) for a in range(7)] for r in range(6)]
-        FX = [[A[i][j] for j in range(4)] for i in range(4)]
-        cof = [[(-1) ** (i + j) * det3([[FX[r][c] for c in range(4) if c != j]
-                                        for r in range(4) if r != i]) for j in range(4)]
-               for i in range(4)]
-        d2 = E.d2F
-        row = [sum((cof[i][j] * d2[i][j][l].enclose(pt) for i in range(4) for j in range(4)),
-                   flint.arb(0)) for l in range(7)]
-        return A + [row]
+        return A + [fold_gradient(E, pt)]
 
     def side_checks(self, centre, rho, tangent: bool = True) -> bool:
         return _on_curve(self.seg.exact(self.minors[0]), list(centre), rho, self.seg.sigma,
@@ -267,7 +273,10 @@ def _krawczyk(system, centre, r: Fraction) -> bool:
 _RADII = (Fraction(1, 2 ** 90), Fraction(1, 2 ** 80), Fraction(1, 2 ** 70))
 
 
-def _certify(system, u0, radii=_RADII) -> EventCertificate | None:
+def certify_system(system, u0, radii=_RADII) -> EventCertificate | None:
+    """The certificate of an event system (``SwapSystem``, ``FoldSystem`` or one built like
+    them) near the floats u0: a refined centre, then Krawczyk and the side checks on boxes of
+    the radii in turn; None when none passes."""
     centre = _refine(system, u0)
     if centre is None:
         return None
@@ -292,13 +301,13 @@ def certify_swap(seg: SegmentSystem, ki: int, kj: int, u0) -> EventCertificate |
     sigma, disjoint pose boxes), each a critical point of rho1 on C (a DV point), have the
     same rho1; the system's Jacobian is invertible on the box (the solution is isolated: a
     transversal event of the square system)."""
-    return _certify(_SwapSystem(seg, ki, kj), u0)
+    return certify_system(SwapSystem(seg, ki, kj), u0)
 
 
 def fold_point(seg: SegmentSystem, k: int, u0) -> np.ndarray | None:
     """Newton in floats on the fold system of minor ``k`` from u0 = (X, b, b3x, t): the fold
     point (7 floats), or None when Newton fails (steering only)."""
-    out = newton(_FoldSystem(seg, k).float_eval, u0, iters=12, tol=1e-14)
+    out = newton(FoldSystem(seg, k).float_eval, u0, iters=12, tol=1e-14)
     return None if out is None else out[0]
 
 
@@ -314,4 +323,4 @@ def certify_fold(seg: SegmentSystem, k: int, u0) -> EventCertificate | None:
     or a point where [dE4; dJ; dM_k] has rank 2 (a singular point of C: near one, as C
     resolves into two branches, a pair of DV points, one on each, is born or dies as at a
     fold; found on the 14-cusp plane, docs/design.md section 9)."""
-    return _certify(_FoldSystem(seg, k), u0)
+    return certify_system(FoldSystem(seg, k), u0)

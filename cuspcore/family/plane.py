@@ -32,11 +32,12 @@ import numpy as np
 from ..arith.balls import fmpq as _q
 from ..arith.floats import FloatPolynomials
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
-from .events import EventCertificate, certify_fold, certify_swap, fold_float_eval
+from .events import (EventCertificate, SwapSystem, certify_fold, certify_swap, certify_system,
+                     fold_det, fold_float_eval, fold_gradient)
 from .system import PARAMS, ExactLocal, SegmentSystem, design_vector, gradient
 
 __all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Junction", "Curve", "trace_curve",
-           "certify_crossing", "line_unknowns"]
+           "certify_crossing", "certify_junction", "line_unknowns"]
 
 PLANE_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t", "u")
 
@@ -195,27 +196,14 @@ class _LineExact:
 
 # -- the curve systems, in floats -----------------------------------------------------------
 
-class _Swap:
-    """w = (X_i, X_j, b, b3x, t, u): 11 equations (those of ``events._SwapSystem``)."""
-    n = 12
+class _Swap(SwapSystem):
+    """w = (X_i, X_j, b, b3x, t, u): the 11 equations of ``events.SwapSystem`` in the plane."""
 
     def __init__(self, plane: PlaneSystem, ki: int, kj: int):
-        self.fi, self.fj = plane.floats(ki), plane.floats(kj)
+        super().__init__(plane, ki, kj, params=("t", "u"))
 
     def __call__(self, w):
-        zi = [*w[0:4], *w[8:12]]
-        zj = [*w[4:8], *w[8:12]]
-        vi, Ji = self.fi(zi)
-        vj, Jj = self.fj(zj)
-        f = np.concatenate([vi[:4], vj[:4], vi[4:6], [w[0] ** 2 + w[1] ** 2 - w[4] ** 2
-                                                      - w[5] ** 2]])
-        A = np.zeros((11, 12))
-        ci, cj = [0, 1, 2, 3, 8, 9, 10, 11], [4, 5, 6, 7, 8, 9, 10, 11]
-        A[np.ix_(range(4), ci)] = Ji[:4]
-        A[np.ix_(range(4, 8), cj)] = Jj[:4]
-        A[np.ix_(range(8, 10), ci)] = Ji[4:6]
-        A[10, [0, 1, 4, 5]] = [2 * w[0], 2 * w[1], -2 * w[4], -2 * w[5]]
-        return f, A
+        return self.float_eval(w)
 
     @staticmethod
     def points(w):
@@ -491,3 +479,51 @@ def certify_crossing(line: SegmentSystem, kind: str, minors, c: Crossing
     if kind == "swap":
         return certify_swap(line, *minors, u0)
     return certify_fold(line, *minors, u0)
+
+
+class _JunctionSystem(SwapSystem):
+    """w = (X_i, X_j, b, b3x, t, u): the swap system in the plane (11 equations) and det F_X
+    of its DV point ``point`` (0: X_i, 1: X_j): 12 x 12."""
+    kind = "junction"
+
+    def __init__(self, plane: PlaneSystem, ki: int, kj: int, point: int):
+        super().__init__(plane, ki, kj, params=("t", "u"))
+        self.point = point
+
+    def _fold_part(self, u):
+        return self.blocks(u)[self.point], (self.ci, self.cj)[self.point], self.minors[self.point]
+
+    def float_eval(self, u):
+        f, A = super().float_eval(u)
+        z, cols, k = self._fold_part(u)
+        v, J = fold_float_eval(self.seg.floats(k), z)
+        row = np.zeros(self.n)
+        row[cols] = J[-1]
+        return np.append(f, v[-1]), np.vstack([A, row])
+
+    def exact_f(self, centre):
+        z, _, k = self._fold_part(centre)
+        E = self.seg.exact(k)
+        return super().exact_f(centre) + [fold_det(E, E.point(z, Fraction(0)))]
+
+    def jac_enclosure(self, centre, rho):
+        z, cols, k = self._fold_part(centre)
+        E = self.seg.exact(k)
+        row = [flint.arb(0)] * self.n
+        for col, g in zip(cols, fold_gradient(E, E.point(z, rho))):
+            row[col] = g
+        return super().jac_enclosure(centre, rho) + [row]
+
+
+def certify_junction(plane: PlaneSystem, minors, point: int, w) -> EventCertificate | None:
+    """The Krawczyk certificate of a junction (``Junction``: ``w`` its floats, ``minors`` the
+    swap's, ``point`` the DV point at its fold), or None.
+
+    Proven when returned: the box (X_i, X_j, b, b3x, t, u) holds exactly one solution of the
+    12 equations: a design p(t, u) of the plane, in the box's (t, u), at which two distinct
+    real points of its cusp curve (sign(b) = sigma, disjoint pose boxes), each a critical point
+    of rho1 on C (a DV point; tangents proven non-zero), have the same rho1, and at which the
+    DV point ``point`` has F_X singular (its fold): a point of both the swap curve and the
+    fold curve, isolated (the system's Jacobian is invertible on the box).  Not proven: that
+    the curves the tracer drew on either side are these (floats, as for every vertex)."""
+    return certify_system(_JunctionSystem(plane, *minors, point), w)

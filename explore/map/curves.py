@@ -141,7 +141,7 @@ class TraceTask:
 
 
 def _trace(task: TraceTask) -> dict:
-    from cuspcore.family.plane import Crossing, trace_curve
+    from cuspcore.family.plane import Crossing, certify_junction, trace_curve
     plane = task.plane.system()
     start = None
     if task.start is not None:
@@ -150,11 +150,13 @@ def _trace(task: TraceTask) -> dict:
     finest = len(task.plane.t_values) - 1
     cv = trace_curve(plane, task.kind, task.minors, task.w0, start, task.plane.lines("t"),
                      task.plane.lines("u"), h=1 / finest, timeout=task.limit)
+    certs = [certify_junction(plane, task.minors, j.point, j.w) for j in cv.junctions]
     return {"closed": cv.closed, "ends": list(cv.ends),
             "crossings": [{"axis": c.axis, "index": c.index, "w": list(c.w)}
                           for c in cv.crossings],
-            "junctions": [{"after": j.after, "point": j.point, "w": list(j.w)}
-                          for j in cv.junctions],
+            "junctions": [{"after": j.after, "point": j.point, "w": list(j.w),
+                           "certificate": None if c is None else c.to_dict()}
+                          for j, c in zip(cv.junctions, certs)],
             "path": [list(p) for p in cv.path]}
 
 

@@ -352,8 +352,10 @@ def _vertex_rows(m, plane, kept, chains, certs, regions) -> list[dict]:
                        + ("no certificate found" if cert is not None and cert["status"] == "ok"
                           else f"{cert['status']}: {cert['error']}" if cert is not None
                           else "not computed") + "): the point is the float tracking's")
-            out.append(vertex_row(n, seq, kind, cr["axis"], line_value, lo, hi, ok,
-                                  plane.point, counts_ab, why))
+            line = (line_value, line_value)
+            out.append(vertex_row(n, seq, kind, *(((lo, hi), line) if cr["axis"] == "u"
+                                                  else (line, (lo, hi))), ok, plane.point,
+                                  counts_ab, why))
     return out
 
 
@@ -400,28 +402,37 @@ def _attach_junctions(kept: list, chains: list, tol: float, to_xy) -> list[str]:
 
 def _junction_row(n: int, seq: int, kind: str, chain: list, plane, regions, delta) -> dict:
     """The row of a junction (a swap curve touching a fold curve), on curve ``n`` at ``seq``:
-    a point located in floats, not certified; its counts across the curves there (moved along
-    the lattice direction most across them)."""
+    certified by its Krawczyk box in (t, u) (``certify_junction``) or located in floats; its
+    counts across the curves there (moved along the lattice direction most across them)."""
     v = chain[seq]
     t, u = v["tu"]
     before, after = chain[max(seq - 1, 0)]["tu"], chain[min(seq + 1, len(chain) - 1)]["tu"]
     # the direction across: the lattice axis the curve's chord is least along
     axis = "u" if abs(after[1] - before[1]) > abs(after[0] - before[0]) else "t"
-    own, line = (t, u) if axis == "u" else (u, t)
     j = v["junction"]
+    cert = j.get("certificate")
     if kind == "swap":
         meets = ("the fold curve " + str(v["partner"]) if v.get("partner") is not None
                  else "a fold curve that was not traced")
-        why = (f"junction, not certified: the swap curve touches {meets} here (DV point "
-               f"{j['point'] + 1} of the swap at its fold, det F_X = 0), located in floats "
-               "along the traced swap curve; bracketed along it by the vertices seq "
-               f"{seq - 1} and {seq + 1}")
+        what = (f"the swap curve touches {meets} here (DV point {j['point'] + 1} of the swap "
+                "at its fold, det F_X = 0)")
     else:
-        why = (f"junction, not certified: the swap curve {v['of']} touches this fold curve "
-               "here (located in floats along the swap curve); inserted so that both "
-               "polygons pass through it")
-    return vertex_row(n, seq, kind, axis, Fraction(line), Fraction(own), Fraction(own), False,
-                      plane.point, side_counts(regions, (t, u), axis, delta), why)
+        what = f"the swap curve {v['of']} touches this fold curve here"
+    if cert is not None:
+        box = cert["box"]
+        t_box, u_box = (tuple(Fraction(b) for b in box[name]) for name in ("t", "u"))
+        why = (f"junction, Krawczyk certificate (arb) of the swap system with the fold's det "
+               f"F_X in the plane (12 unknowns): {what}; the box's (t, u) in [x_lo, x_hi] x "
+               "[y_lo, y_hi], one such point in it")
+    else:
+        t_box, u_box = (Fraction(t), Fraction(t)), (Fraction(u), Fraction(u))
+        why = (f"junction, not certified (no certificate found): {what}, located in floats "
+               "along the traced swap curve" + (f"; bracketed along it by the vertices seq "
+                                               f"{seq - 1} and {seq + 1}" if kind == "swap"
+                                               else "; inserted so that both polygons pass "
+                                               "through it"))
+    return vertex_row(n, seq, kind, t_box, u_box, cert is not None, plane.point,
+                      side_counts(regions, (t, u), axis, delta), why)
 
 
 def _tu(crossing: dict, cert) -> tuple[float, float]:

@@ -235,17 +235,12 @@ def repair_drawn(path) -> list[str]:
     return out
 
 
-def vertex_row(curve: int, seq: int, kind: str, axis: str, exact_line: Fraction,
-               lo: Fraction, hi: Fraction, certified: bool, point, counts, why: str) -> dict:
-    """A vertex's row: on the line ``axis`` = ``exact_line`` (a unit coordinate), its
-    enclosure lo..hi of the line's own parameter mapped to (x, y) by ``point``."""
-    if axis == "u":
-        (xa, y), (xb, _) = point(lo, exact_line), point(hi, exact_line)
-        xs, ys = (xa, xb), (y, y)
-    else:
-        (x, ya), (_, yb) = point(exact_line, lo), point(exact_line, hi)
-        xs, ys = (x, x), (ya, yb)
-    x_lo, x_hi, y_lo, y_hi = min(xs), max(xs), min(ys), max(ys)
+def vertex_row(curve: int, seq: int, kind: str, t: tuple, u: tuple, certified: bool, point,
+               counts, why: str) -> dict:
+    """A vertex's row: its enclosure t = (lo, hi), u = (lo, hi) in unit coordinates (on a
+    lattice line one of them is a point) mapped to (x, y) by ``point``."""
+    (xa, ya), (xb, yb) = point(t[0], u[0]), point(t[1], u[1])
+    x_lo, x_hi, y_lo, y_hi = min(xa, xb), max(xa, xb), min(ya, yb), max(ya, yb)
     return {"curve": curve, "seq": seq, "x": exact_str((x_lo + x_hi) / 2),
             "y": exact_str((y_lo + y_hi) / 2), "x_lo": exact_str(x_lo),
             "x_hi": exact_str(x_hi), "y_lo": exact_str(y_lo), "y_hi": exact_str(y_hi),

@@ -239,8 +239,10 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
         handles.append(Line2D([], [], color="black", marker="x", linestyle="none",
                               label="vertex not certified"))
     if len(vertices) and _junctions(vertices).any():
+        floats = not vertices[_junctions(vertices)]["certified"].all()
         handles.append(Line2D([], [], color="black", marker="o", mfc="none", linestyle="none",
-                              label="junction: a swap curve meets a fold (floats)"))
+                              label="junction: a swap curve meets a fold"
+                              + (" (some in floats)" if floats else "")))
     if len(regions) and ((regions["max_cusps"].isna()) | (~regions["agrees"])).any():
         handles.append(Patch(facecolor="white", edgecolor="0.5", hatch="////",
                              label="count unknown or disagreeing"))

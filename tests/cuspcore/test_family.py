@@ -12,7 +12,7 @@ import pytest
 
 from cuspcore import PAPER_ROBOT, Geometry, analyze
 from cuspcore.analysis.discriminant import dv_polynomials
-from cuspcore.family.events import (_FoldSystem, _krawczyk, _refine, _SwapSystem, certify_fold,
+from cuspcore.family.events import (FoldSystem, _krawczyk, _refine, SwapSystem, certify_fold,
                                     certify_swap)
 from cuspcore.family.system import SegmentSystem
 from cuspcore.arith.exact import simplest_between
@@ -116,7 +116,7 @@ def test_a_box_without_an_event_is_refused():
     """Negative controls: the certified centre moved in t (by 2^-40, then 1e-3) holds no
     solution of the swap system, and the Krawczyk test refuses both boxes."""
     seg = SegmentSystem.between(TWELVE, FOURTEEN)
-    system = _SwapSystem(seg, 0, 0)
+    system = SwapSystem(seg, 0, 0)
     centre = _refine(system, SWAP_GUESS)
     r = Fraction(1, 2 ** 80)
     assert _krawczyk(system, centre, r)                       # the true box passes
@@ -177,7 +177,7 @@ def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():
 
 def test_a_box_without_a_fold_is_refused():
     seg = SegmentSystem.between(PAPER_ROBOT, TWELVE)
-    system = _FoldSystem(seg, 0)
+    system = FoldSystem(seg, 0)
     centre = _refine(system, FOLD_GUESS)
     r = Fraction(1, 2 ** 90)
     assert _krawczyk(system, centre, r)

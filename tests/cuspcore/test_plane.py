@@ -10,7 +10,7 @@ from fractions import Fraction
 
 from cuspcore import Geometry
 from cuspcore.family.events import certify_fold, certify_swap
-from cuspcore.family.plane import PlaneSystem, certify_crossing, trace_curve
+from cuspcore.family.plane import PlaneSystem, certify_crossing, certify_junction, trace_curve
 
 BASE = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", sigma=1)
 W0 = (10.234240665927404, 30.032316616230382, 0.0830437483982053, -0.9965459025313262,
@@ -22,7 +22,9 @@ LINES = [(i, i / 16) for i in range(17)]
 def test_a_swap_curve_that_touches_a_fold_curve_has_a_junction_there():
     """One junction, at the hairpin, where det F_X of one of the swap's DV points changes sign;
     the point is on the fold curve: a Krawczyk certificate of the fold on the horizontal line
-    through it (a route that shares nothing with the swap's tracking) encloses its t; the
+    through it (the line's own polynomials: a route that shares nothing with the swap's
+    tracking) encloses its t; the junction's own certificate (the swap and the fold's det in
+    12 unknowns) holds a point within 1e-9 of it; the
     crossings on either side of it along the curve (here both arms of the hairpin on the line
     d1 = 10.4) are certified events of their lattice lines."""
     plane = PlaneSystem.frame(BASE, "d1", ("10.2", "11.0"), "d2", ("3.6", "4.2"))
@@ -34,11 +36,18 @@ def test_a_swap_curve_that_touches_a_fold_curve_has_a_junction_there():
     d1, d2 = 10.2 + 0.8 * t, 3.6 + 0.6 * u
     assert abs(d1 - 10.396) < 1e-3 and abs(d2 - 3.650) < 1e-3
     a = 4 * j.point
-    line = plane.line("u", Fraction(u).limit_denominator(10 ** 12))
+    line = plane.segment("u", Fraction(u).limit_denominator(10 ** 12))
     fold = certify_fold(line, 0, (*j.w[a:a + 4], *j.w[8:10], t))
     assert fold is not None
     lo, hi = fold.t
     assert hi - lo < 1e-9 and abs(float((lo + hi) / 2) - t) < 1e-8
+    # the junction itself: one solution of the swap system with the fold's det in its box
+    cert = certify_junction(plane, (0, 0), j.point, j.w)
+    assert cert is not None and cert.kind == "junction"
+    (t_lo, t_hi), (u_lo, u_hi) = cert.box[-2:]
+    assert t_hi - t_lo < 1e-20 and u_hi - u_lo < 1e-20
+    assert abs(float(t_lo) - t) < 1e-9 and abs(float(u_lo) - u) < 1e-9
+    assert abs(float((lo + hi) / 2 - t_lo)) < 1e-8
     for c in curve.crossings[j.after - 1:j.after + 1]:
         value = Fraction(c.index, 16)
         assert certify_crossing(plane.line(c.axis, value), "swap", (0, 0), c) is not None

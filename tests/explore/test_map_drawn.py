@@ -298,7 +298,7 @@ def test_damaged_traces_are_said_and_computed_again(drawn, tmp_path):
     assert any(curve_a.name in x for x in said) and any(curve_b.name in x for x in said)
     assert any(line.name in x for x in said)
     # computed again (in the sandbox's children) and written whole: the files read sealed
-    from explore.map.curves import CURVE_SCHEMA, LINE_SCHEMA
+    from explore.map.curves import CURVE_SCHEMA
     from explore.dataset.sealed import read_sealed
     for f, schema in ((curve_a, CURVE_SCHEMA), (curve_b, CURVE_SCHEMA)):
         assert read_sealed(f, schema)

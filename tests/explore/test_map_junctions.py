@@ -175,10 +175,11 @@ def fake_seed(scene, task):
                     0.0)
 
 
-def fake_trace(scene, task, junctions=True):
+def fake_trace(scene, task, junctions=True, certified=True):
     """A curve as its dense polyline from the start (past the frame at both ends for an open
     one, as a real trace's last steps), its lattice crossings in order and, for the swap, the
-    apex as a junction after the crossings before it."""
+    apex as a junction after the crossings before it (with a stand-in certificate: a box of
+    2^-60 around it, or none)."""
     k = round(task.w0[0])
     if task.start is None:          # a fold started at a junction: w0 holds the swap's label
         k = next(i for i, c in scene.curves.items() if c[0] == task.kind)
@@ -200,7 +201,12 @@ def fake_trace(scene, task, junctions=True):
         cross += [c for _, c in sorted(met, key=lambda fc: fc[0])]
         apex_k, apex = scene.apex
         if k == apex_k and junctions and p[0] < apex[0] <= q[0]:
-            joins.append({"after": len(cross), "point": 0, "w": _unknowns(k, kind, *apex)})
+            r = Fraction(1, 2 ** 60)
+            box = {"t": [str(Fraction(apex[0]) - r), str(Fraction(apex[0]) + r)],
+                   "u": [str(Fraction(apex[1]) - r), str(Fraction(apex[1]) + r)]}
+            joins.append({"after": len(cross), "point": 0, "w": _unknowns(k, kind, *apex),
+                          "certificate": {"kind": "junction", "box": box, "stand-in": True}
+                          if certified else None})
     inside = [p for p in pts if -0.02 <= p[0] <= 1.02 and -0.02 <= p[1] <= 1.02]
     return {"key": task.key, "status": "ok", "error": None, "kind": task.kind,
             "minors": json.dumps(list(task.minors)),
@@ -231,7 +237,7 @@ def _fake_line(scene, task):
     return out
 
 
-def draw(tmp_path, scene, junctions=True):
+def draw(tmp_path, scene, junctions=True, certified=True):
     tmp_path.mkdir(parents=True, exist_ok=True)
     spec = tmp_path / "junction.toml"
     spec.write_text(map_study("junction", 16))
@@ -240,7 +246,8 @@ def draw(tmp_path, scene, junctions=True):
                      echo=lambda line: None,
                      _evaluate=p(evaluate, work=analysis(scene.count)),
                      _edge_work=p(fake_seed, scene),
-                     _trace_work=p(fake_trace, scene, junctions=junctions),
+                     _trace_work=p(fake_trace, scene, junctions=junctions,
+                                   certified=certified),
                      _certify_work=p(fake_certify, scene))
     return load_map(spec), report
 
@@ -268,12 +275,15 @@ def test_the_faces_either_side_of_a_junction_stay_apart(tmp_path):
                      (T0 + 0.02, 0.0005)):
         u = _line(t) + above
         assert at(report, m, t, u) == HAIRPIN.count(t, u) == (10 if t < T0 else 6)
-    # the junction is a vertex of both curves, at the apex, said to be tracked, not certified
+    # the junction is a vertex of both curves, at the apex, certified by its box there
     joins = junction_rows(report)
-    assert sorted(joins["kind"]) == ["fold", "swap"] and not joins["certified"].any()
+    assert sorted(joins["kind"]) == ["fold", "swap"] and joins["certified"].all()
     for r in joins.to_dict("records"):
-        assert abs(r["x_float"] - (5 + 3 * T0)) < 1e-12
-        assert abs(r["y_float"] - (4 + 2 * _line(T0))) < 1e-12
+        x, y = Fraction(5) + 3 * Fraction(T0), Fraction(4) + 2 * Fraction(_line(T0))
+        assert Fraction(r["x_lo"]) < x < Fraction(r["x_hi"]) and Fraction(r["x_hi"]) - \
+            Fraction(r["x_lo"]) == Fraction(6, 2 ** 60)
+        assert Fraction(r["y_lo"]) < y < Fraction(r["y_hi"])
+        assert "Krawczyk certificate" in r["certified_by"]
 
 
 def test_without_the_junction_the_faces_join(tmp_path):
@@ -288,14 +298,18 @@ def test_without_the_junction_the_faces_join(tmp_path):
 def test_a_fold_curve_no_seed_line_crosses_is_traced_from_a_junction(tmp_path):
     """The island: no seed family has an event on the circle, the swap's junction starts its
     trace; the island is a region of its own with its count, and the junction a vertex of
-    both curves."""
-    m, report = draw(tmp_path, ISLAND)
+    both curves (here without a certificate: its rows say so)."""
+    m, report = draw(tmp_path, ISLAND, certified=False)
     assert report.drawn.curves == 2 and report.drawn.disagree == 0
     assert at(report, m, *CENTRE) == 8
     assert at(report, m, CENTRE[0], CENTRE[1] - R - 0.02) == 10
     assert at(report, m, CENTRE[0], TOP[1] + 0.02) == 12
     assert sorted(explore.load_regions(report.path)["max_cusps"]) == [8, 10, 12]
-    assert sorted(junction_rows(report)["kind"]) == ["fold", "swap"]
+    # junctions without a certificate: said, their enclosure the float point itself
+    joins = junction_rows(report)
+    assert sorted(joins["kind"]) == ["fold", "swap"] and not joins["certified"].any()
+    assert joins["certified_by"].str.contains("not certified").all()
+    assert (joins["x_lo"] == joins["x_hi"]).all() and (joins["y_lo"] == joins["y_hi"]).all()
     # without the junction, the island is not seen (a region that crosses no seed line)
     m, report = draw(tmp_path / "without", ISLAND, junctions=False)
     assert report.drawn.curves == 1 and at(report, m, *CENTRE) == 10
