@@ -230,6 +230,14 @@ def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True) -> bool:
 def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
     """Newton in floats from u0, then Newton with exact residuals at dyadic centres (2^-bits)
     and the float Jacobian: a rational centre within ~2^-bits of the solution (steering)."""
+    out = _refined(system, u0, float_steps=float_steps, exact_steps=exact_steps, bits=bits)
+    return None if out is None else out[0]
+
+
+def _refined(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
+    """``_refine``'s centre and the exact values of the system there when known (the last
+    exact step's correction below 2^-(bits - 8) is not applied: its residuals serve the
+    Krawczyk test), else None; or None."""
     u = np.array(u0, dtype=float)
     for _ in range(float_steps):
         f, A = system.float_eval(u)
@@ -251,16 +259,17 @@ def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int
             du = np.linalg.solve(A, rhs)
         except np.linalg.LinAlgError:
             return None
-        centre = [_dyadic(c - Fraction(float(d)), bits) for c, d in zip(centre, du)]
         if np.max(np.abs(du)) < 2.0 ** -(bits - 8):
-            break
-    return centre
+            return centre, f
+        centre = [_dyadic(c - Fraction(float(d)), bits) for c, d in zip(centre, du)]
+    return centre, None
 
 
-def _krawczyk(system, centre, r: Fraction) -> bool:
-    """K(box) in the interior of the box of radius r around ``centre``?"""
+def _krawczyk(system, centre, r: Fraction, f=None) -> bool:
+    """K(box) in the interior of the box of radius r around ``centre`` (``f``: the exact
+    values of the system there, when known)?"""
     with arb_precision(PRECISION["events"]):
-        f0 = [flint.arb(v) for v in system.exact_f(centre)]
+        f0 = [flint.arb(v) for v in (system.exact_f(centre) if f is None else f)]
         # Jacobian over the box, from a shorter centre (2^-16 r apart) with an enlarged radius
         bits = (r.denominator // r.numerator).bit_length() + 16
         short = [_dyadic(c, bits) for c in centre]
@@ -277,11 +286,14 @@ def certify_system(system, u0, radii=_RADII) -> EventCertificate | None:
     """The certificate of an event system (``SwapSystem``, ``FoldSystem`` or one built like
     them) near the floats u0: a refined centre, then Krawczyk and the side checks on boxes of
     the radii in turn; None when none passes."""
-    centre = _refine(system, u0)
-    if centre is None:
+    refined = _refined(system, u0)
+    if refined is None:
         return None
+    centre, values = refined
+    if values is None:
+        values = system.exact_f(centre)
     for r in radii:
-        if not _krawczyk(system, centre, r):
+        if not _krawczyk(system, centre, r, values):
             continue
         box = tuple((c - r, c + r) for c in centre)
         if system.side_checks(centre, r):

@@ -102,14 +102,26 @@ class PlaneSystem:
             self._exact[k] = ExactLocal(self, k, PLANE_VARIABLES)
         return self._exact[k]
 
-    def line(self, axis: str, value) -> "PlaneLine":
+    def line(self, axis: str, value) -> "PlaneLine | SegmentSystem":
         """The lattice line u = value (``axis`` "u": a horizontal line, its own parameter is t)
         or t = value (``axis`` "t": a vertical line, its own parameter is u), as the segment
-        system of the designs along it (parameter 0 .. 1 across the frame), sharing this
-        plane's polynomials."""
+        system of the designs along it (parameter 0 .. 1 across the frame): sharing this
+        plane's polynomials (``PlaneLine``) where the fixed parameter enters only the platform
+        equations BX, B (the pose polynomials are then those of the line, as large), else its
+        own (``segment``: with that parameter substituted the pose polynomials are smaller,
+        up to 3x fewer terms on the plane (d1, d2), and cheaper to evaluate than to share)."""
         if axis not in ("t", "u"):
             raise ValueError(f"axis: 't' or 'u', got {axis!r}")
+        if self.enters_pose(axis):
+            return self.segment(axis, value)
         return PlaneLine(self, axis, Fraction(value))
+
+    def enters_pose(self, axis: str) -> bool:
+        """Whether the parameter fixed on the lines ``axis`` (t on the vertical lines "t", u
+        on the horizontal ones) appears in the pose polynomials E, J, M_k, D_k."""
+        name = "t" if axis == "t" else "u"
+        return any(p.degrees()[PLANE_VARIABLES.index(name)] > 0
+                   for p in (*self.E, self.J, *self.M, *self.D))
 
     def segment(self, axis: str, value) -> SegmentSystem:
         """The same line as ``line``, as a ``SegmentSystem`` of its own (its polynomials built

@@ -142,8 +142,15 @@ class ExactLocal:
     @cached_property
     def d2F(self):
         """d2F[i][j][l] = d^2 F_i / dX_j du_l (F the first 4 polynomials of G_k)."""
-        return [[[Majorant(self._polys[i].derivative(POSE[j]).derivative(v))
-                  for v in self.variables] for j in range(4)] for i in range(4)]
+        out = [[[None] * len(self.variables) for _ in range(4)] for _ in range(4)]
+        for i in range(4):
+            for j in range(4):
+                first = self._polys[i].derivative(POSE[j])
+                for l, v in enumerate(self.variables):
+                    # d^2 / dX_j dX_l = d^2 / dX_l dX_j: one majorant for both
+                    out[i][j][l] = (out[i][l][j] if l < j else
+                                    Majorant(first.derivative(v)))
+        return out
 
     def point(self, z, rho, fixed: int | None = None) -> BoxPoint:
         """The box of radius ``rho`` (one, or one per variable; ``fixed``: a variable where it
