@@ -265,9 +265,10 @@ def _refined(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: in
     return centre, None
 
 
-def _krawczyk(system, centre, r: Fraction, f=None) -> bool:
+def _krawczyk(system, centre, r: Fraction, f=None) -> tuple | None:
     """K(box) in the interior of the box of radius r around ``centre`` (``f``: the exact
-    values of the system there, when known)?"""
+    values of the system there, when known)?  Then the (centre, radius) of the box, containing
+    it, over which the Jacobian was enclosed; else None."""
     with arb_precision(PRECISION["events"]):
         f0 = [flint.arb(v) for v in (system.exact_f(centre) if f is None else f)]
         # Jacobian over the box, from a shorter centre (2^-16 r apart) with an enlarged radius
@@ -275,8 +276,10 @@ def _krawczyk(system, centre, r: Fraction, f=None) -> bool:
         short = [_dyadic(c, bits) for c in centre]
         rho = r + max(abs(a - b) for a, b in zip(centre, short))
         image = krawczyk(centre, f0, system.jac_enclosure(short, rho), [ball(-r, r)] * len(centre))
-        return image is not None and inside(image[0], [c - r for c in centre],
-                                            [c + r for c in centre])
+        if image is not None and inside(image[0], [c - r for c in centre],
+                                        [c + r for c in centre]):
+            return short, rho
+        return None
 
 
 _RADII = (Fraction(1, 2 ** 90), Fraction(1, 2 ** 80), Fraction(1, 2 ** 70))
@@ -293,12 +296,14 @@ def certify_system(system, u0, radii=_RADII) -> EventCertificate | None:
     if values is None:
         values = system.exact_f(centre)
     for r in radii:
-        if not _krawczyk(system, centre, r, values):
+        wider = _krawczyk(system, centre, r, values)
+        if wider is None:
             continue
         box = tuple((c - r, c + r) for c in centre)
-        if system.side_checks(centre, r):
+        # the checks over the Jacobian's box (it holds this one): its enclosures serve again
+        if system.side_checks(*wider):
             return EventCertificate(system.kind, system.variables, box, system.minors, r)
-        if system.kind == "fold" and system.side_checks(centre, r, tangent=False):
+        if system.kind == "fold" and system.side_checks(*wider, tangent=False):
             # the tangent only is not proven non-zero (the larger boxes next prove no more)
             return EventCertificate(system.kind, system.variables, box, system.minors, r,
                                     singular=True)

@@ -14,9 +14,9 @@ crossing on the line.  Along a swap curve it also returns the junctions where th
 a fold curve (one of the two DV points at its fold: the pair that point belongs to is born or
 dies there, and the swap's curve turns back, tangent to the fold's, instead of crossing it); a
 map's polygons need both curves to pass through that point, or the faces on either side of the
-apex join.  Floats only steer: between two certified crossings the curve is what the tracking
-followed, not a proof; a junction is located in floats; what ends a curve (the frame, a fold, a
-stall) is said.
+apex join; ``certify_junction`` proves one (the swap system in the plane with that point's
+det F_X: 12 x 12).  Floats only steer: between two certified crossings the curve is what the
+tracking followed, not a proof; what ends a curve (the frame, a fold, a stall) is said.
 """
 from __future__ import annotations
 

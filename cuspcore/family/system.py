@@ -138,6 +138,7 @@ class ExactLocal:
         self.rows = [[Majorant(q) for q in gradient(e)] for e in system.E]
         self._polys = polys
         self.degree = max(p.total_degree() for p in polys)
+        self._points: dict = {}
 
     @cached_property
     def d2F(self):
@@ -154,8 +155,16 @@ class ExactLocal:
 
     def point(self, z, rho, fixed: int | None = None) -> BoxPoint:
         """The box of radius ``rho`` (one, or one per variable; ``fixed``: a variable where it
-        is 0) around ``z`` (one value per variable), for these polynomials."""
-        return box_point(list(z), rho, self.degree, fixed)
+        is 0) around ``z`` (one value per variable), for these polynomials; the last few are
+        kept, so that the checks made over the box a Krawczyk test used reuse its
+        enclosures."""
+        key = (tuple(z), tuple(rho) if isinstance(rho, (list, tuple)) else rho, fixed)
+        pt = self._points.get(key)
+        if pt is None:
+            if len(self._points) >= 8:
+                self._points.pop(next(iter(self._points)))
+            pt = self._points[key] = box_point(list(z), rho, self.degree, fixed)
+        return pt
 
 
 def similar_designs(seg: SegmentSystem) -> list[Bounds]:
