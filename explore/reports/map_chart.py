@@ -241,8 +241,8 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
     if len(vertices) and _junctions(vertices).any():
         floats = not vertices[_junctions(vertices)]["certified"].all()
         handles.append(Line2D([], [], color="black", marker="o", mfc="none", linestyle="none",
-                              label="junction: a swap curve meets a fold"
-                              + (" (some in floats)" if floats else "")))
+                              label="junction, swap meets fold"
+                              + (" (some floats)" if floats else " (Krawczyk)")))
     if len(regions) and ((regions["max_cusps"].isna()) | (~regions["agrees"])).any():
         handles.append(Patch(facecolor="white", edgecolor="0.5", hatch="////",
                              label="count unknown or disagreeing"))
@@ -262,6 +262,7 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
         inset.set_xlim(cx - w / 2, cx + w / 2)
         inset.set_ylim(cy - h / 2, cy + h / 2)
         inset.tick_params(labelsize=6.5)
+        inset.yaxis.tick_right()       # on the left they ran into the map's frame
         for axis in (inset.xaxis, inset.yaxis):
             axis.set_major_locator(MaxNLocator(3))
         inset.set_title(f"zoom: the {int(regions.iloc[thin]['max_cusps'])} region "
