@@ -137,7 +137,7 @@ class FloatPolynomials:
         val = np.add.reduceat(mono, self.starts)
         jac = np.empty((self.n, nv))
         for v in range(nv):
-            if z[v] != 0:
+            if abs(z[v]) > 1e-100:      # (not where z_v^a_v could underflow)
                 # d/dz_v of c z^a is a_v (c z^a) / z_v: one product per variable
                 jac[:, v] = np.add.reduceat(self.exps[:, v] * mono, self.starts) / z[v]
             else:

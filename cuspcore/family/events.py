@@ -229,7 +229,8 @@ def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True) -> bool:
 
 def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
     """Newton in floats from u0, then Newton with exact residuals at dyadic centres (2^-bits)
-    and the float Jacobian: a rational centre within ~2^-bits of the solution (steering)."""
+    and the float Jacobian: a rational centre within ~2^-(bits - 8) of the solution (steering),
+    or None."""
     out = _refined(system, u0, float_steps=float_steps, exact_steps=exact_steps, bits=bits)
     return None if out is None else out[0]
 

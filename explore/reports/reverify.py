@@ -152,9 +152,9 @@ def check_drawn(m, rows, regions, vertices, *, sample: int, seed: int = 0,
                 analyse=None) -> tuple[list[str], int]:
     """What is wrong with a map drawn from its boundaries against fresh analyses (empty: all
     holds), and the number of analyses made.  Every region's count is its sample's row in the
-    dataset and a fresh ``cuspcore.analyze`` there; for ``sample`` certified vertices drawn at
-    random (not on the frame), fresh analyses on the vertex's lattice line just outside its
-    enclosure (the shortest rationals within 2^-40 of the range) have the counts
+    dataset and a fresh ``cuspcore.analyze`` there; for ``sample`` certified lattice vertices
+    drawn at random (not on the frame, not junctions), fresh analyses on the vertex's line just
+    outside its enclosure (the shortest rationals within 2^-40 of the range) have the counts
     ``max_cusps_a`` and ``max_cusps_b`` it states."""
     import random
 
@@ -184,8 +184,10 @@ def check_drawn(m, rows, regions, vertices, *, sample: int, seed: int = 0,
         if fresh != r["max_cusps"]:
             out.append(f"region {r['region']}: {r['max_cusps']} stored, a fresh analysis at "
                        f"its sample gives {fresh}")
-    # the vertices on the frame have no region on their outer side: not sampled
+    # the vertices on the frame have no region on their outer side, and a junction is a point
+    # of two curves (no single crossing to step across): not sampled
     certified = [v for v in vertices.to_dict("records") if v["certified"]
+                 and not v["certified_by"].startswith("junction")
                  and not pd.isna(v["max_cusps_a"]) and not pd.isna(v["max_cusps_b"])]
     rng = random.Random(seed)
     for v in rng.sample(certified, min(sample, len(certified))):

@@ -284,6 +284,18 @@ def test_the_faces_either_side_of_a_junction_stay_apart(tmp_path):
             Fraction(r["x_lo"]) == Fraction(6, 2 ** 60)
         assert Fraction(r["y_lo"]) < y < Fraction(r["y_hi"])
         assert "Krawczyk certificate" in r["certified_by"]
+    # ``explore verify``'s check steps across every certified lattice vertex, never across a
+    # junction (a point of two curves); the scene's floats cannot decide its 1e-12 steps, so
+    # only where it looks is checked here
+    from explore.reports.reverify import check_drawn
+    vertices = explore.load_boundaries(report.path)
+    lattice = int((vertices["certified"] & ~vertices["certified_by"].str.startswith(
+        "junction") & vertices["max_cusps_a"].notna() & vertices["max_cusps_b"].notna()).sum())
+    looked = []
+    _, n = check_drawn(m, explore.load(report.path), regions, vertices, sample=10 ** 6,
+                       analyse=lambda g: looked.append(unit({"A2x": g.A2x, "A3y": g.A3y})) or 0)
+    assert n == len(looked) == len(regions) + 2 * lattice
+    assert min(math.dist(p, (T0, _line(T0))) for p in looked) > 1e-3
 
 
 def test_without_the_junction_the_faces_join(tmp_path):
