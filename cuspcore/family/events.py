@@ -7,8 +7,8 @@ Events, as square systems (unknowns u):
 * fold of a DV point (minor k): G_k(Z; t) and det F_X (F = (E4, J, M_k, D_k), F_X its 4x4
   Jacobian in X = (x, y, c, s)), in u = (X, b, b3x, t) (7 x 7).
 
-``certify_swap`` / ``certify_fold`` run the Krawczyk test (as ``cuspcore.checks.proof`` does for cusps)
-on a box of radius r around a refined centre: polynomial values at the centre are exact
+``certify_swap`` / ``certify_fold`` run the Krawczyk test (as ``cuspcore.checks.proof`` does for
+cusps) on a box of radius r around a refined centre: polynomial values at the centre are exact
 (integers, through the homogenised polynomial) turned into arb balls; the Jacobian over the box
 is the exact value at a nearby short centre widened by the rigorous majorant of
 ``cuspcore.arith.enclosure`` (radius enlarged to cover the box); the rest is arb at 512 bits.  If

@@ -36,8 +36,8 @@ from .events import (EventCertificate, SwapSystem, certify_fold, certify_swap, c
                      fold_det, fold_float_eval, fold_gradient)
 from .system import PARAMS, ExactLocal, SegmentSystem, design_vector, gradient
 
-__all__ = ["PLANE_VARIABLES", "PlaneSystem", "Crossing", "Junction", "Curve", "trace_curve",
-           "certify_crossing", "certify_junction", "line_unknowns"]
+__all__ = ["PLANE_VARIABLES", "PlaneSystem", "PlaneLine", "Crossing", "Junction", "Curve",
+           "trace_curve", "certify_crossing", "certify_junction", "line_unknowns"]
 
 PLANE_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t", "u")
 

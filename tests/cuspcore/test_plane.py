@@ -10,7 +10,9 @@ from fractions import Fraction
 
 from cuspcore import Geometry
 from cuspcore.family.events import certify_fold, certify_swap
-from cuspcore.family.plane import PlaneSystem, certify_crossing, certify_junction, trace_curve
+from cuspcore.family.plane import (PlaneLine, PlaneSystem, certify_crossing, certify_junction,
+                                   trace_curve)
+from cuspcore.family.system import SegmentSystem
 
 BASE = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", sigma=1)
 W0 = (10.234240665927404, 30.032316616230382, 0.0830437483982053, -0.9965459025313262,
@@ -54,7 +56,7 @@ def test_a_swap_curve_that_touches_a_fold_curve_has_a_junction_there():
 
 
 def test_a_line_of_the_plane_is_the_segment_of_its_designs():
-    """``PlaneSystem.line`` (the plane's polynomials, the other parameter fixed) against
+    """``PlaneLine`` (the plane's polynomials, the other parameter fixed) against
     ``PlaneSystem.segment`` (the line's own polynomials, built from its designs): the same
     exact values of G_k, of its Jacobian in the line's unknowns and of the rows dE_i at a
     rational point, on a horizontal and a vertical line; the plane's enclosures over a box hold
@@ -66,7 +68,7 @@ def test_a_line_of_the_plane_is_the_segment_of_its_designs():
     z = [Fraction(v).limit_denominator(10 ** 6) for v in (*W0[:4], *W0[8:10])]
     for axis, value, own in (("u", Fraction(7, 16), Fraction(1, 3)),
                              ("t", Fraction(1, 2), Fraction(2, 5))):
-        view, seg = plane.line(axis, value), plane.segment(axis, value)
+        view, seg = PlaneLine(plane, axis, value), plane.segment(axis, value)
         pt = [*z, own]
         for k in range(4):
             a, b = view.exact(k), seg.exact(k)
@@ -83,8 +85,11 @@ def test_a_line_of_the_plane_is_the_segment_of_its_designs():
             for m_view, m_seg in zip(view.exact(0).G, seg.exact(0).G):
                 assert m_view.enclose(wide).contains(m_seg.exact(at))
     u0 = (*W0[:10], W0[11])                       # the seed line t = 1/2: its own parameter u
-    both = [certify_swap(line, 0, 0, u0) for line in (plane.line("t", Fraction(1, 2)),
+    both = [certify_swap(line, 0, 0, u0) for line in (PlaneLine(plane, "t", Fraction(1, 2)),
                                                      plane.segment("t", Fraction(1, 2)))]
     assert all(c is not None for c in both)
     (lo1, hi1), (lo2, hi2) = (c.t for c in both)
     assert max(lo1, lo2) <= min(hi1, hi2) and hi1 - lo1 < 1e-20
+    # what ``line`` picks: d2 (u) enters only BX, B; d1 (t) enters the pose polynomials
+    assert isinstance(plane.line("u", Fraction(1, 4)), PlaneLine)
+    assert isinstance(plane.line("t", Fraction(1, 4)), SegmentSystem)
