@@ -1,18 +1,19 @@
-"""Stand-ins shared by the tests of maps drawn from their boundaries: the study of a plane
+"""Stand-ins shared by the tests of maps: the study of a plane
 (A2x in [5, 8] along t, A3y in [4, 6] along u, the rest fixed), its unit coordinates, and an
 analysis whose count is a function of the point (no msolve)."""
 from fractions import Fraction
 
 
-def map_study(name: str, finest: int) -> str:
-    """The TOML of the plane's map (resolution 4)."""
+def map_study(name: str, finest: int, resolution: int = 4, *, decimals: int = 4,
+              batch_size: int = 8, extra: str = "") -> str:
+    """The TOML of the plane's map (``extra``: more lines of its [map] table)."""
     return f"""
 name = "{name}"
-decimals = 4
+decimals = {decimals}
 sigma = 1
 timeout = 60
 workers = 1
-batch_size = 8
+batch_size = {batch_size}
 [params]
 A2x = {{ range = [5, 8] }}
 A3x = 1
@@ -23,9 +24,9 @@ d3 = 3.8
 [map]
 x = "A2x"
 y = "A3y"
-resolution = 4
+resolution = {resolution}
 finest = {finest}
-"""
+{extra}"""
 
 
 def unit(values) -> tuple[float, float]:

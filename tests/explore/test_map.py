@@ -25,30 +25,14 @@ from explore.engine.evaluate import evaluate
 from explore.map.run import run_map
 from explore.map.spec import load_map
 from explore.study.spec import StudySpecError
+from map_standins import map_study
 
 ROOT = Path(__file__).resolve().parents[2]
 
-MAP = """
-name = "disc"
-decimals = 3
-sigma = 1
-timeout = 60
-workers = 1
-batch_size = 16
-[params]
-A2x = {{ range = [5, 8] }}
-A3x = 1
-A3y = {{ range = [4, 6] }}
-d1 = 3.7
-d2 = 3.3
-d3 = 3.8
-[map]
-x = "A2x"
-y = "A3y"
-resolution = {resolution}
-finest = {finest}
-method = "quadtree"
-{extra}"""
+def disc_map(resolution: int, finest: int, extra: str = "", decimals: int = 3) -> str:
+    """The disc's quadtree map of the stand-in plane (tests/map_standins.py)."""
+    return map_study("disc", finest, resolution, decimals=decimals, batch_size=16,
+                     extra='method = "quadtree"\n' + extra)
 
 
 def disc_count(values) -> int:
@@ -74,7 +58,7 @@ def fake_work(degenerate: bool, values, sigmas, timeout):
 
 def map_file(tmp_path: Path, resolution=4, finest=32, name="disc.toml", extra="") -> Path:
     path = tmp_path / name
-    path.write_text(MAP.format(resolution=resolution, finest=finest, extra=extra))
+    path.write_text(disc_map(resolution, finest, extra))
     return path
 
 
@@ -189,7 +173,7 @@ def test_the_map_computes_far_fewer_designs_than_the_uniform_grid(disc):
 def test_a_killed_map_resumes_to_the_same_dataset(tmp_path, disc):
     spec, report = disc
     results = tmp_path / "results"
-    code = ("import functools, sys; sys.path.insert(0, 'tests/explore'); import test_map as t; "
+    code = ("import functools, sys; sys.path[:0] = ['tests/explore', 'tests']; import test_map as t; "
             "from explore.map.run import run_map; from explore.engine.evaluate import evaluate; "
             f"run_map({str(spec)!r}, results={str(results)!r}, progress=False, "
             "_evaluate=functools.partial(evaluate, work=functools.partial(t.fake_work, False)))")
@@ -347,7 +331,7 @@ def test_an_edge_the_family_cannot_certify_stays_a_bracket(tmp_path, disc):
     ('x = "A2x"\ny = "A3y"\nevents = 1', "map.events"),
 ])
 def test_a_bad_map_table_names_its_key(tmp_path, table, key):
-    text = MAP.format(resolution=4, finest=32, extra="")
+    text = disc_map(4, 32)
     text = text[:text.index("[map]")] + "[map]\n" + table + "\n"
     path = tmp_path / "bad.toml"
     path.write_text(text)
@@ -358,7 +342,7 @@ def test_a_bad_map_table_names_its_key(tmp_path, table, key):
 def test_range_bounds_off_the_decimals_grid_are_refused(tmp_path):
     """decimals = 1 and a range [17.05, 17.45]: the nodes would round onto each other and out of
     the range (17.15 and 17.25 are both 17.2, a node 17.0): refused, naming the bound."""
-    text = MAP.format(resolution=4, finest=4, extra="").replace("decimals = 3", "decimals = 1")
+    text = disc_map(4, 4, decimals=1)
     path = tmp_path / "bad.toml"
     path.write_text(text.replace("A2x = { range = [5, 8] }", "A2x = { range = [17.05, 17.45] }"))
     with pytest.raises(StudySpecError, match=r"^params\.A2x\.range: 17\.05 has more decimals "
@@ -513,7 +497,7 @@ def test_real_events_on_the_edges_of_a_map(tmp_path):
 
 def test_explore_map_refuses_a_bad_table_in_one_line(tmp_path, capsys):
     import explore.cli
-    text = MAP.format(resolution=4, finest=12, extra="")
+    text = disc_map(4, 12)
     path = tmp_path / "bad.toml"
     path.write_text(text)
     assert explore.cli.main(["map", str(path), "--no-progress"]) == 2
