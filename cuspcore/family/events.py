@@ -227,18 +227,12 @@ def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True) -> bool:
                     tangent)
 
 
-def _refine(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
-    """Newton in floats from u0, then Newton with exact residuals at dyadic centres (2^-bits)
-    and the float Jacobian: a rational centre within ~2^-(bits - 8) of the solution (steering),
-    or None."""
-    out = _refined(system, u0, float_steps=float_steps, exact_steps=exact_steps, bits=bits)
-    return None if out is None else out[0]
-
-
 def _refined(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: int = 120):
-    """``_refine``'s centre and the exact values of the system there when known (the last
-    exact step's correction below 2^-(bits - 8) is not applied: its residuals serve the
-    Krawczyk test), else None; or None."""
+    """Newton in floats from u0, then Newton with exact residuals at dyadic centres (2^-bits)
+    and the float Jacobian: (a rational centre within ~2^-(bits - 8) of the solution
+    (steering), the exact values of the system there when known, else None), or None.  The
+    last exact step's correction, below 2^-(bits - 8), is not applied: its residuals serve the
+    Krawczyk test."""
     u = np.array(u0, dtype=float)
     for _ in range(float_steps):
         f, A = system.float_eval(u)

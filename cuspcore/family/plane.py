@@ -64,6 +64,7 @@ class PlaneSystem:
         self.B = b ** 2 + bx ** 2 - d3 ** 2
         self._float: dict[int, FloatPolynomials] = {}
         self._exact: dict[int, ExactLocal] = {}
+        self._in_pose: dict[str, bool] = {}
 
     @classmethod
     def frame(cls, base: Geometry, x: str, x_range, y: str, y_range) -> "PlaneSystem":
@@ -119,9 +120,11 @@ class PlaneSystem:
     def enters_pose(self, axis: str) -> bool:
         """Whether the parameter fixed on the lines ``axis`` (t on the vertical lines "t", u
         on the horizontal ones) appears in the pose polynomials E, J, M_k, D_k."""
-        name = "t" if axis == "t" else "u"
-        return any(p.degrees()[PLANE_VARIABLES.index(name)] > 0
-                   for p in (*self.E, self.J, *self.M, *self.D))
+        if axis not in self._in_pose:
+            at = PLANE_VARIABLES.index("t" if axis == "t" else "u")
+            self._in_pose[axis] = any(p.degrees()[at] > 0
+                                      for p in (*self.E, self.J, *self.M, *self.D))
+        return self._in_pose[axis]
 
     def segment(self, axis: str, value) -> SegmentSystem:
         """The same line as ``line``, as a ``SegmentSystem`` of its own (its polynomials built

@@ -12,7 +12,7 @@ import pytest
 
 from cuspcore import PAPER_ROBOT, Geometry, analyze
 from cuspcore.analysis.discriminant import dv_polynomials
-from cuspcore.family.events import (FoldSystem, _krawczyk, _refine, SwapSystem, certify_fold,
+from cuspcore.family.events import (FoldSystem, _krawczyk, _refined, SwapSystem, certify_fold,
                                     certify_swap)
 from cuspcore.family.system import SegmentSystem
 from cuspcore.arith.exact import simplest_between
@@ -117,7 +117,7 @@ def test_a_box_without_an_event_is_refused():
     solution of the swap system, and the Krawczyk test refuses both boxes."""
     seg = SegmentSystem.between(TWELVE, FOURTEEN)
     system = SwapSystem(seg, 0, 0)
-    centre = _refine(system, SWAP_GUESS)
+    centre, _ = _refined(system, SWAP_GUESS)
     r = Fraction(1, 2 ** 80)
     assert _krawczyk(system, centre, r)                       # the true box passes
     for shift in (Fraction(1, 2 ** 40), Fraction(1, 1000)):
@@ -178,7 +178,7 @@ def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():
 def test_a_box_without_a_fold_is_refused():
     seg = SegmentSystem.between(PAPER_ROBOT, TWELVE)
     system = FoldSystem(seg, 0)
-    centre = _refine(system, FOLD_GUESS)
+    centre, _ = _refined(system, FOLD_GUESS)
     r = Fraction(1, 2 ** 90)
     assert _krawczyk(system, centre, r)
     for shift in (Fraction(1, 2 ** 40), Fraction(1, 1000)):
