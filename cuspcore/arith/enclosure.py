@@ -22,10 +22,42 @@ from functools import lru_cache
 from math import lcm
 
 import flint
+import numpy as np
 
 from .balls import fmpq
 
 __all__ = ["Majorant", "BoxPoint", "box_point", "det3", "minors", "excludes_zero"]
+
+
+def _sizes(ints: list, den: int) -> np.ndarray:
+    """|n| / den for each n: floats (each within 3 roundings of the exact value), or exact
+    Fractions (an object array) when a float would overflow or lose its relative accuracy."""
+    limit = 2 ** 1000
+    if den < limit and all(abs(n) < limit for n in ints):
+        sizes = np.abs(np.array([float(n) for n in ints], dtype=float)) / float(den)
+        if np.all(sizes[sizes > 0] > 1e-290):
+            return sizes
+    return np.array([Fraction(abs(n), den) for n in ints], dtype=object)
+
+
+def _sums(degrees: np.ndarray, weighted: np.ndarray, deg: int) -> np.ndarray:
+    """out[d][i] = the sum of weighted[k][i] over the terms k of degree d."""
+    out = np.zeros((deg + 1, weighted.shape[1]), dtype=weighted.dtype)
+    if weighted.dtype == object:
+        out[...] = Fraction(0)
+    np.add.at(out, degrees, weighted)
+    return out
+
+
+def _upper(value, n_terms: int) -> flint.fmpq:
+    """A rational upper bound of the exact sum of n_terms non-negative terms whose sum in
+    floats (each term within a few roundings of its |c_a| times small integers) is ``value``:
+    every operation rounds by at most 2^-53 relative, so (1 + (n + 6) 2^-52) covers them; an
+    exact Fraction is returned as it is."""
+    if isinstance(value, Fraction):
+        return fmpq(value)
+    q = Fraction(value)
+    return fmpq(q + q * Fraction(n_terms + 6, 2 ** 52))
 
 
 @lru_cache(maxsize=16)
@@ -35,30 +67,57 @@ def _homogeneous(names: tuple[str, ...]):
 
 class Majorant:
     """One polynomial, ready to be evaluated exactly at a box's centre and enclosed over it."""
-    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable", "_without")
+    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable", "_without", "_moments")
 
     def __init__(self, p):
         monoms = p.monoms()
         self.zero = p.is_zero()
-        self.deg = max((sum(int(v) for v in e) for e in monoms), default=0)
         self.den = lcm(1, *(int(cf.q) for cf in p.coeffs()))
-        nvars = len(p.context().names())
-        by_degree, by_var, hom = {}, {}, {}   # den * p has integer coefficients
-        for exps, cf in zip(monoms, (p * self.den).coeffs()):
-            exps = [int(v) for v in exps]
-            n, d = int(cf), sum(exps)
-            hom[(*exps, self.deg - d)] = n
-            if d:
-                by_degree[d] = by_degree.get(d, 0) + abs(n)
-                w = by_var.setdefault(d, [0] * nvars)
-                for i, a in enumerate(exps):
-                    w[i] += a * abs(n)
-        self.P = _homogeneous(tuple(p.context().names())).from_dict(hom)
-        # |c_a| |a| summed by degree (one radius), and |c_a| a_i by degree and variable
-        self.terms = [(d - 1, flint.fmpq(d * w, self.den)) for d, w in by_degree.items()]
-        self.per_variable = [(d - 1, [flint.fmpq(x, self.den) for x in w])
-                             for d, w in by_var.items()]
+        ints = [int(cf) for cf in (p * self.den).coeffs()]   # den * p: integer coefficients
+        exps = np.array(monoms, dtype=np.int64).reshape(len(monoms), len(p.context().names()))
+        degrees = exps.sum(axis=1)
+        self.deg = int(degrees.max(initial=0))
+        self.P = _homogeneous(tuple(p.context().names())).from_dict(
+            {(*e, self.deg - d): n for e, d, n in zip(monoms, degrees.tolist(), ints)})
+        # the bounds need sums of |c_a| a_i by degree: in floats, made upper bounds in
+        # ``_upper`` (exact Fractions when a coefficient is out of the floats' range); the
+        # exponents and sizes are kept for the derivatives
+        self._moments = (exps, degrees, _sizes(ints, self.den))
+        self._set_bounds(_sums(degrees, self._moments[2][:, None] * exps, self.deg),
+                         len(ints))
         self._without = {}
+
+    def _set_bounds(self, by_var: np.ndarray, n_terms: int) -> None:
+        """``terms`` and ``per_variable`` from by_var[d][i], the sum over the n_terms terms of
+        degree d of |c_a| a_i (floats or Fractions; upper bounds of the exact sums here)."""
+        self.terms, self.per_variable = [], []
+        for d in range(1, by_var.shape[0]):
+            row = by_var[d]
+            if not any(row):
+                continue
+            ws = [_upper(v, n_terms) for v in row.tolist()]
+            self.terms.append((d - 1, sum(ws, flint.fmpq(0))))
+            self.per_variable.append((d - 1, ws))
+
+    def derivative(self, i: int) -> "Majorant":
+        """The majorant of dp/dz_i (z_i the i-th variable of p's context), from this one's data:
+        the homogenised polynomial differentiated, the bounds from the terms' exponents and
+        sizes (no pass over the derivative's terms in Python)."""
+        exps, degrees, size = self._moments
+        out = Majorant.__new__(Majorant)
+        out.P = self.P.derivative(i)
+        out.zero = out.P.is_zero()
+        out.den, out.deg = self.den, max(self.deg - 1, 0)
+        # the term c_a z^a gives a_i c_a z^(a - e_i), of degree |a| - 1
+        weight = size * exps[:, i]
+        lowered = exps.copy()
+        lowered[:, i] -= 1
+        keep = weight > 0
+        out._moments = (lowered[keep], degrees[keep] - 1, weight[keep])
+        out._set_bounds(_sums(out._moments[1], out._moments[2][:, None] * out._moments[0],
+                              out.deg), int(keep.sum()))
+        out._without = {}
+        return out
 
     def _terms_without(self, fixed: int) -> list:
         """``terms`` without the variable ``fixed``'s part (a box of radius 0 in it)."""

@@ -7,10 +7,11 @@ with
 
     BX = 2 d1(t) b3x - (d1(t)^2 + d3(t)^2 - d2(t)^2) = 0,     B = b^2 + b3x^2 - d3(t)^2 = 0
 
-(b3x and b^2 = beta are those of the design p(t)), and E1..E4, J, M_k, D_k built by the same functions as for one design (``model.legs``,
-``cusp_determinants``, ``dv_determinant``), with A2x(t), A3x(t),
-A3y(t), d1(t) linear in t.  At a rational t and with b3x substituted, they *are* the polynomials
-of the design p(t) (``tests/cuspcore/test_family.py`` checks it at t = 0 and 1 with flint).
+(b3x and b^2 = beta are those of the design p(t)), and E1..E4, J, M_k, D_k built by the same
+functions as for one design (``model.legs``, ``cusp_determinants``, ``dv_determinant``), with
+A2x(t), A3x(t), A3y(t), d1(t) linear in t.  At a rational t and with b3x substituted, they
+*are* the polynomials of the design p(t) (``tests/cuspcore/test_family.py`` checks it at t = 0
+and 1 with flint).
 
 Local system of one DV point (docs/design.md section 9): G_k = (E4, J, M_k, D_k, BX, B) in
 Z = (x, y, c, s, b, b3x) at fixed t.  A DV point at which G_k is regular moves smoothly with t.
@@ -134,9 +135,10 @@ class ExactLocal:
         self.variables = tuple(variables)
         polys = system.local(k)
         self.G = [Majorant(p) for p in polys]
-        self.dG = [[Majorant(p.derivative(v)) for v in self.variables] for p in polys]
+        names = polys[0].context().names()
+        self._index = [names.index(v) for v in self.variables]
+        self.dG = [[g.derivative(i) for i in self._index] for g in self.G]
         self.rows = [[Majorant(q) for q in gradient(e)] for e in system.E]
-        self._polys = polys
         self.degree = max(p.total_degree() for p in polys)
         self._points: dict = {}
 
@@ -146,11 +148,10 @@ class ExactLocal:
         out = [[[None] * len(self.variables) for _ in range(4)] for _ in range(4)]
         for i in range(4):
             for j in range(4):
-                first = self._polys[i].derivative(POSE[j])
-                for l, v in enumerate(self.variables):
+                first = self.dG[i][self.variables.index(POSE[j])]
+                for l, v in enumerate(self._index):
                     # d^2 / dX_j dX_l = d^2 / dX_l dX_j: one majorant for both
-                    out[i][j][l] = (out[i][l][j] if l < j else
-                                    Majorant(first.derivative(v)))
+                    out[i][j][l] = out[i][l][j] if l < j else first.derivative(v)
         return out
 
     def point(self, z, rho, fixed: int | None = None) -> BoxPoint:

@@ -31,6 +31,8 @@ class TrackedPoint:
     dets: list = field(default_factory=list)
     jac: object = None          # the float Jacobian (6 x 7) at the last state
     stopped: str | None = None
+    tangent: object = None      # dZ/dt at the state before the last (the predictor's curvature)
+    newton: bool = False        # corrected by Newton, not the chord method
 
     @property
     def rho(self) -> np.ndarray:
@@ -150,27 +152,38 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
             fs = seg.floats(p.k)
             z, A = p.zs[-1], p.jac[:, :6]
             try:
-                zp = z + (tn - t) * -np.linalg.solve(A, p.jac[:, 6])
+                v = -np.linalg.solve(A, p.jac[:, 6])
             except np.linalg.LinAlgError:
                 failed.append(p)
                 continue
-            res = chord(fs, A, zp, tn)
+            zp = z + (tn - t) * v
+            if p.tangent is not None:
+                # second order: the curvature from the last two tangents
+                zp += 0.5 * (tn - t) ** 2 * (v - p.tangent) / (t - p.ts[-2])
+            # the chord method (the last Jacobian), or Newton for a point on which it was
+            # slow (a nearly singular G_k: its slow steps would hold back everyone's step)
+            res = polish(fs, zp, tn) if p.newton else chord(fs, A, zp, tn)
             if res is None or np.linalg.norm(res[0][:4] - zp[:4]) > 0.2 * gap:
                 failed.append(p)
                 continue
-            zn, its = res
-            _, Jn = fs([*zn, tn])
+            if p.newton:
+                zn, its, Jn = res
+            else:
+                zn, its = res
+                _, Jn = fs([*zn, tn])
+                p.newton = its > 3
             det = scaled_det_sign(Jn[:, :6])
             if np.sign(det) != np.sign(p.dets[-1]):
                 failed.append(p)
                 continue
-            new[p.label] = (zn, det, Jn)
+            new[p.label] = (zn, det, Jn, v)
             worst = max(worst, its)
         if failed:
             if h / 2 < hmin:
                 for p in failed:
                     p.stopped = "fold"
-                    cands.append(EventGuess("fold", (p.label,), t, np.array([*p.zs[-1], t]), (p.k,)))
+                    cands.append(EventGuess("fold", (p.label,), t, np.array([*p.zs[-1], t]),
+                                            (p.k,)))
                 continue
             h /= 2
             continue
@@ -181,7 +194,7 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
             continue
         old_rho = {p.label: float(np.hypot(*p.zs[-1][:2])) for p in alive}
         for p in alive:
-            z, det, p.jac = new[p.label]
+            z, det, p.jac, p.tangent = new[p.label]
             p.ts.append(tn)
             p.zs.append(z)
             p.dets.append(det)
