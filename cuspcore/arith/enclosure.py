@@ -11,8 +11,13 @@ bound (the mean value theorem, monomial by monomial)
 everything after that is arb ball arithmetic.  The exact value is computed in integers: with
 m = N / D (N integers, D a common denominator), p(m) = P(N, D) / (den * D^deg) for the
 homogenised integer polynomial P(z, h) = den * h^deg * p(z / h), which flint evaluates ~4x
-faster than p over Q.  A ``Majorant`` works in the variables of its polynomial's own context
-(the five of ``cuspcore.model``, or the seven of a segment of designs).
+faster than p over Q.  The weights sum_{|a| = d} |c_a| a_i are summed in floats and rounded up
+to rationals by a factor that covers every rounding (exactly, in Fractions, for coefficients
+out of the floats' range), and a derivative's majorant is derived from its polynomial's
+exponents and weights (``Majorant.derivative``), so no majorant loops over terms in Python
+(the 64 of a segment's G_k took 0.3-0.5 s to build that way, 0.11 s now).  A ``Majorant``
+works in the variables of its polynomial's own context (the five of ``cuspcore.model``, or the
+seven of a segment of designs).
 """
 from __future__ import annotations
 
