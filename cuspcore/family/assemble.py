@@ -260,7 +260,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     seconds["certification"] = time.perf_counter() - clock
     notes = []
     if not exact_segments:
-        out = _by_arithmetic(tr, events, a0, a1, origin, born_origin, g1, notes)
+        out = _by_arithmetic(seg, tr, events, a0, a1, origin, born_origin, g1, notes)
         if out is not None:
             if tubes:
                 clock = time.perf_counter()
@@ -575,6 +575,9 @@ def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[d
         events.append(dict(kind=c.kind, labels=c.labels, rho1=rho, t_lo=t_lo, t_hi=t_hi,
                            certified=cert is not None, certificate=cert,
                            certified_by=_certified_by(c.kind, cert)))
+    # in the order of their enclosures: two guesses interpolated over one step of the
+    # tracking can come in the wrong order (two swaps 1.3e-4 apart in t on a seed line)
+    events.sort(key=lambda e: (e["t_lo"], e["t_hi"]))
     return events
 
 
@@ -589,8 +592,41 @@ def _certified_by(kind: str, cert: EventCertificate | None) -> str | None:
     return f"Krawczyk certificate of the {kind} system"
 
 
-def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
-                   origin: list[int], born: list[int], g1: Geometry, notes: list):
+def _fold_pair_order(seg: SegmentSystem, pair: list[TrackedPoint], t_fold: float,
+                     t: float) -> tuple:
+    """The labels of a fold's two tracked points ordered by rho1 at t (on one side of the
+    fold at t_fold): at their accepted states there when they share one (tracked with one
+    step), else at their states polished by Newton at t, moved away from the fold while the two
+    land on one solution; interpolated states (up to 1/32 apart) can swap two points that
+    close."""
+    common = set(pair[0].ts) & set(pair[1].ts)
+    if common:
+        near = min(common, key=lambda s: abs(s - t))
+        if abs(near - t) <= abs(t - t_fold):
+            zs = [p.zs[p.ts.index(near)] for p in pair]
+            return tuple(p.label for _, p in sorted(zip(zs, pair), key=lambda q: _rho(q[0])))
+    zs = [p.state_at(t) for p in pair]
+    for _ in range(6):
+        found = [polish(seg.floats(p.k), p.state_at(t), t) for p in pair]
+        if all(f is not None for f in found):
+            za, zb = (f[0] for f in found)
+            if np.max(np.abs(za - zb)) > 1e-6 * (1 + np.max(np.abs(za))):
+                zs = [za, zb]
+                break
+        further = t_fold + 2 * (t - t_fold)
+        if not all(p.ts[0] <= further <= p.ts[-1] or p.ts[-1] <= further <= p.ts[0]
+                   for p in pair):
+            break
+        t = further
+    return tuple(p.label for _, p in sorted(zip(zs, pair), key=lambda q: _rho(q[0])))
+
+
+def _rho(z) -> float:
+    return float(np.hypot(z[0], z[1]))
+
+
+def _by_arithmetic(seg: SegmentSystem, tr: Tracking, events: list[dict], a0: Analysis,
+                   a1: Analysis, origin: list[int], born: list[int], g1: Geometry, notes: list):
     """Events and segments with ladders by arithmetic from the exact ladder at t = 0 and the
     events (``cuspcore.family.ladders``), or None (and why, in ``notes``) when they do not
     reproduce the exact analysis at t = 1.  ``origin``: the DV point of t = 0 of each forward
@@ -629,11 +665,11 @@ def _by_arithmetic(tr: Tracking, events: list[dict], a0: Analysis, a1: Analysis,
         pair = [tr.points[n] for n in e["labels"]]
         if ends == {True} and starts != {True}:
             t = max(float(e["t_lo"]) - FOLD_WINDOW / 2, *(q.ts[0] for q in pair))
-            lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
+            lo, hi = _fold_pair_order(seg, pair, t_mid, t)
             changes.append(Change("death", (lo, hi), pairs=pairs))
         elif starts == {True} and ends != {True}:
             t = min(float(e["t_hi"]) + FOLD_WINDOW / 2, *(q.ts[-1] for q in pair))
-            lo, hi = sorted(e["labels"], key=lambda n: rho(n, t))
+            lo, hi = _fold_pair_order(seg, pair, t_mid, t)
             # the points below the pair where it is born (at the fold's certified rho1)
             t = float(e["t_hi"]) + 1e-9
             alive = [p.label for p in tr.points if p.label not in (lo, hi)

@@ -31,7 +31,6 @@ class TrackedPoint:
     dets: list = field(default_factory=list)
     jac: object = None          # the float Jacobian (6 x 7) at the last state
     stopped: str | None = None
-    tangent: object = None      # dZ/dt at the state before the last (the predictor's curvature)
     newton: bool = False        # corrected by Newton, not the chord method
 
     @property
@@ -101,14 +100,15 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
           hmax: float = 1 / 32, hmin: float = 1e-9, max_steps: int = 5000,
           deadline: float | None = None) -> Tracking:
     """Continue every start (k, Z at t0) from t0 to t1 (either direction) with one common step:
-    Euler predictor along the tangent, Newton corrector, the step halved when a corrector fails,
-    corrects the predictor by more than a fifth of the distance between two tracked points
-    (a jump to another path) or det G_Z changes sign, and lengthened after easy steps (the
-    corrector's residuals in long double).  A point whose step falls below ``hmin`` stops
-    there (a fold candidate); after ``max_steps`` attempted steps every point stops
-    ("max_steps"), and so it does when t has advanced by less than ``STALL_T`` in
+    Euler predictor along the tangent, the chord method as corrector (Newton for a point on
+    which it took more than 3 iterations), the step halved when a corrector fails, corrects the
+    predictor by more than a fifth of the distance between two tracked points or half the
+    predictor's own move (a jump to another path) or det G_Z changes sign, and lengthened after
+    easy steps (the corrector's residuals in long double). A point whose step falls below
+    ``hmin`` stops there (a fold candidate); after ``max_steps`` attempted steps every point
+    stops ("max_steps"), and so it does when t has advanced by less than ``STALL_T`` in
     ``STALL_ATTEMPTS`` attempts ("stalled": points collapsing, as towards a degenerate design).
-    Swap candidates: pairs whose rho1 order changes over an accepted step.  Floats: steering
+    Swap candidates: pairs whose rho1 order changes over an accepted step. Floats: steering
     only, no guarantee."""
     t_start = time.perf_counter()
     pts = []
@@ -152,18 +152,18 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
             fs = seg.floats(p.k)
             z, A = p.zs[-1], p.jac[:, :6]
             try:
-                v = -np.linalg.solve(A, p.jac[:, 6])
+                zp = z + (tn - t) * -np.linalg.solve(A, p.jac[:, 6])
             except np.linalg.LinAlgError:
                 failed.append(p)
                 continue
-            zp = z + (tn - t) * v
-            if p.tangent is not None:
-                # second order: the curvature from the last two tangents
-                zp += 0.5 * (tn - t) ** 2 * (v - p.tangent) / (t - p.ts[-2])
             # the chord method (the last Jacobian), or Newton for a point on which it was
             # slow (a nearly singular G_k: its slow steps would hold back everyone's step)
             res = polish(fs, zp, tn) if p.newton else chord(fs, A, zp, tn)
-            if res is None or np.linalg.norm(res[0][:4] - zp[:4]) > 0.2 * gap:
+            # a correction large against the gap between two points, or against the step's
+            # own move (Euler's error is of second order in the step), is a jump: to another
+            # path, or past a fold onto a nearby branch (Newton's basin is wide)
+            if res is None or np.linalg.norm(res[0][:4] - zp[:4]) > min(
+                    0.2 * gap, 0.5 * np.linalg.norm(zp[:4] - z[:4]) + 1e-9 * scale):
                 failed.append(p)
                 continue
             if p.newton:
@@ -176,7 +176,7 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
             if np.sign(det) != np.sign(p.dets[-1]):
                 failed.append(p)
                 continue
-            new[p.label] = (zn, det, Jn, v)
+            new[p.label] = (zn, det, Jn)
             worst = max(worst, its)
         if failed:
             if h / 2 < hmin:
@@ -194,7 +194,7 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
             continue
         old_rho = {p.label: float(np.hypot(*p.zs[-1][:2])) for p in alive}
         for p in alive:
-            z, det, p.jac, p.tangent = new[p.label]
+            z, det, p.jac = new[p.label]
             p.ts.append(tn)
             p.zs.append(z)
             p.dets.append(det)

@@ -159,6 +159,26 @@ def test_the_reference_family_from_twelve_to_fourteen():
     assert analyze(seg.geometry(simplest_between(e.t_hi, e.t_hi + just)),
                    workers=1).max_cusps == 14
     _exact_ladders_agree(fam, seg)
+def test_events_come_in_the_order_of_their_enclosures():
+    """On the seed line d2 = 4.125 of studies/map_record14.toml two swaps of disjoint pairs lie
+    1.3e-4 apart in t, and the tracking's guesses (interpolated over one step) come in the
+    wrong order: the events are ordered by their certified enclosures, the segments between
+    them are non-empty, and the ladder between those two swaps (by arithmetic) is the exact
+    analysis there (computed by the test)."""
+    g0 = Geometry("24.47", "17.26", "21.73", "10.2", "4.125", "8.02", 1)
+    fam = family(g0, replace(g0, d1=Fraction(11)))
+    assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
+    assert all(a.t_hi < b.t_lo for a, b in zip(fam.events, fam.events[1:]))
+    assert all(s.t_lo < s.t_hi for s in fam.segments)
+    close = [n for n, (a, b) in enumerate(zip(fam.events, fam.events[1:]))
+             if b.t_lo - a.t_hi < 2e-4 and not set(a.labels) & set(b.labels)]
+    assert close
+    between = fam.segments[close[0] + 1]
+    seg = SegmentSystem.between(g0, replace(g0, d1=Fraction(11)))
+    exact = analyze(seg.geometry(simplest_between(between.t_lo, between.t_hi)), workers=1)
+    assert tuple(iv.cusps for iv in exact.intervals) == between.counts
+
+
 def test_a_fold_is_certified_and_the_dv_points_vanish_across_it():
     """On the segment PAPER_ROBOT -> TWELVE a pair of DV points merges and vanishes: the fold
     system is certified, and exact analyses just outside its enclosure have 22 and 20 DV
