@@ -31,7 +31,6 @@ class TrackedPoint:
     dets: list = field(default_factory=list)
     jac: object = None          # the float Jacobian (6 x 7) at the last state
     stopped: str | None = None
-    newton: bool = False        # corrected by Newton, not the chord method
 
     @property
     def rho(self) -> np.ndarray:
@@ -100,15 +99,14 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
           hmax: float = 1 / 32, hmin: float = 1e-9, max_steps: int = 5000,
           deadline: float | None = None) -> Tracking:
     """Continue every start (k, Z at t0) from t0 to t1 (either direction) with one common step:
-    Euler predictor along the tangent, the chord method as corrector (Newton for a point on
-    which it took more than 3 iterations), the step halved when a corrector fails, corrects the
-    predictor by more than a fifth of the distance between two tracked points or half the
-    predictor's own move (a jump to another path) or det G_Z changes sign, and lengthened after
-    easy steps (the corrector's residuals in long double). A point whose step falls below
-    ``hmin`` stops there (a fold candidate); after ``max_steps`` attempted steps every point
-    stops ("max_steps"), and so it does when t has advanced by less than ``STALL_T`` in
+    Euler predictor along the tangent, Newton corrector, the step halved when a corrector fails,
+    corrects the predictor by more than a fifth of the distance between two tracked points
+    (a jump to another path) or det G_Z changes sign, and lengthened after easy steps (the
+    corrector's residuals in long double).  A point whose step falls below ``hmin`` stops
+    there (a fold candidate); after ``max_steps`` attempted steps every point stops
+    ("max_steps"), and so it does when t has advanced by less than ``STALL_T`` in
     ``STALL_ATTEMPTS`` attempts ("stalled": points collapsing, as towards a degenerate design).
-    Swap candidates: pairs whose rho1 order changes over an accepted step. Floats: steering
+    Swap candidates: pairs whose rho1 order changes over an accepted step.  Floats: steering
     only, no guarantee."""
     t_start = time.perf_counter()
     pts = []
@@ -156,22 +154,12 @@ def track(seg: SegmentSystem, starts, t0: float = 0.0, t1: float = 1.0, *,
             except np.linalg.LinAlgError:
                 failed.append(p)
                 continue
-            # the chord method (the last Jacobian), or Newton for a point on which it was
-            # slow (a nearly singular G_k: its slow steps would hold back everyone's step)
-            res = polish(fs, zp, tn) if p.newton else chord(fs, A, zp, tn)
-            # a correction large against the gap between two points, or against the step's
-            # own move (Euler's error is of second order in the step), is a jump: to another
-            # path, or past a fold onto a nearby branch (Newton's basin is wide)
-            if res is None or np.linalg.norm(res[0][:4] - zp[:4]) > min(
-                    0.2 * gap, 0.5 * np.linalg.norm(zp[:4] - z[:4]) + 1e-9 * scale):
+            res = chord(fs, A, zp, tn)
+            if res is None or np.linalg.norm(res[0][:4] - zp[:4]) > 0.2 * gap:
                 failed.append(p)
                 continue
-            if p.newton:
-                zn, its, Jn = res
-            else:
-                zn, its = res
-                _, Jn = fs([*zn, tn])
-                p.newton = its > 3
+            zn, its = res
+            _, Jn = fs([*zn, tn])
             det = scaled_det_sign(Jn[:, :6])
             if np.sign(det) != np.sign(p.dets[-1]):
                 failed.append(p)
