@@ -159,12 +159,13 @@ def test_the_reference_family_from_twelve_to_fourteen():
     assert analyze(seg.geometry(simplest_between(e.t_hi, e.t_hi + just)),
                    workers=1).max_cusps == 14
     _exact_ladders_agree(fam, seg)
+@pytest.mark.slow
 def test_events_come_in_the_order_of_their_enclosures():
     """On the seed line d2 = 4.125 of studies/map_record14.toml two swaps of disjoint pairs lie
-    1.3e-4 apart in t, and the tracking's guesses (interpolated over one step) come in the
-    wrong order: the events are ordered by their certified enclosures, the segments between
-    them are non-empty, and the ladder between those two swaps (by arithmetic) is the exact
-    analysis there (computed by the test)."""
+    1.3e-4 apart in t (with longer tracking steps their float guesses came in the wrong order
+    and the family failed on an empty segment): the events are ordered by their certified
+    enclosures, no segment is empty, and the ladder between those two swaps (by arithmetic)
+    is the exact analysis there (computed by the test)."""
     g0 = Geometry("24.47", "17.26", "21.73", "10.2", "4.125", "8.02", 1)
     fam = family(g0, replace(g0, d1=Fraction(11)))
     assert fam.notes == [] and {s.counts_by for s in fam.segments} == {"arithmetic"}
