@@ -28,18 +28,25 @@ import flint
 
 from ..arith.balls import PRECISION, arb_precision
 from ..arith.enclosure import Majorant, box_point, det3, excludes_zero, minors
-from ..model import POSE, Geometry, gradient
+from ..model import POSE, Geometry
 
 __all__ = ["CrossingAnalyzer"]
+
+def _gradient(p) -> list:
+    """The majorants of the derivatives of p in the pose (the first variables of its
+    context, in the order of POSE)."""
+    m = Majorant(p)
+    return [m.derivative(i) for i in range(len(POSE))]
+
 
 def _hessian(p) -> list:
     """The symmetric matrix of second derivatives (one object per unordered pair of variables,
     so that an enclosure computed for (a, b) serves (b, a))."""
-    first = [p.derivative(a) for a in POSE]
+    first = _gradient(p)
     H = [[None] * 4 for _ in range(4)]
     for i in range(4):
         for j in range(i, 4):
-            H[i][j] = H[j][i] = Majorant(first[i].derivative(POSE[j]))
+            H[i][j] = H[j][i] = first[i].derivative(j)
     return H
 
 
@@ -55,11 +62,9 @@ class CrossingAnalyzer:
     @cached_property
     def _polys(self):
         eq = self.g.equations
-        out = {"E": [[Majorant(q) for q in gradient(e)] for e in eq.E],
-               "J": [Majorant(q) for q in gradient(eq.J)],
-               "HJ": _hessian(eq.J)}
+        out = {"E": [_gradient(e) for e in eq.E], "J": _gradient(eq.J), "HJ": _hessian(eq.J)}
         for k in self.vanishing:
-            out[k] = ([Majorant(q) for q in gradient(eq.M[k])], _hessian(eq.M[k]))
+            out[k] = (_gradient(eq.M[k]), _hessian(eq.M[k]))
         return out
 
     @cached_property

@@ -30,7 +30,7 @@ from ..arith.enclosure import Majorant, box_point, minors
 from ..arith.exact import Bounds, sqrt_interval, to_str
 from ..arith.krawczyk import inside, krawczyk
 from ..errors import CertificationError
-from ..model import POSE, Geometry, gradient
+from ..model import POSE, Geometry
 
 __all__ = ["CuspCertificate", "SliceProof", "prove_cusps"]
 
@@ -71,6 +71,11 @@ class SliceProof:
                 "certificates": [c.to_dict() for c in self.certificates]}
 
 
+def _pose_derivatives(m: Majorant) -> list:
+    """The majorants of the derivatives in the pose (the first four variables)."""
+    return [m.derivative(i) for i in range(4)]
+
+
 class _Slice:
     """The polynomials of the square systems of one slice, with their majorants."""
 
@@ -78,12 +83,11 @@ class _Slice:
         eq = g.equations
         self.g = g
         self.E = [Majorant(p) for p in (eq.E[0] - _fmpq(v * v), eq.E[1], eq.E[2])]
-        self.dE = [[Majorant(q) for q in gradient(e)] for e in eq.E]
+        self.dE = [_pose_derivatives(Majorant(e)) for e in eq.E]
         self.F = {}
         for k in range(4):
-            system = [eq.E[0] - _fmpq(v * v), eq.E[3], eq.J, eq.M[k]]
-            self.F[k] = ([Majorant(p) for p in system],
-                         [[Majorant(q) for q in gradient(p)] for p in system])
+            system = [Majorant(p) for p in (eq.E[0] - _fmpq(v * v), eq.E[3], eq.J, eq.M[k])]
+            self.F[k] = (system, [_pose_derivatives(m) for m in system])
         self.degree = max(p.total_degree() for p in (*eq.E, eq.J, *eq.M))
         self.b = g.b3y_bounds()
 
