@@ -44,6 +44,7 @@ class FloatPolynomials:
         self.names = tuple(names[i] for i in keep)
         self.owner = np.array([k[0] for k, _ in items], dtype=np.int64)
         self.exps = np.array([k[1] for k, _ in items], dtype=np.int64).reshape(-1, self.nvars)
+        self.exps_t = np.ascontiguousarray(self.exps.T, dtype=float)   # (nvars, terms)
         self.coeffs = np.array([v[0] for _, v in items])
         # long double residuals (x87: 64-bit mantissa where the platform has it): the values
         # of these large polynomials cancel a lot, and Newton stalls at their noise floor
@@ -135,11 +136,12 @@ class FloatPolynomials:
         pw = z[:, None] ** np.arange(self.top + 1)[None, :]
         mono = self._monomials(pw, self.coeffs)
         val = np.add.reduceat(mono, self.starts)
-        jac = np.empty((self.n, nv))
+        # d/dz_v of c z^a is a_v (c z^a) / z_v: one product per variable, all in one pass
+        # (not where z_v^a_v could underflow)
+        jac = np.add.reduceat(self.exps_t * mono, self.starts, axis=1).T
         for v in range(nv):
-            if abs(z[v]) > 1e-100:      # (not where z_v^a_v could underflow)
-                # d/dz_v of c z^a is a_v (c z^a) / z_v: one product per variable
-                jac[:, v] = np.add.reduceat(self.exps[:, v] * mono, self.starts) / z[v]
+            if abs(z[v]) > 1e-100:
+                jac[:, v] /= z[v]
             else:
                 rest = self.coeffs * self.exps[:, v]
                 for w in range(nv):
