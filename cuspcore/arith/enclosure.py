@@ -72,7 +72,8 @@ def _homogeneous(names: tuple[str, ...]):
 
 class Majorant:
     """One polynomial, ready to be evaluated exactly at a box's centre and enclosed over it."""
-    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable", "_without", "_moments")
+    __slots__ = ("P", "den", "deg", "terms", "zero", "per_variable", "_without", "_moments",
+                 "_floats")
 
     def __init__(self, p):
         monoms = p.monoms()
@@ -91,6 +92,11 @@ class Majorant:
         self._set_bounds(_sums(degrees, self._moments[2][:, None] * exps, self.deg),
                          len(ints))
         self._without = {}
+        size = self._moments[2]
+        # the signed coefficients in floats, each within 3 roundings of the exact one (none
+        # when a size is an exact Fraction: out of the floats' range)
+        self._floats = None if size.dtype == object else \
+            _FloatTerms.of(exps, size * np.sign(np.array(ints, dtype=float)), 3)
 
     def _set_bounds(self, by_var: np.ndarray, n_terms: int) -> None:
         """``terms`` and ``per_variable`` from by_var[d][i], the sum over the n_terms terms of
@@ -122,6 +128,9 @@ class Majorant:
         out._set_bounds(_sums(out._moments[1], out._moments[2][:, None] * out._moments[0],
                               out.deg), int(keep.sum()))
         out._without = {}
+        f = self._floats
+        out._floats = None if f is None else \
+            _FloatTerms.of(out._moments[0], (f.coeffs * exps[:, i])[keep], f.rounds + 1)
         return out
 
     def _terms_without(self, fixed: int) -> list:
@@ -139,8 +148,14 @@ class Majorant:
         return flint.fmpq(self.P(*pt.integers), self.den * pt.D_powers[self.deg])
 
     def enclose(self, pt: BoxPoint) -> flint.arb:
-        """A ball holding p(z) for every z of the box ``pt`` (memoised per box)."""
+        """A ball holding p(z) for every z of the box ``pt`` (memoised per box); for a box made
+        with ``floats=True``, from floats over its float superset when the floats' range
+        allows (``_FloatTerms``), else as for any box."""
         out = pt.memo.get(id(self))
+        if out is None and pt.floats is not None and self._floats is not None:
+            out = self._floats.enclose(pt.floats)
+            if out is not None:
+                pt.memo[id(self)] = out
         if out is None:
             value = flint.arb(self.exact(pt))
             if self.zero or (pt.radii is None and pt.rho == 0):
@@ -159,6 +174,114 @@ class Majorant:
         return out
 
 
+@dataclass(frozen=True)
+class _FloatBox:
+    """A box in floats: centre m, radii r >= 0 (floats), M = |m| + r rounded up, and the powers
+    m_j^e, M_j^e (e = 0 .. degree) by repeated multiplication (each one rounding more than the
+    last): ``_FloatTerms.enclose`` counts those roundings."""
+    m: np.ndarray
+    r: np.ndarray
+    M: np.ndarray
+    pm: np.ndarray
+    pM: np.ndarray
+
+    @classmethod
+    def around(cls, centre: list[Fraction], radii: list[Fraction], degree: int) -> "_FloatBox":
+        """The float box holding the box (centre +- radii) (exact): centre rounded to floats,
+        radii enlarged by the rounding and rounded up."""
+        m = np.array([float(c) for c in centre])
+        r = np.array([_float_up(rad + abs(c - Fraction(x))) for c, rad, x in
+                      zip(centre, radii, m.tolist())])
+        # round to nearest, then one ulp up (0 where the box is the point 0 in a variable)
+        M = np.where((m == 0) & (r == 0), 0.0, np.nextafter(np.abs(m) + r, np.inf))
+        return cls(m, r, M, _powers(m, degree), _powers(M, degree))
+
+
+def _float_up(q: Fraction) -> float:
+    """The least float >= q (q >= 0, in the floats' range)."""
+    x = float(q)
+    return x if Fraction(x) >= q else float(np.nextafter(x, np.inf))
+
+
+def _powers(x: np.ndarray, degree: int) -> np.ndarray:
+    """out[j, e] = x_j^e by repeated multiplication (x_j^e within e - 1 roundings)."""
+    out = np.ones((len(x), degree + 1))
+    out[:, 1:] = x[:, None]
+    return np.multiply.accumulate(out, axis=1)
+
+
+class _FloatTerms:
+    """A polynomial's terms in floats, for enclosures over a ``_FloatBox`` with every rounding
+    bounded: floats replace the exact value at the centre where a box is wide enough that the
+    rounding of that value does not matter (a Krawczyk test's Jacobian).
+
+    The coefficients c~ are each within ``rounds`` roundings of c; with N terms, n variables
+    and D = sum_j (the largest exponent of z_j), each term c~ m^a, computed as a product, is
+    within R = rounds + D + n roundings of c m^a.  So (Higham, Accuracy and Stability of
+    Numerical Algorithms, lemma 3.1 and (4.4), any order of the sum; gamma_k = k u / (1 - k u),
+    u = 2^-53) |fl(p(m)) - p(m)| <= gamma_(R + N) sum |c m^a|, below (R + N) 2^-52 times the
+    computed sum of |terms| (k u < 2^-30 here).  Over the box, by the mean value theorem on
+    each monomial, |p(z) - p(m)| <= sum_a |c_a| sum_j a_j r_j M^(a - e_j) = sum_j (r_j / M_j)
+    B_j with B_j = sum_a a_j |c_a| M^a (M_j >= |m_j| + r_j; this per-variable bound is much
+    tighter than the majorants' single K where some variables are small, as c, s and t are):
+    in floats, all terms positive, within R + N + n + 3 roundings, made an upper bound by
+    (1 + (R + N + n + 3) 2^-52).  The floats' range is checked (no intermediate result below
+    2^-960 unless exactly 0, none above 2^960, so that every rounding is relative): else
+    ``enclose`` returns None and the caller takes the exact route."""
+    __slots__ = ("exps", "coeffs", "rounds", "top", "log_c")
+
+    @classmethod
+    def of(cls, exps: np.ndarray, coeffs: np.ndarray, rounds: int) -> "_FloatTerms":
+        out = cls()
+        out.exps, out.coeffs, out.rounds = exps, coeffs, rounds
+        out.top = exps.max(axis=0) if len(exps) else np.zeros(exps.shape[1], dtype=np.int64)
+        nz = np.abs(coeffs[coeffs != 0])
+        out.log_c = (float(np.log2(nz.min())), float(np.log2(nz.max()))) if len(nz) else None
+        return out
+
+    def _in_range(self, box: _FloatBox) -> bool:
+        lo_c, hi_c = self.log_c
+        small = np.where(box.m != 0, np.minimum(np.abs(box.m), box.M), box.M)
+        small = np.where(small > 0, small, 1.0)
+        big = np.maximum(np.maximum(np.abs(box.m), box.M), 1.0)
+        with np.errstate(divide="ignore"):
+            lo = lo_c + float(np.sum(self.top * np.minimum(0.0, np.log2(small))))
+            hi = hi_c + float(np.sum(self.top * np.log2(big))) + np.log2(len(self.coeffs) + 1) + 8
+        return lo > -960 and hi < 960
+
+    def enclose(self, box: _FloatBox) -> flint.arb | None:
+        """A ball holding p(z) for every z of ``box``, or None (out of the floats' range)."""
+        N, n = self.exps.shape
+        if self.log_c is None:
+            return flint.arb(0)
+        if not self._in_range(box):
+            return None
+        mono, W = self.coeffs.copy(), np.abs(self.coeffs)
+        for j in range(n):
+            e = self.exps[:, j]
+            mono *= box.pm[j, e]
+            W *= box.pM[j, e]
+        value, size = float(np.sum(mono)), float(np.sum(np.abs(mono)))
+        B = W @ self.exps
+        if not (np.isfinite(value) and np.isfinite(size) and np.all(np.isfinite(B))):
+            return None
+        R = self.rounds + int(self.top.sum()) + n
+        live = box.r > 0
+        # sum_j (r_j / M_j) B_j: n more roundings of positive terms (none below the floats'
+        # range, where a rounding is no longer relative); then the three operations below,
+        # each within 2^-53, covered by the last factor
+        q = box.r[live] / box.M[live]
+        parts = q * B[live]
+        if np.any(q < 2.0 ** -960) or np.any((parts < 2.0 ** -960) & (B[live] > 0)):
+            return None
+        bound = float(np.sum(parts))
+        rad = (size * ((R + N) * 2.0 ** -52) + bound * (1 + (R + N + n + 3) * 2.0 ** -52)) \
+            * (1 + 2.0 ** -50)
+        if not np.isfinite(rad):
+            return None
+        return flint.arb(value, rad)
+
+
 @dataclass
 class BoxPoint:
     """A box as centre N / D (``integers`` = N and D), its radius (``rho``, or one per variable
@@ -173,12 +296,16 @@ class BoxPoint:
     memo: dict = field(default_factory=dict)
     radii: list | None = None
     fixed: int | None = None
+    floats: _FloatBox | None = None
 
 
-def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None) -> BoxPoint:
+def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None,
+              floats: bool = False) -> BoxPoint:
     """The box around ``centre`` (one value per variable of the polynomials) of radius ``rho``
     (one rational, or one per variable; with ``fixed`` one rational, and 0 in that variable),
-    for polynomials of total degree at most ``degree``."""
+    for polynomials of total degree at most ``degree``.  With ``floats``, enclosures over it
+    are made in floats over a float box holding it (``_FloatTerms``): wider by ~2^-52 of the
+    centre and by the floats' rounding of the values, for boxes much wider than that."""
     q = fmpq
     centre = [Fraction(c) for c in centre]
     D = lcm(*(c.denominator for c in centre))
@@ -196,8 +323,13 @@ def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None
     for _ in range(degree):
         powers.append(powers[-1] * K)
         D_powers.append(D_powers[-1] * D)
+    box = None
+    if floats and all(abs(c) < 2 ** 900 for c in centre):
+        each = [Fraction(r) for r in rho] if radii is not None else \
+            [Fraction(0) if i == fixed else Fraction(rho) for i in range(len(centre))]
+        box = _FloatBox.around(centre, each, degree)
     return BoxPoint(integers, D_powers, centre_q, rho_q, powers, radii=radii,
-                    fixed=None if radii is not None else fixed)
+                    fixed=None if radii is not None else fixed, floats=box)
 
 
 def det3(m):

@@ -118,10 +118,10 @@ class SwapSystem:
         f.append(_q(centre[0] ** 2 + centre[1] ** 2 - centre[4] ** 2 - centre[5] ** 2))
         return f
 
-    def jac_enclosure(self, centre, rho):
+    def jac_enclosure(self, centre, rho, floats: bool = False):
         zi, zj = self.blocks(centre)
         Ei, Ej = self.seg.exact(self.minors[0]), self.seg.exact(self.minors[1])
-        pi, pj = Ei.point(zi, rho), Ej.point(zj, rho)
+        pi, pj = Ei.point(zi, rho, floats=floats), Ej.point(zj, rho, floats=floats)
         zero = flint.arb(0)
         A = [[zero] * self.n for _ in range(11)]
         for r in range(4):
@@ -136,10 +136,10 @@ class SwapSystem:
         A[10][0], A[10][1], A[10][4], A[10][5] = 2 * X[0], 2 * X[1], -2 * X[4], -2 * X[5]
         return A
 
-    def side_checks(self, centre, rho) -> bool:
+    def side_checks(self, centre, rho, floats: bool = False) -> bool:
         zi, zj = self.blocks(centre)
-        ok = _on_curve(self.seg.exact(self.minors[0]), zi, rho, self.seg.sigma) and \
-            _on_curve(self.seg.exact(self.minors[1]), zj, rho, self.seg.sigma)
+        ok = _on_curve(self.seg.exact(self.minors[0]), zi, rho, self.seg.sigma, floats=floats) \
+            and _on_curve(self.seg.exact(self.minors[1]), zj, rho, self.seg.sigma, floats=floats)
         # two distinct DV points: the pose boxes are disjoint
         return ok and any(abs(centre[a] - centre[a + 4]) > 2 * rho for a in range(4))
 
@@ -192,15 +192,15 @@ class FoldSystem:
         pt = E.point(centre, Fraction(0))
         return [m.exact(pt) for m in E.G] + [fold_det(E, pt)]
 
-    def jac_enclosure(self, centre, rho):
+    def jac_enclosure(self, centre, rho, floats: bool = False):
         E = self.seg.exact(self.minors[0])
-        pt = E.point(centre, rho)
+        pt = E.point(centre, rho, floats=floats)
         A = [[E.dG[r][a].enclose(pt) for a in range(7)] for r in range(6)]
         return A + [fold_gradient(E, pt)]
 
-    def side_checks(self, centre, rho, tangent: bool = True) -> bool:
+    def side_checks(self, centre, rho, tangent: bool = True, floats: bool = False) -> bool:
         return _on_curve(self.seg.exact(self.minors[0]), list(centre), rho, self.seg.sigma,
-                         tangent)
+                         tangent, floats)
 
 
 def on_curve(E: ExactLocal, pt, b_bounds, sigma: int, tangent: bool = True) -> bool:
@@ -221,9 +221,9 @@ def on_curve(E: ExactLocal, pt, b_bounds, sigma: int, tangent: bool = True) -> b
     return any(not d.contains(0) for d in minors(tangent_rows))
 
 
-def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True) -> bool:
-    """``on_curve`` over the box of radius rho around z."""
-    return on_curve(E, E.point(z, rho), (z[4] - rho, z[4] + rho), sigma,
+def _on_curve(E: ExactLocal, z, rho, sigma, tangent: bool = True, floats: bool = False) -> bool:
+    """``on_curve`` over the box of radius rho around z (its enclosures in floats: ``floats``)."""
+    return on_curve(E, E.point(z, rho, floats=floats), (z[4] - rho, z[4] + rho), sigma,
                     tangent)
 
 
@@ -262,18 +262,24 @@ def _refined(system, u0, *, float_steps: int = 8, exact_steps: int = 4, bits: in
 
 def _krawczyk(system, centre, r: Fraction, f=None) -> tuple | None:
     """K(box) in the interior of the box of radius r around ``centre`` (``f``: the exact
-    values of the system there, when known)?  Then the (centre, radius) of the box, containing
-    it, over which the Jacobian was enclosed; else None."""
+    values of the system there, when known)?  Then (centre, radius, floats) of the box,
+    containing it, over which the Jacobian was enclosed; else None.  The Jacobian is enclosed
+    in floats first (over the float box holding this one: ~2^-52 of the centre wider, its
+    values ~1e-14 apart from their rounding, far inside what the test needs, and no exact
+    evaluation of its ~100 derivatives at the ~120-bit centre); when that does not pass,
+    exactly from a shorter centre."""
     with arb_precision(PRECISION["events"]):
         f0 = [flint.arb(v) for v in (system.exact_f(centre) if f is None else f)]
-        # Jacobian over the box, from a shorter centre (2^-16 r apart) with an enlarged radius
         bits = (r.denominator // r.numerator).bit_length() + 16
-        short = [_dyadic(c, bits) for c in centre]
-        rho = r + max(abs(a - b) for a, b in zip(centre, short))
-        image = krawczyk(centre, f0, system.jac_enclosure(short, rho), [ball(-r, r)] * len(centre))
-        if image is not None and inside(image[0], [c - r for c in centre],
-                                        [c + r for c in centre]):
-            return short, rho
+        short = [_dyadic(c, bits) for c in centre]          # 2^-16 r from the centre
+        for z, rho, floats in ((centre, r, True),
+                               (short, r + max(abs(a - b) for a, b in zip(centre, short)),
+                                False)):
+            image = krawczyk(centre, f0, system.jac_enclosure(z, rho, floats),
+                             [ball(-r, r)] * len(centre))
+            if image is not None and inside(image[0], [c - r for c in centre],
+                                            [c + r for c in centre]):
+                return z, rho, floats
         return None
 
 
@@ -295,10 +301,14 @@ def certify_system(system, u0, radii=_RADII) -> EventCertificate | None:
         if wider is None:
             continue
         box = tuple((c - r, c + r) for c in centre)
-        # the checks over the Jacobian's box (it holds this one): its enclosures serve again
-        if system.side_checks(*wider):
+        # the checks over the Jacobian's box (it holds this one): its enclosures serve again;
+        # after floats, exactly over this box when they do not pass
+        z, rho, floats = wider
+        over = [(z, rho, True), (centre, r, False)] if floats else [(z, rho, False)]
+        if any(system.side_checks(z, rho, floats=fl) for z, rho, fl in over):
             return EventCertificate(system.kind, system.variables, box, system.minors, r)
-        if system.kind == "fold" and system.side_checks(*wider, tangent=False):
+        if system.kind == "fold" and any(system.side_checks(z, rho, tangent=False, floats=fl)
+                                         for z, rho, fl in over):
             # the tangent only is not proven non-zero (the larger boxes next prove no more)
             return EventCertificate(system.kind, system.variables, box, system.minors, r,
                                     singular=True)

@@ -202,11 +202,11 @@ class _LineExact:
     def d2F(self):
         return [[[d[c] for c in self.line.columns] for d in row] for row in self._E.d2F]
 
-    def point(self, z, rho):
+    def point(self, z, rho, floats: bool = False):
         centre = self.line.widen(z, self.line.value)
         if isinstance(rho, (list, tuple)):
-            return self._E.point(centre, self.line.widen(rho, 0))
-        return self._E.point(centre, rho, fixed=self.line.fixed)
+            return self._E.point(centre, self.line.widen(rho, 0), floats=floats)
+        return self._E.point(centre, rho, fixed=self.line.fixed, floats=floats)
 
 
 # -- the curve systems, in floats -----------------------------------------------------------
@@ -521,13 +521,13 @@ class _JunctionSystem(SwapSystem):
         E = self.seg.exact(k)
         return super().exact_f(centre) + [fold_det(E, E.point(z, Fraction(0)))]
 
-    def jac_enclosure(self, centre, rho):
+    def jac_enclosure(self, centre, rho, floats: bool = False):
         z, cols, k = self._fold_part(centre)
         E = self.seg.exact(k)
         row = [flint.arb(0)] * self.n
-        for col, g in zip(cols, fold_gradient(E, E.point(z, rho))):
+        for col, g in zip(cols, fold_gradient(E, E.point(z, rho, floats=floats))):
             row[col] = g
-        return super().jac_enclosure(centre, rho) + [row]
+        return super().jac_enclosure(centre, rho, floats) + [row]
 
 
 def certify_junction(plane: PlaneSystem, minors, point: int, w) -> EventCertificate | None:

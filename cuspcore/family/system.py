@@ -154,17 +154,17 @@ class ExactLocal:
                     out[i][j][l] = out[i][l][j] if l < j else first.derivative(v)
         return out
 
-    def point(self, z, rho, fixed: int | None = None) -> BoxPoint:
+    def point(self, z, rho, fixed: int | None = None, floats: bool = False) -> BoxPoint:
         """The box of radius ``rho`` (one, or one per variable; ``fixed``: a variable where it
-        is 0) around ``z`` (one value per variable), for these polynomials; the last few are
-        kept, so that the checks made over the box a Krawczyk test used reuse its
-        enclosures."""
-        key = (tuple(z), tuple(rho) if isinstance(rho, (list, tuple)) else rho, fixed)
+        is 0) around ``z`` (one value per variable), for these polynomials (``floats``: its
+        enclosures in floats, ``box_point``); the last few are kept, so that the checks made
+        over the box a Krawczyk test used reuse its enclosures."""
+        key = (tuple(z), tuple(rho) if isinstance(rho, (list, tuple)) else rho, fixed, floats)
         pt = self._points.get(key)
         if pt is None:
             if len(self._points) >= 8:
                 self._points.pop(next(iter(self._points)))
-            pt = self._points[key] = box_point(list(z), rho, self.degree, fixed)
+            pt = self._points[key] = box_point(list(z), rho, self.degree, fixed, floats)
         return pt
 
 

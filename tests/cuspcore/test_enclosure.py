@@ -1,7 +1,9 @@
 """Enclosures of polynomials over boxes (cuspcore.arith.enclosure): the majorants of a
-polynomial and of its derivatives against exact sums of their terms and exact values."""
+polynomial and of its derivatives against exact sums of their terms and exact values, and the
+enclosures made in floats (``box_point(..., floats=True)``) against exact values."""
 from fractions import Fraction
 from itertools import product
+import random
 
 import flint
 from hypothesis import given, settings, strategies as st
@@ -83,3 +85,73 @@ def test_coefficients_beyond_the_floats_are_summed_exactly():
         3: [flint.fmpq(2 * 10 ** 400), flint.fmpq(10 ** 400)], 1: [0, flint.fmpq(1, 10 ** 400)]}
     assert [ws for _, ws in m.derivative(0).per_variable] == [[flint.fmpq(2 * 10 ** 400),
                                                                flint.fmpq(2 * 10 ** 400)]]
+
+
+def _q(z):
+    return [flint.fmpq(v.numerator, v.denominator) for v in z]
+
+
+def _same(a: flint.arb, b: flint.arb) -> bool:
+    return a.mid() == b.mid() and a.rad() == b.rad()
+
+
+radius = st.one_of(st.just(Fraction(0)), st.integers(8, 60).map(lambda b: Fraction(1, 2 ** b)))
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.lists(coordinate, min_size=7, max_size=7), st.lists(radius, min_size=7, max_size=7),
+       st.integers(0, 2 ** 32))
+def test_a_float_enclosure_holds_the_values_in_its_box(centre, radii, seed):
+    """In floats (centres such as 1/3 that no float is, radii 0 in some variables), the ball of
+    p and of its derivatives holds the exact values at 16 corners and 4 random points of the
+    exact box, and it is the float route's ball (not the exact route's)."""
+    pt = box_point(centre, radii, 20, floats=True)
+    rng = random.Random(seed)
+    inside = [[c + s * r for c, s, r in zip(centre, signs + (1, 1, -1), radii)]
+              for signs in product((-1, 1), repeat=4)]
+    inside += [[c + r * Fraction(rng.randint(-2 ** 20, 2 ** 20), 2 ** 20)
+                for c, r in zip(centre, radii)] for _ in range(4)]
+    for p, m in PAIRS:
+        ball = m.enclose(pt)
+        assert _same(ball, m._floats.enclose(pt.floats))
+        for z in inside:
+            assert ball.contains(p(*_q(z)))
+
+
+def test_a_float_enclosure_covers_its_rounding_where_the_terms_cancel():
+    """(x - 1)^16 (x + y)^3 expanded, at x = 1 + 2^-20 and around it: the value (~2^-320)
+    is lost in the floats' rounding of terms ~10^5; the ball still holds it, and its radius
+    stays within 10^-10 of the exact sum of |terms| at the centre."""
+    ctx = flint.fmpq_mpoly_ctx.get(("x", "y"), "degrevlex")
+    x, y = ctx.gens()
+    p = (x - 1) ** 16 * (x + y) ** 3
+    m = Majorant(p)
+    for centre, rho in (([1 + Fraction(1, 2 ** 20), Fraction(1, 3)], Fraction(0)),
+                        ([1 + Fraction(1, 2 ** 20), Fraction(1, 3)], Fraction(1, 2 ** 40)),
+                        ([Fraction(7, 5), Fraction(-2)], Fraction(1, 2 ** 10))):
+        pt = box_point(centre, rho, 19, floats=True)
+        ball = m.enclose(pt)
+        assert _same(ball, m._floats.enclose(pt.floats))
+        for sx, sy in product((-1, 0, 1), repeat=2):
+            assert ball.contains(p(*_q([centre[0] + sx * rho, centre[1] + sy * rho])))
+        if rho == 0:
+            terms = sum(abs(Fraction(int(c.p), int(c.q))) * centre[0] ** int(e[0])
+                        * abs(centre[1]) ** int(e[1]) for e, c in zip(p.monoms(), p.coeffs()))
+            assert Fraction(float(ball.rad())) <= terms * Fraction(1, 10 ** 10)
+
+
+def test_out_of_the_floats_range_the_exact_route_is_taken():
+    """Coefficients of 10^+-400 (no float route at all) and a coordinate of 10^-300 (powers
+    below the floats' range): the exact route's ball, which holds the exact values."""
+    ctx = flint.fmpq_mpoly_ctx.get(("x", "y"), "degrevlex")
+    x, y = ctx.gens()
+    wide = Majorant(flint.fmpq(10 ** 400) * x ** 2 * y + flint.fmpq(1, 10 ** 400) * y)
+    assert wide._floats is None
+    tiny = Majorant(x ** 5 * y + 3 * x * y ** 2 - 1)
+    for m, centre in ((wide, [Fraction(3, 2), Fraction(1, 3)]),
+                      (tiny, [Fraction(1, 10 ** 300), Fraction(1, 3)])):
+        rho = Fraction(1, 2 ** 30)
+        floats, exact = box_point(centre, rho, 6, floats=True), box_point(centre, rho, 6)
+        assert _same(m.enclose(floats), m.enclose(exact))
+    assert tiny._floats.enclose(box_point([Fraction(1, 10 ** 300), Fraction(1, 3)], rho, 6,
+                                          floats=True).floats) is None
