@@ -31,7 +31,8 @@ import numpy as np
 
 from .balls import fmpq
 
-__all__ = ["Majorant", "BoxPoint", "box_point", "det3", "minors", "excludes_zero"]
+__all__ = ["Majorant", "BoxPoint", "box_point", "FloatBox", "FloatTerms", "float_up", "det3",
+           "minors", "excludes_zero"]
 
 
 def _sizes(ints: list, den: int) -> np.ndarray:
@@ -96,7 +97,7 @@ class Majorant:
         # the signed coefficients in floats, each within 3 roundings of the exact one (none
         # when a size is an exact Fraction: out of the floats' range)
         self._floats = None if size.dtype == object else \
-            _FloatTerms.of(exps, size * np.sign(np.array(ints, dtype=float)), 3)
+            FloatTerms.of(exps, size * np.sign(np.array(ints, dtype=float)), 3)
 
     def _set_bounds(self, by_var: np.ndarray, n_terms: int) -> None:
         """``terms`` and ``per_variable`` from by_var[d][i], the sum over the n_terms terms of
@@ -130,7 +131,7 @@ class Majorant:
         out._without = {}
         f = self._floats
         out._floats = None if f is None else \
-            _FloatTerms.of(out._moments[0], (f.coeffs * exps[:, i])[keep], f.rounds + 1)
+            FloatTerms.of(out._moments[0], (f.coeffs * exps[:, i])[keep], f.rounds + 1)
         return out
 
     def _terms_without(self, fixed: int) -> list:
@@ -150,7 +151,7 @@ class Majorant:
     def enclose(self, pt: BoxPoint) -> flint.arb:
         """A ball holding p(z) for every z of the box ``pt`` (memoised per box); for a box made
         with ``floats=True``, from floats over its float superset when the floats' range
-        allows (``_FloatTerms``), else as for any box."""
+        allows (``FloatTerms``), else as for any box."""
         out = pt.memo.get(id(self))
         if out is None and pt.floats is not None and self._floats is not None:
             out = self._floats.enclose(pt.floats)
@@ -175,10 +176,10 @@ class Majorant:
 
 
 @dataclass(frozen=True)
-class _FloatBox:
+class FloatBox:
     """A box in floats: centre m, radii r >= 0 (floats), M = |m| + r rounded up, and the powers
     m_j^e, M_j^e (e = 0 .. degree) by repeated multiplication (each one rounding more than the
-    last): ``_FloatTerms.enclose`` counts those roundings."""
+    last): ``FloatTerms.enclose`` counts those roundings."""
     m: np.ndarray
     r: np.ndarray
     M: np.ndarray
@@ -186,18 +187,18 @@ class _FloatBox:
     pM: np.ndarray
 
     @classmethod
-    def around(cls, centre: list[Fraction], radii: list[Fraction], degree: int) -> "_FloatBox":
+    def around(cls, centre: list[Fraction], radii: list[Fraction], degree: int) -> "FloatBox":
         """The float box holding the box (centre +- radii) (exact): centre rounded to floats,
         radii enlarged by the rounding and rounded up."""
         m = np.array([float(c) for c in centre])
-        r = np.array([_float_up(rad + abs(c - Fraction(x))) for c, rad, x in
+        r = np.array([float_up(rad + abs(c - Fraction(x))) for c, rad, x in
                       zip(centre, radii, m.tolist())])
         # round to nearest, then one ulp up (0 where the box is the point 0 in a variable)
         M = np.where((m == 0) & (r == 0), 0.0, np.nextafter(np.abs(m) + r, np.inf))
         return cls(m, r, M, _powers(m, degree), _powers(M, degree))
 
 
-def _float_up(q: Fraction) -> float:
+def float_up(q: Fraction) -> float:
     """The least float >= q (q >= 0, in the floats' range)."""
     x = float(q)
     return x if Fraction(x) >= q else float(np.nextafter(x, np.inf))
@@ -207,11 +208,12 @@ def _powers(x: np.ndarray, degree: int) -> np.ndarray:
     """out[j, e] = x_j^e by repeated multiplication (x_j^e within e - 1 roundings)."""
     out = np.ones((len(x), degree + 1))
     out[:, 1:] = x[:, None]
-    return np.multiply.accumulate(out, axis=1)
+    with np.errstate(over="ignore"):     # powers beyond the floats: never used (``_in_range``)
+        return np.multiply.accumulate(out, axis=1)
 
 
-class _FloatTerms:
-    """A polynomial's terms in floats, for enclosures over a ``_FloatBox`` with every rounding
+class FloatTerms:
+    """A polynomial's terms in floats, for enclosures over a ``FloatBox`` with every rounding
     bounded: floats replace the exact value at the centre where a box is wide enough that the
     rounding of that value does not matter (a Krawczyk test's Jacobian).
 
@@ -228,18 +230,92 @@ class _FloatTerms:
     (1 + (R + N + n + 3) 2^-52).  The floats' range is checked (no intermediate result below
     2^-960 unless exactly 0, none above 2^960, so that every rounding is relative): else
     ``enclose`` returns None and the caller takes the exact route."""
-    __slots__ = ("exps", "coeffs", "rounds", "top", "log_c")
+    __slots__ = ("exps", "coeffs", "rounds", "top", "log_c", "owner", "parts")
 
     @classmethod
-    def of(cls, exps: np.ndarray, coeffs: np.ndarray, rounds: int) -> "_FloatTerms":
+    def of(cls, exps: np.ndarray, coeffs: np.ndarray, rounds: int,
+           owner: np.ndarray | None = None, parts: int = 1) -> "FloatTerms":
+        """Terms (exponents (N, n), coefficients in floats within ``rounds`` roundings);
+        ``owner``: for several polynomials side by side, the index of each term's (0 ..
+        parts - 1)."""
         out = cls()
         out.exps, out.coeffs, out.rounds = exps, coeffs, rounds
+        out.owner, out.parts = owner, parts
         out.top = exps.max(axis=0) if len(exps) else np.zeros(exps.shape[1], dtype=np.int64)
         nz = np.abs(coeffs[coeffs != 0])
         out.log_c = (float(np.log2(nz.min())), float(np.log2(nz.max()))) if len(nz) else None
         return out
 
-    def _in_range(self, box: _FloatBox) -> bool:
+    @classmethod
+    def of_poly(cls, p, absolute: bool = False) -> "FloatTerms | None":
+        """The terms of a flint polynomial over Q (their absolute values with ``absolute``),
+        each coefficient correctly rounded to a float; None when one is out of the floats'
+        range."""
+        try:
+            coeffs = np.array([int(c.p) / int(c.q) for c in p.coeffs()])  # correctly rounded
+        except OverflowError:
+            return None
+        size = np.abs(coeffs)
+        if not np.all((size > 2.0 ** -900) & (size < 2.0 ** 900)):
+            return None
+        n = len(p.context().names())
+        exps = np.array(p.monoms(), dtype=np.int64).reshape(len(coeffs), n)
+        return cls.of(exps, np.abs(coeffs) if absolute else coeffs, 1)
+
+    def derivative(self, j: int) -> "FloatTerms":
+        """The terms of d/dz_j (one rounding more: the coefficient times the exponent)."""
+        e = self.exps[:, j]
+        keep = e > 0
+        exps = self.exps[keep].copy()
+        exps[:, j] -= 1
+        return FloatTerms.of(exps, (self.coeffs * e)[keep], self.rounds + 1,
+                             None if self.owner is None else self.owner[keep], self.parts)
+
+    @staticmethod
+    def side_by_side(polys: list["FloatTerms"]) -> "FloatTerms":
+        """Several polynomials (same variables) as one, each term owned by its polynomial."""
+        exps = np.concatenate([p.exps for p in polys])
+        owner = np.concatenate([np.full(len(p.coeffs), i, dtype=np.int64)
+                                for i, p in enumerate(polys)])
+        return FloatTerms.of(exps, np.concatenate([p.coeffs for p in polys]),
+                             max(p.rounds for p in polys), owner, len(polys))
+
+    def variation(self, box: "FloatBox", weights=None) -> float | None:
+        """An upper bound (a float) of sum_i w_i sum_a |c_a| sum_j a_j r_j M^(a - e_j) over the
+        polynomials i side by side (``weights`` w_i >= 0, floats, default 1): for each, a bound
+        of |p_i(z) - p_i(m)| over ``box``, and of |P_i|(M) - |P_i|(M - r) for |P_i| its
+        absolute polynomial.  Rounding as in the class docstring; None out of the floats'
+        range."""
+        N, n = self.exps.shape
+        if self.log_c is None:
+            return 0.0
+        if not self._in_range(box):
+            return None
+        W = np.abs(self.coeffs)
+        for j in range(n):
+            W *= box.pM[j, self.exps[:, j]]
+        live = box.r > 0
+        q = np.where(live, box.r / np.where(live, box.M, 1.0), 0.0)
+        if np.any(q[live] < 2.0 ** -960):
+            return None
+        slope = self.exps @ q                  # sum_j a_j q_j, per term (n + 1 roundings)
+        parts = W * slope
+        if weights is not None:
+            w = np.asarray(weights, dtype=float)[self.owner]
+            parts *= w
+        else:
+            w = 1.0
+        if np.any((parts < 2.0 ** -960) & (W > 0) & (slope > 0) & (w > 0)):
+            return None
+        bound = float(np.sum(parts))
+        R = self.rounds + int(self.top.sum()) + n
+        # R for W, n + 1 for the slope, 2 for the products, N for the sum; then one more
+        out = bound * (1 + (R + N + n + 4) * 2.0 ** -52) * (1 + 2.0 ** -50)
+        return out if np.isfinite(out) else None
+
+    def _in_range(self, box: FloatBox) -> bool:
+        if np.any(self.top >= box.pM.shape[1]):
+            return False                       # (powers beyond the box's tables)
         lo_c, hi_c = self.log_c
         small = np.where(box.m != 0, np.minimum(np.abs(box.m), box.M), box.M)
         small = np.where(small > 0, small, 1.0)
@@ -249,7 +325,7 @@ class _FloatTerms:
             hi = hi_c + float(np.sum(self.top * np.log2(big))) + np.log2(len(self.coeffs) + 1) + 8
         return lo > -960 and hi < 960
 
-    def enclose(self, box: _FloatBox) -> flint.arb | None:
+    def enclose(self, box: FloatBox) -> flint.arb | None:
         """A ball holding p(z) for every z of ``box``, or None (out of the floats' range)."""
         N, n = self.exps.shape
         if self.log_c is None:
@@ -296,7 +372,7 @@ class BoxPoint:
     memo: dict = field(default_factory=dict)
     radii: list | None = None
     fixed: int | None = None
-    floats: _FloatBox | None = None
+    floats: FloatBox | None = None
 
 
 def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None,
@@ -304,7 +380,7 @@ def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None
     """The box around ``centre`` (one value per variable of the polynomials) of radius ``rho``
     (one rational, or one per variable; with ``fixed`` one rational, and 0 in that variable),
     for polynomials of total degree at most ``degree``.  With ``floats``, enclosures over it
-    are made in floats over a float box holding it (``_FloatTerms``): wider by ~2^-52 of the
+    are made in floats over a float box holding it (``FloatTerms``): wider by ~2^-52 of the
     centre and by the floats' rounding of the values, for boxes much wider than that."""
     q = fmpq
     centre = [Fraction(c) for c in centre]
@@ -327,7 +403,7 @@ def box_point(centre: list[Fraction], rho, degree: int, fixed: int | None = None
     if floats and all(abs(c) < 2 ** 900 for c in centre):
         each = [Fraction(r) for r in rho] if radii is not None else \
             [Fraction(0) if i == fixed else Fraction(rho) for i in range(len(centre))]
-        box = _FloatBox.around(centre, each, degree)
+        box = FloatBox.around(centre, each, degree)
     return BoxPoint(integers, D_powers, centre_q, rho_q, powers, radii=radii,
                     fixed=None if radii is not None else fixed, floats=box)
 

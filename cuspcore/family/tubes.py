@@ -26,15 +26,18 @@ H(0; tau) (L_k composed with the curve: the residual of c) and the Jacobian alon
 m + tau v are exact polynomials in tau, enclosed over the piece as polynomials in a ball; the
 variation of the Jacobian from the line to c(tau) + U, times r, is bounded row by row by
 Q_i(K + d) - Q_i(K), Q_i = sum_j r_j |P_ij| (|P| the polynomial with absolute coefficients,
-K >= |m + tau v| and d >= |c(tau) - m - tau v| + r componentwise: no derivative needed), taken
-on the system Taylor-shifted to a nearby origin (``Shifted``), where the absolute polynomials
-do not lose the cancellations of the unshifted ones.  If the image K lies in the interior of
-U, every S(tau) holds one solution and the Jacobian is regular on it (Krawczyk 1969, Moore
-1977), and every solution of S(tau) lies in c(tau) + K.  With the curve, K is the size of the
-fit's residual (~1e-12 on pieces of 1/4, against ~1e-4 with the line alone).  The piece also
-checks, over every S(tau): sign(b) = sigma and one 3 x 3 minor of the rows {dE_i : i != k}
-non-zero; and it encloses dw/dt = c'(tau) + u' (|u'|_r <= |Y q|_r / (1 - |G|_r),
-q = d H / d tau, by the same bounds), from which d rho1^2 / dt is enclosed.
+K >= |m + tau v| and d >= |c(tau) - m - tau v| + r componentwise), or rather by its mean-value
+bound sum_l (d_l / (K + d)_l) sum_a a_l |c_a| (K + d)^a, evaluated in floats with every
+rounding bounded (``cuspcore.arith.enclosure.FloatTerms``; exactly where the floats' range
+does not allow it), taken on the system Taylor-shifted to a nearby origin (``Shifted``), where
+the absolute polynomials do not lose the cancellations of the unshifted ones.  If the image K
+lies in the interior of U, every S(tau) holds one solution and the Jacobian is regular on it
+(Krawczyk 1969, Moore 1977), and every solution of S(tau) lies in c(tau) + K.  With the
+curve, K is the size of the fit's residual (~1e-12 on pieces of 1/4, against ~1e-4 with the
+line alone).  The piece also checks, over every S(tau): sign(b) = sigma and one 3 x 3 minor
+of the rows {dE_i : i != k} non-zero; and it encloses dw/dt = c'(tau) + u' (|u'|_r <=
+|Y q|_r / (1 - |G|_r), q = d H / d tau, by the same bounds), from which d rho1^2 / dt is
+enclosed.
 
 **A tube** is a chain of pieces: consecutive pieces share their end t, and the end of one
 (its image at that t) lies in the set of the other, so by uniqueness both hold the same
@@ -61,7 +64,7 @@ import numpy as np
 
 from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
 from ..arith.floats import FloatPolynomials, newton
-from ..arith.enclosure import det3
+from ..arith.enclosure import FloatBox, FloatTerms, det3, float_up
 from ..arith.krawczyk import preconditioner
 from .system import SEG_VARIABLES, SegmentSystem, gradient
 from .tracking import time_left
@@ -122,11 +125,11 @@ class LagrangeSystem:
                    for c in range(3)):
             raise RuntimeError("the Lagrange system's multiplier columns are not -dE4, -dJ, "
                                "-dM_k (please report this design)")
-        self.abs_jac, self.abs_dt = _absolute_derivatives(self.polys)
+        self.abs_jac, _ = _absolute_derivatives(self.polys)
         rows = [g(seg.E[i]) for i in range(4) if i != k]
         self.minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])
                        for j in range(4)]
-        self.abs_minors = [_absolute(m) for m in self.minors]
+        self.spreads = _Spreads(self.polys, self.minors)
         self.floats = FloatPolynomials(self.polys)
         self.minor_floats = FloatPolynomials(self.minors)
 
@@ -161,8 +164,32 @@ class Shifted:
         self.origin = tuple(Fraction(x) for x in origin)
         gens = ls.polys[0].context().gens()
         subs = [g + _q(c) for g, c in zip(gens, self.origin)]
-        self.abs_jac, self.abs_dt = _absolute_derivatives([p.compose(*subs) for p in ls.polys])
-        self.abs_minors = [_absolute(m.compose(*subs)) for m in ls.minors]
+        self.spreads = _Spreads([p.compose(*subs) for p in ls.polys],
+                                [m.compose(*subs) for m in ls.minors])
+
+
+class _Spreads:
+    """The absolute polynomials of a system's Jacobian in w (row by row), of its derivatives
+    in t and of its minors, for ``_spread`` and ``_row_spread``: as float terms with every
+    rounding bounded (``FloatTerms.variation``); the exact absolute polynomials are built only
+    where a float bound is out of the floats' range."""
+
+    def __init__(self, polys, minors):
+        self._polys, self._minors = polys, minors
+        terms = [FloatTerms.of_poly(p, absolute=True) for p in polys]
+        minor_terms = [FloatTerms.of_poly(m, absolute=True) for m in minors]
+        self.rows = self.dt = self.minors = None
+        if all(t is not None for t in terms + minor_terms):
+            self.rows = [FloatTerms.side_by_side([t.derivative(j) for j in UNKNOWNS])
+                         for t in terms]
+            self.dt = [t.derivative(TUBE_VARIABLES.index("t")) for t in terms]
+            self.minors = minor_terms
+
+    @cached_property
+    def exact(self) -> tuple:
+        """(the absolute Jacobian rows, d/dt, minors) as exact polynomials."""
+        abs_jac, abs_dt = _absolute_derivatives(self._polys)
+        return abs_jac, abs_dt, [_absolute(m) for m in self._minors]
 
 
 def _start(ls: LagrangeSystem, point, t: Fraction):
@@ -411,8 +438,8 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
         for attempt in range(INFLATIONS):
             # the variation of the Jacobian from the line to c(tau) + U, times r, uniformly in
             # tau, row by row: sum_j r_j |dH_u,ij| <= Q_i(K + d) - Q_i(K), Q_i = sum_j r_j |P_ij|
-            K0, Kr = _spread_box(K, [d + y for d, y in zip(delta, _full(r, Fraction(0)))])
-            Rr = _row_spread(src.abs_jac, r, K0, Kr)
+            spread = _spread_box(K, [d + y for d, y in zip(delta, _full(r, Fraction(0)))])
+            Rr = _row_spread(src.spreads, r, spread)
             U = flint.arb_mat([[ball(-x, x)] for x in r])
             image = -Yh_b + G * U + Y * Rr
             if all(_abs_upper(image[i, 0]) < _q(r[i]) for i in range(n)):
@@ -426,11 +453,11 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
         # u' = -Y q + (I - Y H_u) u', q = dH/dtau: |u'|_r <= |Y q|_r / (1 - |G|_r), with
         # |G| r <= |I - Y H_u(0; tau)| r + |Y| (Q(K + r) - Q(K)); q's variation over U around
         # c(tau), with |c'(tau)| as the weights
-        K0_c, Kr_c = _spread_box(K_c, _full(r, Fraction(0)))
+        spread_c = _spread_box(K_c, _full(r, Fraction(0)))
         rate = [sum(k * abs(c[i]) * h2k[k - 1] for k, c in enumerate(curve) if k)
                 for i in range(n)]
-        Rt = flint.arb_mat([[_spread(src.abs_dt[i], K0_c, Kr_c)] for i in range(n)])
-        Yq_b = Yq_b + Y * (_row_spread(src.abs_jac, rate, K0_c, Kr_c) + Rt)
+        Rt = flint.arb_mat([[_spread(src.spreads, "dt", i, spread_c)] for i in range(n)])
+        Yq_b = Yq_b + Y * (_row_spread(src.spreads, rate, spread_c) + Rt)
         Gr = _abs_matrix(G) * flint.arb_mat([[_q(x)] for x in r]) + \
             _abs_matrix(Y) * flint.arb_mat([[_abs_upper(Rr[i, 0])] for i in range(n)])
         g_r = max(_abs_upper(Gr[i, 0]) / _q(r[i]) for i in range(n))
@@ -446,7 +473,7 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
         if not (b > 0 if ls.sigma > 0 else b < 0):
             return None
         value = _horner(_coefficients(minor, max(minor.total_degree(), 0) + 1), tau)
-        value = value + _spread(src.abs_minors[j_minor], K0_c, Kr_c)
+        value = value + _spread(src.spreads, "minors", j_minor, spread_c)
         if value.contains(0):
             return None
     return TubePiece(ls.k, t_lo, t_hi, coeffs, tuple(r), img, dw)
@@ -476,24 +503,51 @@ def _abs_matrix(M: flint.arb_mat) -> flint.arb_mat:
     return flint.arb_mat(M.nrows(), M.ncols(), [_abs_upper(x) for x in M.entries()])
 
 
-def _row_spread(abs_rows, weights, K0, Kr) -> flint.arb_mat:
-    """The column of balls 0 +- (Q_i(Kr) - Q_i(K0)), Q_i = sum_j weights_j |P_ij| (the rows of
-    absolute polynomials ``abs_rows``): for |z| <= K0, |u| <= Kr - K0, it holds
-    sum_j weights_j (P_ij(z + u) - P_ij(z)) in absolute value; one evaluation per row."""
+def _row_spread(spreads: _Spreads, weights, box: "_SpreadBox") -> flint.arb_mat:
+    """The column of balls 0 +- (Q_i(Kr) - Q_i(K0)) or more, Q_i = sum_j weights_j |P_ij|
+    (|P_ij| the absolute Jacobian of ``spreads``): for |z| <= K0, |u| <= Kr - K0, it holds
+    sum_j weights_j (P_ij(z + u) - P_ij(z)) in absolute value.  In floats (``FloatTerms``:
+    sum_ij w_j sum_l (d_l / Kr_l) d|P_ij|/dz_l (Kr) >= Q_i(Kr) - Q_i(K0), d = Kr - K0, one
+    pass per row), else exactly, one evaluation per row."""
+    if spreads.rows is not None and box.floats is not None:
+        w = [float_up(Fraction(x)) for x in weights]
+        out = [terms.variation(box.floats, w) for terms in spreads.rows]
+        if all(v is not None for v in out):
+            return flint.arb_mat([[flint.arb(0, v)] for v in out])
     out = []
-    for row in abs_rows:
+    for row in spreads.exact[0]:
         q = sum((p * _q(w) for p, w in zip(row, weights) if w and not p.is_zero()),
                 row[0] * 0)
-        out.append([_spread(q, K0, Kr)])
+        out.append([_exact_spread(q, box.K0, box.Kr)])
     return flint.arb_mat(out)
 
 
-def _spread_box(K, d, bits: int = 40) -> tuple:
-    """(K0, Kr) for ``_spread``: K0 >= K and Kr - K0 >= d (exact, componentwise), short
-    dyadics (the evaluations of the absolute polynomials cost with the length of their
-    arguments).  Sound: |P|(x + d) - |P|(x) is nondecreasing in x and in d."""
+@dataclass(frozen=True)
+class _SpreadBox:
+    """K0 <= Kr (exact, componentwise) of ``_spread`` and ``_row_spread``, and the float box
+    (centre K0, radii Kr - K0) their float bounds use (None out of the floats' range)."""
+    K0: list
+    Kr: list
+
+    @cached_property
+    def floats(self) -> FloatBox | None:
+        lo = [Fraction(int(k.p), int(k.q)) for k in self.K0]
+        hi = [Fraction(int(k.p), int(k.q)) for k in self.Kr]
+        if max(hi) >= 2 ** 900:
+            return None
+        return FloatBox.around(lo, [b - a for a, b in zip(lo, hi)], SPREAD_DEGREE)
+
+
+SPREAD_DEGREE = 32      # the powers a float box of a spread tabulates (more: the exact route)
+
+
+def _spread_box(K, d, bits: int = 40) -> _SpreadBox:
+    """K0 >= K and Kr - K0 >= d (exact, componentwise) for ``_spread``, short dyadics (the
+    exact evaluations of the absolute polynomials cost with the length of their arguments).
+    Sound: |P|(x + d) - |P|(x) is nondecreasing in x and in d."""
     K0 = [_round_up(Fraction(x), bits) for x in K]
-    return [_q(x) for x in K0], [_q(x + _round_up(Fraction(y), 8)) for x, y in zip(K0, d)]
+    return _SpreadBox([_q(x) for x in K0],
+                      [_q(x + _round_up(Fraction(y), 8)) for x, y in zip(K0, d)])
 
 
 def _round_up(x: Fraction, bits: int) -> Fraction:
@@ -505,7 +559,19 @@ def _round_up(x: Fraction, bits: int) -> Fraction:
     return -(-scaled.numerator // scaled.denominator) * Fraction(2) ** e
 
 
-def _spread(p, K0, Kr) -> flint.arb:
+def _spread(spreads: _Spreads, kind: str, i: int, box: _SpreadBox) -> flint.arb:
+    """A ball 0 +- (|P|(Kr) - |P|(K0)) or more, |P| the absolute polynomial ``i`` of ``kind``
+    ("dt" or "minors") of ``spreads``: in floats (``FloatTerms.variation``), else exactly."""
+    terms = getattr(spreads, kind)
+    if terms is not None and box.floats is not None:
+        v = terms[i].variation(box.floats)
+        if v is not None:
+            return flint.arb(0, v)
+    exact = spreads.exact[1] if kind == "dt" else spreads.exact[2]
+    return _exact_spread(exact[i], box.K0, box.Kr)
+
+
+def _exact_spread(p, K0, Kr) -> flint.arb:
     """A ball 0 +- (|P|(Kr) - |P|(K0)) (exact rationals K0 <= Kr): for |z| <= K0 and
     |u| <= Kr - K0 componentwise, |P(z + u) - P(z)| <= |P|(|z| + |u|) - |P|(|z|) <=
     |P|(Kr) - |P|(K0), as x -> |P|(x + d) - |P|(x) is nondecreasing (``p`` is |P|)."""
@@ -746,10 +812,10 @@ def holds_swap(tube: Tube, ls: LagrangeSystem, box, t_box) -> bool:
         Kr = [_q(abs(c) + r) for c, r in zip(point, [*rad, 0, 0, 0])]
         qp = [_q(c) for c in point]
         # columns l1, l2, l3 of the Lagrange rows are -dE4, -dJ, -dM_k; at l = 0 they are dE1
-        cols = [[-(flint.arb(ls.jac[3 + i][6 + j](*qp)) + _spread(ls.abs_jac[3 + i][6 + j],
-                                                                 K0, Kr)) for j in range(3)]
+        cols = [[-(flint.arb(ls.jac[3 + i][6 + j](*qp))
+                   + _exact_spread(ls.abs_jac[3 + i][6 + j], K0, Kr)) for j in range(3)]
                 for i in range(4)]
-        rhs = [flint.arb(ls.polys[3 + i](*qp)) + _spread(ls.abs_lagrange[i], K0, Kr)
+        rhs = [flint.arb(ls.polys[3 + i](*qp)) + _exact_spread(ls.abs_lagrange[i], K0, Kr)
                for i in range(4)]
         for drop in range(4):
             rows = [i for i in range(4) if i != drop]

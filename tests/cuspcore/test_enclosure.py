@@ -1,6 +1,7 @@
 """Enclosures of polynomials over boxes (cuspcore.arith.enclosure): the majorants of a
 polynomial and of its derivatives against exact sums of their terms and exact values, and the
-enclosures made in floats (``box_point(..., floats=True)``) against exact values."""
+enclosures made in floats (``box_point(..., floats=True)``, ``FloatTerms.variation``) against
+exact values."""
 from fractions import Fraction
 from itertools import product
 import random
@@ -9,7 +10,7 @@ import flint
 from hypothesis import given, settings, strategies as st
 
 from cuspcore import Geometry
-from cuspcore.arith.enclosure import Majorant, box_point
+from cuspcore.arith.enclosure import FloatBox, FloatTerms, Majorant, box_point
 from cuspcore.family.system import SEG_VARIABLES, SegmentSystem
 
 G0 = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", sigma=1)
@@ -155,3 +156,27 @@ def test_out_of_the_floats_range_the_exact_route_is_taken():
         assert _same(m.enclose(floats), m.enclose(exact))
     assert tiny._floats.enclose(box_point([Fraction(1, 10 ** 300), Fraction(1, 3)], rho, 6,
                                           floats=True).floats) is None
+
+
+def _absolute(p):
+    return p.context().from_dict(dict(zip(p.monoms(), map(abs, p.coeffs()))))
+
+
+@settings(max_examples=5, deadline=None)
+@given(st.lists(st.fractions(Fraction(1, 10), 12, max_denominator=64), min_size=7, max_size=7),
+       st.integers(10, 40), st.lists(st.fractions(0, 3, max_denominator=16), min_size=6,
+                                     max_size=6))
+def test_a_float_variation_bounds_the_growth_of_absolute_polynomials(K0, bits, weights):
+    """For |P| of M_2 and D_2, of their derivatives in x and of those in t (side by side,
+    with weights w_i): the float bound from K0 to Kr = K0 (1 + 2^-bits) is at least
+    sum_i w_i (|P_i|(Kr) - |P_i|(K0)), computed exactly, and within 1% of it (a mean value
+    bound at Kr, for Kr close to K0)."""
+    polys = [_absolute(PAIRS[i][0]) for i in (0, 1, 2, 9, 10, 11)]
+    d = [k / 2 ** bits for k in K0]
+    box = FloatBox.around(K0, d, 20)
+    bound = FloatTerms.side_by_side([FloatTerms.of_poly(p) for p in polys]).variation(
+        box, [float(w) for w in weights])
+    Kr = [a + b for a, b in zip(K0, d)]
+    growth = [p(*_q(Kr)) - p(*_q(K0)) for p in polys]
+    exact = sum(w * Fraction(int(g.p), int(g.q)) for g, w in zip(growth, weights))
+    assert exact <= Fraction(bound) <= exact * Fraction(101, 100) + Fraction(1, 10 ** 300)
