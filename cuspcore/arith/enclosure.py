@@ -230,17 +230,16 @@ class FloatTerms:
     (1 + (R + N + n + 3) 2^-52).  The floats' range is checked (no intermediate result below
     2^-960 unless exactly 0, none above 2^960, so that every rounding is relative): else
     ``enclose`` returns None and the caller takes the exact route."""
-    __slots__ = ("exps", "coeffs", "rounds", "top", "log_c", "owner", "parts")
+    __slots__ = ("exps", "coeffs", "rounds", "top", "log_c", "owner")
 
     @classmethod
     def of(cls, exps: np.ndarray, coeffs: np.ndarray, rounds: int,
-           owner: np.ndarray | None = None, parts: int = 1) -> "FloatTerms":
+           owner: np.ndarray | None = None) -> "FloatTerms":
         """Terms (exponents (N, n), coefficients in floats within ``rounds`` roundings);
-        ``owner``: for several polynomials side by side, the index of each term's (0 ..
-        parts - 1)."""
+        ``owner``: for several polynomials side by side, the index of each term's."""
         out = cls()
         out.exps, out.coeffs, out.rounds = exps, coeffs, rounds
-        out.owner, out.parts = owner, parts
+        out.owner = owner
         out.top = exps.max(axis=0) if len(exps) else np.zeros(exps.shape[1], dtype=np.int64)
         nz = np.abs(coeffs[coeffs != 0])
         out.log_c = (float(np.log2(nz.min())), float(np.log2(nz.max()))) if len(nz) else None
@@ -269,7 +268,7 @@ class FloatTerms:
         exps = self.exps[keep].copy()
         exps[:, j] -= 1
         return FloatTerms.of(exps, (self.coeffs * e)[keep], self.rounds + 1,
-                             None if self.owner is None else self.owner[keep], self.parts)
+                             None if self.owner is None else self.owner[keep])
 
     @staticmethod
     def side_by_side(polys: list["FloatTerms"]) -> "FloatTerms":
@@ -278,7 +277,7 @@ class FloatTerms:
         owner = np.concatenate([np.full(len(p.coeffs), i, dtype=np.int64)
                                 for i, p in enumerate(polys)])
         return FloatTerms.of(exps, np.concatenate([p.coeffs for p in polys]),
-                             max(p.rounds for p in polys), owner, len(polys))
+                             max(p.rounds for p in polys), owner)
 
     def variation(self, box: "FloatBox", weights=None) -> float | None:
         """An upper bound (a float) of sum_i w_i sum_a |c_a| sum_j a_j r_j M^(a - e_j) over the
