@@ -223,11 +223,11 @@ class FloatTerms:
     Numerical Algorithms, lemma 3.1 and (4.4), any order of the sum; gamma_k = k u / (1 - k u),
     u = 2^-53) |fl(p(m)) - p(m)| <= gamma_(R + N) sum |c m^a|, below (R + N) 2^-52 times the
     computed sum of |terms| (k u < 2^-30 here).  Over the box, by the mean value theorem on
-    each monomial, |p(z) - p(m)| <= sum_a |c_a| sum_j a_j r_j M^(a - e_j) = sum_j (r_j / M_j)
-    B_j with B_j = sum_a a_j |c_a| M^a (M_j >= |m_j| + r_j; this per-variable bound is much
-    tighter than the majorants' single K where some variables are small, as c, s and t are):
-    in floats, all terms positive, within R + N + n + 3 roundings, made an upper bound by
-    (1 + (R + N + n + 3) 2^-52).  The floats' range is checked (no intermediate result below
+    each monomial, |p(z) - p(m)| <= sum_a |c_a| sum_j a_j r_j M^(a - e_j) = sum_a |c_a| M^a
+    sum_j a_j (r_j / M_j) (M_j >= |m_j| + r_j; this per-variable bound is much tighter than the
+    majorants' single K where some variables are small, as c, s and t are): in floats, all
+    terms positive, within R + N + n + 3 roundings, made an upper bound by (1 + (R + N + n + 4)
+    2^-52) (``variation``).  The floats' range is checked (no intermediate result below
     2^-960 unless exactly 0, none above 2^960, so that every rounding is relative): else
     ``enclose`` returns None and the caller takes the exact route."""
     __slots__ = ("exps", "coeffs", "rounds", "top", "log_c", "owner")
@@ -285,18 +285,19 @@ class FloatTerms:
         of |p_i(z) - p_i(m)| over ``box``, and of |P_i|(M) - |P_i|(M - r) for |P_i| its
         absolute polynomial.  Rounding as in the class docstring; None out of the floats'
         range."""
-        N, n = self.exps.shape
         if self.log_c is None:
             return 0.0
-        if not self._in_range(box):
-            return None
+        return self._variation(box, weights) if self._in_range(box) else None
+
+    def _variation(self, box: "FloatBox", weights) -> float | None:
+        N, n = self.exps.shape
         W = np.abs(self.coeffs)
         for j in range(n):
             W *= box.pM[j, self.exps[:, j]]
         live = box.r > 0
         q = np.where(live, box.r / np.where(live, box.M, 1.0), 0.0)
         if np.any(q[live] < 2.0 ** -960):
-            return None
+            return None            # (no rounding below the floats' range: it is not relative)
         slope = self.exps @ q                  # sum_j a_j q_j, per term (n + 1 roundings)
         parts = W * slope
         if weights is not None:
@@ -331,30 +332,18 @@ class FloatTerms:
             return flint.arb(0)
         if not self._in_range(box):
             return None
-        mono, W = self.coeffs.copy(), np.abs(self.coeffs)
+        mono = self.coeffs.copy()
         for j in range(n):
-            e = self.exps[:, j]
-            mono *= box.pm[j, e]
-            W *= box.pM[j, e]
+            mono *= box.pm[j, self.exps[:, j]]
         value, size = float(np.sum(mono)), float(np.sum(np.abs(mono)))
-        B = W @ self.exps
-        if not (np.isfinite(value) and np.isfinite(size) and np.all(np.isfinite(B))):
+        spread = self._variation(box, None)
+        if spread is None or not (np.isfinite(value) and np.isfinite(size)):
             return None
         R = self.rounds + int(self.top.sum()) + n
-        live = box.r > 0
-        # sum_j (r_j / M_j) B_j: n more roundings of positive terms (none below the floats'
-        # range, where a rounding is no longer relative); then the three operations below,
-        # each within 2^-53, covered by the last factor
-        q = box.r[live] / box.M[live]
-        parts = q * B[live]
-        if np.any(q < 2.0 ** -960) or np.any((parts < 2.0 ** -960) & (B[live] > 0)):
-            return None
-        bound = float(np.sum(parts))
-        rad = (size * ((R + N) * 2.0 ** -52) + bound * (1 + (R + N + n + 3) * 2.0 ** -52)) \
-            * (1 + 2.0 ** -50)
-        if not np.isfinite(rad):
-            return None
-        return flint.arb(value, rad)
+        # the rounding of the value, then the spread over the box; the two operations below
+        # and the last product, each within 2^-53, are covered by its factor
+        rad = (size * ((R + N) * 2.0 ** -52) + spread) * (1 + 2.0 ** -50)
+        return flint.arb(value, rad) if np.isfinite(rad) else None
 
 
 @dataclass
