@@ -10,7 +10,7 @@ import flint
 from hypothesis import given, settings, strategies as st
 
 from cuspcore import Geometry
-from cuspcore.arith.enclosure import FloatBox, FloatTerms, Majorant, box_point
+from cuspcore.arith.enclosure import FloatBox, FloatTerms, Majorant, box_point, float_up
 from cuspcore.family.system import SEG_VARIABLES, SegmentSystem
 
 G0 = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", sigma=1)
@@ -175,7 +175,7 @@ def test_a_float_variation_bounds_the_growth_of_absolute_polynomials(K0, bits, w
     d = [k / 2 ** bits for k in K0]
     box = FloatBox.around(K0, d, 20)
     bound = FloatTerms.side_by_side([FloatTerms.of_poly(p) for p in polys]).variation(
-        box, [float(w) for w in weights])
+        box, [float_up(w) for w in weights])
     Kr = [a + b for a, b in zip(K0, d)]
     growth = [p(*_q(Kr)) - p(*_q(K0)) for p in polys]
     exact = sum(w * Fraction(int(g.p), int(g.q)) for g, w in zip(growth, weights))
