@@ -15,6 +15,7 @@ from cuspcore.analysis.discriminant import dv_polynomials
 from cuspcore.family.events import (FoldSystem, _krawczyk, _refined, SwapSystem, certify_fold,
                                     certify_swap)
 from cuspcore.family.system import SegmentSystem
+from cuspcore.arith.enclosure import FloatTerms
 from cuspcore.arith.exact import simplest_between
 from cuspcore.family import family, sensitivities
 
@@ -110,6 +111,19 @@ def test_the_reference_swap_is_certified_inside_the_bisection_bracket():
     t_lo, t_hi = cert.t
     assert BRACKET[0] < t_lo <= t_hi < BRACKET[1]
     assert t_hi - t_lo < Fraction(1, 10 ** 12)
+
+
+def test_the_float_and_the_exact_routes_certify_the_same_box(monkeypatch):
+    """The reference swap: its Krawczyk test passes with the Jacobian in floats (bounded
+    rounding), and with the float route switched off the exact route certifies the same box."""
+    seg = SegmentSystem.between(TWELVE, FOURTEEN)
+    system = SwapSystem(seg, 0, 0)
+    centre, _ = _refined(system, SWAP_GUESS)
+    assert _krawczyk(system, centre, Fraction(1, 2 ** 90))[2] is True      # floats
+    floats = certify_swap(seg, 0, 0, SWAP_GUESS)
+    monkeypatch.setattr(FloatTerms, "enclose", lambda self, box: None)
+    exact = certify_swap(SegmentSystem.between(TWELVE, FOURTEEN), 0, 0, SWAP_GUESS)
+    assert floats is not None and exact is not None and floats.box == exact.box
 
 
 def test_a_box_without_an_event_is_refused():
