@@ -10,6 +10,7 @@ import pytest
 
 from cuspcore import Geometry, analyze
 from cuspcore.arith.balls import arb_precision, ball
+from cuspcore.arith.enclosure import FloatTerms
 from cuspcore.family.local import box_points, choose_minor, polish
 from cuspcore.family.system import SegmentSystem
 from cuspcore.family.tubes import LagrangeSystem, Shifted, certify_piece
@@ -31,13 +32,13 @@ def piece_and_point():
     ls = LagrangeSystem(seg, k)
     w0 = ls.lift_point(z_c, t_c)
     origin = [Fraction(float(x)) for x in (*w0[:6], t_c, *w0[6:])]
-    return seg, k, z, certify_piece(ls, w0, *PIECE, Shifted(ls, origin))
+    return seg, k, z, certify_piece(ls, w0, *PIECE, Shifted(ls, origin)), (ls, w0, origin)
 
 
 def test_a_piece_holds_the_exact_dv_point_inside_it(piece_and_point):
     """The piece's rho1^2 enclosure at t = 1/16 meets exactly one DV point of the exact
     analysis of p(1/16), and that point's isolating interval lies in it."""
-    seg, _, _, piece = piece_and_point
+    seg, _, _, piece, _ = piece_and_point
     assert piece is not None and piece.t_lo == 0 and piece.t_hi == Fraction(1, 8)
     t = Fraction(1, 16)
     dv = analyze(seg.geometry(t), workers=1).dv_points
@@ -52,7 +53,7 @@ def test_a_piece_encloses_the_other_systems_solution_all_along(piece_and_point):
     """At nine t of the piece, the float solution of G_k (D_k, no multipliers) from the DV
     point of t = 0 lies in the piece's enclosure of (x, y, c, s, b, b3x) at that t, and so
     do its rho1^2 and the sign of its finite-difference rate."""
-    seg, k, z, piece = piece_and_point
+    seg, k, z, piece, _ = piece_and_point
     for t in np.linspace(0, 1 / 8, 9):
         z = polish(seg.floats(k), z, float(t))[0]
         tq = Fraction(float(t))
@@ -61,6 +62,15 @@ def test_a_piece_encloses_the_other_systems_solution_all_along(piece_and_point):
             for value, enclosure in zip(z, state[:6]):
                 assert enclosure.overlaps(ball(float(value)))
             assert piece.rho2(tq, tq).overlaps(ball(float(z[0] ** 2 + z[1] ** 2)))
+
+
+def test_the_exact_spreads_certify_the_same_piece(piece_and_point, monkeypatch):
+    """With the float bounds of the spreads switched off (``FloatTerms.variation``), the exact
+    route certifies the same piece: the same curve, the same radii."""
+    _, _, _, piece, (ls, w0, origin) = piece_and_point
+    monkeypatch.setattr(FloatTerms, "variation", lambda self, box, weights=None: None)
+    exact = certify_piece(ls, w0, *PIECE, Shifted(ls, origin))
+    assert exact is not None and exact.centre == piece.centre and exact.radii == piece.radii
 
 
 @pytest.mark.slow
