@@ -336,13 +336,12 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
     """The order of two tubes proven on the segment ``s``; where it is not (two rho1 nearer
     than a long piece encloses them: next to a swap, or two DV points close all along), with
     shorter pieces of both tubes at every place that failed (at most ``REFINE_PLACES`` per
-    round; ``REFINE_PIECES``, shorter while the same place fails), at most ``REFINE_ROUNDS``
-    rounds."""
+    round; ``REFINE_PIECES``, shorter while the same place fails or its pieces do not
+    certify), at most ``REFINE_ROUNDS`` rounds."""
     pair = {a.label, b.label}
     left, right = (swaps.get(x, (None, None)) for x in (s.t_lo, s.t_hi))
     zero_left = left[1] if left[0] == pair else None
     zero_right = right[1] if right[0] == pair else None
-    windows = []                    # refined (lo, hi, level): a failure inside goes shorter
     for _ in range(REFINE_ROUNDS):
         time_left(deadline)
         failed = []
@@ -351,17 +350,24 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
             return True
         if not failed:
             return False
-        # every place that failed this round (two DV points close all along fail at many)
+        # every place that failed this round (two DV points close all along fail at many),
+        # with pieces shorter than the longer of the two that failed there
         for x, y in failed[:REFINE_PLACES]:
-            level = 1 + max((lv for lo, hi, lv in windows if lo <= x <= hi), default=-1)
-            if level == len(REFINE_PIECES):
-                return False
-            half = REFINE_PIECES[level]
+            used = [p.t_hi - p.t_lo for p in (a.piece_at(x, y), b.piece_at(x, y)) if p]
+            level = next((n for n, half in enumerate(REFINE_PIECES)
+                          if 2 * half < max(used, default=1)), len(REFINE_PIECES))
             centre = Fraction(round((x + y) * 2 ** 23), 2 ** 24)
-            windows.append((centre - half, centre + half, level))
-            for tb in (a, b):
-                refine(systems[tb.k], tr.points[tb.label], tb, max(centre - half,
-                       tb.pieces[0].t_lo), min(centre + half, tb.pieces[-1].t_hi))
+            # a length whose pieces do not certify there (too long for a nearly singular
+            # system) is passed over at once: the next shorter one in the same round
+            while level < len(REFINE_PIECES):
+                half = REFINE_PIECES[level]
+                if all([refine(systems[tb.k], tr.points[tb.label], tb,
+                               max(centre - half, tb.pieces[0].t_lo),
+                               min(centre + half, tb.pieces[-1].t_hi)) for tb in (a, b)]):
+                    break
+                level += 1
+            else:
+                return False
     return False
 
 

@@ -742,7 +742,9 @@ def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,
     (<= lo) / ``zero_right`` (>= hi): the two have equal rho1 at some t in [zero_left, lo] /
     [hi, zero_right] (an identified swap, ``holds_swap``, and its enclosure); next to that end
     the sign follows from d(rho_a^2 - rho_b^2)/dt excluding 0 from the swap's enclosure on."""
-    cuts = sorted({lo, hi, *(x for x in (*a.breaks, *b.breaks) if lo < x < hi)})
+    # cut at the ends of the shorter pieces too, so that each holds a sub-interval whole
+    ends = (x for tb in (a, b) for p in tb.inner for x in (p.t_lo, p.t_hi))
+    cuts = sorted({lo, hi, *(x for x in (*a.breaks, *b.breaks, *ends) if lo < x < hi)})
     signs = set()
     with arb_precision(PRECISION):
         for n, (x, y) in enumerate(zip(cuts, cuts[1:])):
