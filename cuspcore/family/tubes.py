@@ -465,7 +465,11 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
         if not g_r < 1:
             return None
         scale = q_r / (1 - g_r)
-        dw = tuple(_to_fraction_up(scale * _q(x)) for x in r)
+        # then componentwise, one step of |u'| <= |Y q| + |G| |u'| from |u'| <= scale r:
+        # the coordinate whose |Y q| / r sets the scale does not widen the others
+        dw = tuple(_to_fraction_up(min(scale * _q(x), _abs_upper(Yq_b[i, 0]) +
+                                       scale * _abs_upper(Gr[i, 0])))
+                   for i, x in enumerate(r))
         img = tuple(bounds(image[i, 0]) for i in range(n))
         coeffs = tuple(tuple(c[i] for c in curve) for i in range(n))
         # the side checks over every S(tau): sign(b) = sigma, rows {dE_i : i != k} independent

@@ -90,10 +90,13 @@ def test_the_reference_family_has_its_order_proven_on_every_segment():
 
 
 @pytest.mark.slow
-def test_a_family_with_a_fold_has_its_order_proven_after_the_fold():
+def test_a_family_with_a_fold_has_its_order_proven_but_next_to_the_fold():
     """The paper's robot -> the design at t = 73/1000 towards TWELVE (a certified fold, 22 then
-    20 DV points), with tubes: the segment after the fold is ``order_certified``, and every
-    ladder equals an exact analysis at a rational inside its segment (computed here)."""
+    20 DV points), with tubes: the segment after the fold and the three before the fold's own
+    (two of them with pairs of DV points 3e-6 to 1e-5 and 4e-8 to 6e-8 apart in rho1 all
+    along) are
+    ``order_certified``, and every ladder equals an exact analysis at a rational inside its
+    segment (computed here)."""
     from test_family import _exact_ladders_agree
 
     from cuspcore import PAPER_ROBOT
@@ -104,4 +107,6 @@ def test_a_family_with_a_fold_has_its_order_proven_after_the_fold():
     (fold,) = [e for e in fam.events if e.kind == "fold"]
     after = [s for s in fam.segments if s.t_lo >= fold.t_hi]
     assert after and all(s.dv_points == 20 and s.order_certified for s in after)
+    before = [s for s in fam.segments if s.t_hi < fold.t_lo]
+    assert len(before) == 3 and all(s.dv_points == 22 and s.order_certified for s in before)
     _exact_ladders_agree(fam, SegmentSystem.between(PAPER_ROBOT, g1))
