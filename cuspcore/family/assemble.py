@@ -336,8 +336,8 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
     """The order of two tubes proven on the segment ``s``; where it is not (two rho1 nearer
     than a long piece encloses them: next to a swap, or two DV points close all along), with
     shorter pieces of both tubes at every place that failed (at most ``REFINE_PLACES`` per
-    round; ``REFINE_PIECES``, shorter while the same place fails or its pieces do not
-    certify), at most ``REFINE_ROUNDS`` rounds."""
+    round; the first length of ``REFINE_PIECES`` shorter than the longer piece that failed
+    there, the next at once where those do not certify), at most ``REFINE_ROUNDS`` rounds."""
     pair = {a.label, b.label}
     left, right = (swaps.get(x, (None, None)) for x in (s.t_lo, s.t_hi))
     zero_left = left[1] if left[0] == pair else None

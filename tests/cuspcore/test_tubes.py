@@ -94,9 +94,8 @@ def test_a_family_with_a_fold_has_its_order_proven_but_next_to_the_fold():
     """The paper's robot -> the design at t = 73/1000 towards TWELVE (a certified fold, 22 then
     20 DV points), with tubes: the segment after the fold and the three before the fold's own
     (two of them with pairs of DV points 3e-6 to 1e-5 and 4e-8 to 6e-8 apart in rho1 all
-    along) are
-    ``order_certified``, and every ladder equals an exact analysis at a rational inside its
-    segment (computed here)."""
+    along) are ``order_certified``, and every ladder equals an exact analysis at a rational
+    inside its segment (computed here)."""
     from test_family import _exact_ladders_agree
 
     from cuspcore import PAPER_ROBOT
