@@ -40,6 +40,7 @@ from ..arith.balls import PRECISION as _PRECISION, arb_precision, ball
 from ..arith.exact import check_timeout, simplest_between, to_str
 from ..errors import DegenerateGeometry, MsolveTimeout, TimeLimit
 from ..model import Geometry
+from .arcs import fold_arc, separated
 from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import FOLD_PAIRS, SINGULAR_PAIRS, Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
@@ -92,9 +93,10 @@ class Segment:
     """A sub-segment ]t_lo, t_hi[ between events: its ladder ``counts`` (``max_cusps``, number
     of DV points), known as ``counts_by`` says ("arithmetic": from the ladder at t = 0 and the
     events; else "exact analysis at t=SAMPLE"); ``order_certified``: every DV point of the
-    segment lies in a certified tube over all of it and their order is proven (only with
-    ``family(..., tubes=True)``), and ``complete``: no event is missed (not claimed today:
-    births are not excluded, see ``GUARANTEE``)."""
+    segment lies in a certified tube over all of it (next to a fold, in its tube and then on
+    the certified arc through the fold, ``cuspcore.family.arcs``) and their order is proven
+    (only with ``family(..., tubes=True)``), and ``complete``: no event is missed (not
+    claimed today: births are not excluded, see ``GUARANTEE``)."""
     t_lo: Fraction
     t_hi: Fraction
     sample: Fraction
@@ -129,7 +131,12 @@ GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proo
              "every tracked DV point of the segment (as many as its ladder has) lies in a chain "
              "of Krawczyk boxes of its Lagrange system over all of it, the chains meet the exact "
              "DV points of t = 0 and t = 1 one to one, and the order of every pair is proven on "
-             "the segment; "
+             "the segment (next to a certified fold, the fold's two DV points lie in their "
+             "chains up to a t_cut and from there on a certified arc through the fold: a chain "
+             "of Krawczyk boxes of the Lagrange system with a pose coordinate as parameter, "
+             "joined to both chains, on which t has exactly one critical point, the certified "
+             "fold, and along which the two points' rho1 keep one order, by the envelope "
+             "theorem); "
              "complete=false everywhere: a pair of DV points born from complex solutions and "
              "dying again, which neither end sees, is not excluded, and without a certified "
              "order neither are two swaps of one pair between two samples (docs/design.md "
@@ -219,8 +226,10 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
        every event), just outside their enclosures (within ``window``).
 
     4. (``tubes``, with ladders by arithmetic) certified tubes of every tracked point
-       (``cuspcore.family.tubes``) and, per segment, ``order_certified`` when the tubes of its
-       DV points cover it and the order of every pair is proven there (``_prove_order``).
+       (``cuspcore.family.tubes``), arcs through the certified folds joining the tubes of
+       their pairs (``cuspcore.family.arcs``) and, per segment, ``order_certified`` when the
+       tubes (and arcs) of its DV points cover it and the order of every pair is proven there
+       (``_prove_order``).
 
     ``timeout`` (seconds) bounds the whole family: every msolve call gets the time left, the
     tracking and the proofs stop at the deadline, and ``TimeLimit`` is raised when it passes."""
@@ -287,7 +296,8 @@ def _exact(v: float) -> Fraction:
 def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0: Analysis,
                  a1: Analysis, notes: list, deadline):
     """``segments`` with ``order_certified`` set where it is proven: the tubes of the tracked
-    points alive on the segment cover it, they are as many as its DV points, the tubes at
+    points alive on the segment cover it (the two of a fold at its end or start up to the
+    arc through it: ``_fold_arcs``), they are as many as its DV points, the tubes at
     t = 0 and t = 1 meet the exact DV points there one to one, and every pair's order is
     proven on the segment (next to a swap of the pair, identified as the tubes' own points
     by ``holds_swap``, from the sign of d(rho_i^2 - rho_j^2)/dt)."""
@@ -318,18 +328,83 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
                     holds_swap(tubes[j], systems[tubes[j].k], [*box[4:8], *box[8:10]], t):
                 swaps[e.t_hi] = (frozenset(e.labels), e.t_lo)
                 swaps[e.t_lo] = (frozenset(e.labels), e.t_hi)
+    arcs = _fold_arcs(evs, segments, tubes, systems, swaps, tr, deadline)
     out = []
     for s in segments:
-        alive = [t for t in tubes.values() if t.covers(s.t_lo, s.t_hi)]
+        arc = arcs.get((s.t_lo, s.t_hi))
+        # with an arc through the fold at one end: its two tubes up to the arc's t_cut
+        part = s if arc is None else replace(s, **({"t_hi": arc.t_cut} if arc.before else
+                                                  {"t_lo": arc.t_cut}))
+        near = set() if arc is None else set(arc.labels)
+        alive = [t for t in tubes.values() if t.covers(s.t_lo, s.t_hi) or
+                 (t.label in near and t.covers(part.t_lo, part.t_hi))]
         proven = len(alive) == s.dv_points and all(
-            _pair_order(a, b, s, swaps, systems, tr, deadline) for n, a in enumerate(alive)
-            for b in alive[n + 1:])
+            _pair_order(a, b, part if near & {a.label, b.label} else s, swaps, systems, tr,
+                        deadline) and _arc_order(arc, a, b, s)
+            for n, a in enumerate(alive) for b in alive[n + 1:])
         out.append(replace(s, order_certified=proven))
     pieces = sum(len(t.pieces) for t in tubes.values())
     gaps = sum(len(t.gaps) for t in tubes.values())
-    notes.append(f"tubes: {pieces} certified pieces, {gaps} gaps; order certified on "
-                 f"{sum(s.order_certified for s in out)} of {len(out)} segments")
+    folds = sum(e.kind == "fold" for e in evs)
+    notes.append(f"tubes: {pieces} certified pieces, {gaps} gaps; arcs through {len(arcs)} of "
+                 f"{folds} folds; order certified on {sum(s.order_certified for s in out)} of "
+                 f"{len(out)} segments")
     return evs, out
+
+
+# the distances from a fold at which its arc takes over from the tubes, tried in turn: near
+# the fold the tubes do not separate the pair (their rho1 differ by ~(t* - t)^(3/2)), far from
+# it the arc's pieces do not certify
+ARC_REACH = tuple(Fraction(1, 2 ** n) for n in (11, 13, 9, 15, 7))
+
+
+def _fold_arcs(evs: list, segments: list, tubes: dict, systems: dict, swaps: dict,
+               tr: Tracking, deadline) -> dict:
+    """(t_lo, t_hi) of a segment -> the certified arc (``cuspcore.family.arcs``) through the
+    fold at its end (the pair dies there) or at its start (the pair is born there), joining
+    the tubes of the fold's two DV points at a t (``ARC_REACH`` from the fold) up to which
+    the tubes prove the pair's order, where one is found."""
+    out = {}
+    for e in evs:
+        cert = e.certificate
+        if e.kind != "fold" or cert is None or cert.singular or len(e.labels) != 2 or \
+                any(tubes[x].k != cert.minors[0] or not tubes[x].pieces for x in e.labels):
+            continue
+        pair = [tubes[x] for x in e.labels]
+        death = all(tb.pieces[-1].t_hi <= e.t_lo for tb in pair)
+        birth = all(tb.pieces[0].t_lo >= e.t_hi for tb in pair)
+        seg = next((s for s in segments if (s.t_hi == e.t_lo if death else s.t_lo == e.t_hi)),
+                   None)
+        if death == birth or seg is None:
+            continue
+        for reach in ARC_REACH:
+            time_left(deadline)
+            t_cut = e.t_lo - reach if death else e.t_hi + reach
+            if not all(tb.covers(*((seg.t_lo, t_cut) if death else (t_cut, seg.t_hi)))
+                       for tb in pair):
+                continue
+            arc = fold_arc(systems[cert.minors[0]], cert, *pair, t_cut, death)
+            if arc is None:
+                continue
+            part = replace(seg, **({"t_hi": arc.t_cut} if death else {"t_lo": arc.t_cut}))
+            if all(tb.covers(part.t_lo, part.t_hi) for tb in pair) and \
+                    _pair_order(*pair, part, swaps, systems, tr, deadline):
+                out[(seg.t_lo, seg.t_hi)] = arc
+                break
+    return out
+
+
+def _arc_order(arc, a, b, s) -> bool:
+    """On the arc's part of the segment ``s``: the arc's two DV points (ordered by the arc's
+    proof) against every other tube; True when the segment has no arc or neither is its."""
+    if arc is None:
+        return True
+    lo, hi = (arc.t_cut, s.t_hi) if arc.before else (s.t_lo, arc.t_cut)
+    mine = {a.label, b.label} & set(arc.labels)
+    if not mine or len(mine) == 2:
+        return True
+    other = b if a.label in mine else a
+    return separated(arc, other, lo, hi)
 
 
 def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> bool:

@@ -70,7 +70,7 @@ from .system import SEG_VARIABLES, SegmentSystem, gradient
 from .tracking import time_left
 
 __all__ = ["LagrangeSystem", "Shifted", "TubePiece", "Tube", "certify_piece", "tube", "refine",
-           "refine_ends", "order_between", "holds_swap", "TUBE_VARIABLES"]
+           "refine_ends", "order_between", "holds_swap", "lift_box", "TUBE_VARIABLES"]
 
 TUBE_VARIABLES = (*SEG_VARIABLES, "l1", "l2", "l3")
 UNKNOWNS = (0, 1, 2, 3, 4, 5, 7, 8, 9)      # w: every variable but t (index 6)
@@ -125,6 +125,7 @@ class LagrangeSystem:
                    for c in range(3)):
             raise RuntimeError("the Lagrange system's multiplier columns are not -dE4, -dJ, "
                                "-dM_k (please report this design)")
+        self.reused = (0, 1, 2, 3)    # the Lagrange rows whose multiplier columns are reused
         self.abs_jac, _ = _absolute_derivatives(self.polys)
         rows = [g(seg.E[i]) for i in range(4) if i != k]
         self.minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])
@@ -395,8 +396,11 @@ def _certify_piece(ls: LagrangeSystem, w0, t_lo: Fraction, t_hi: Fraction,
     line = full_curve[:2]
     Hu = [_compose(row, line) for row in ls.jac[:3]]
     for i in range(3, 7):        # the multipliers' columns are -dE4, -dJ, -dM_k: reused
-        row = _compose([*ls.jac[i][:6]], line)
-        Hu.append(row + [-Hu[c][i - 3] for c in range(3)])
+        if i - 3 in ls.reused:
+            row = _compose([*ls.jac[i][:6]], line)
+            Hu.append(row + [-Hu[c][i - 3] for c in range(3)])
+        else:
+            Hu.append(_compose(ls.jac[i], line))
     Hu += [_compose(row, line) for row in ls.jac[7:]]
     j_minor = int(np.argmax(np.abs(ls.minor_floats.values(_full(w, float(t_c))))))
     (minor,) = _compose([ls.minors[j_minor]], full_curve)
@@ -810,6 +814,16 @@ def holds_swap(tube: Tube, ls: LagrangeSystem, box, t_box) -> bool:
     piece = tube.piece_at(*t_box)
     if piece is None or piece.k != ls.k:
         return False
+    w = lift_box(ls, box, t_box)
+    with arb_precision(PRECISION):
+        return w is not None and _in_set(w, piece, *t_box)
+
+
+def lift_box(ls: LagrangeSystem, box, t_box) -> list | None:
+    """Balls of w = (x, y, c, s, b, b3x, l1, l2, l3) holding every solution of L_k whose
+    (x, y, c, s, b, b3x) lies in ``box`` at a t of ``t_box`` (exact bounds), the multipliers
+    from an interval solve of dE1 = l1 dE4 + l2 dJ + l3 dM_k over the box; None when no three
+    of the four rows give one."""
     with arb_precision(PRECISION):
         centre = [(lo + hi) / 2 for lo, hi in box] + [(t_box[0] + t_box[1]) / 2]
         rad = [(hi - lo) / 2 for lo, hi in box] + [(t_box[1] - t_box[0]) / 2]
@@ -830,6 +844,5 @@ def holds_swap(tube: Tube, ls: LagrangeSystem, box, t_box) -> bool:
                     flint.arb_mat([[rhs[i]] for i in rows]))
             except ZeroDivisionError:
                 continue
-            w = [ball(lo, hi) for lo, hi in box[:6]] + [lam[j, 0] for j in range(3)]
-            return _in_set(w, piece, *t_box)
-    return False
+            return [ball(lo, hi) for lo, hi in box[:6]] + [lam[j, 0] for j in range(3)]
+    return None

@@ -5,6 +5,7 @@ float solution of the other local system G_k (``cuspcore.family.local.polish``, 
 instead of the Lagrange multipliers) at several t of the piece."""
 from fractions import Fraction
 
+import flint
 import numpy as np
 import pytest
 
@@ -90,12 +91,12 @@ def test_the_reference_family_has_its_order_proven_on_every_segment():
 
 
 @pytest.mark.slow
-def test_a_family_with_a_fold_has_its_order_proven_but_next_to_the_fold():
+def test_a_family_with_a_fold_has_its_order_proven_through_the_fold():
     """The paper's robot -> the design at t = 73/1000 towards TWELVE (a certified fold, 22 then
-    20 DV points), with tubes: the segment after the fold and the three before the fold's own
-    (two of them with pairs of DV points 3e-6 to 1e-5 and 4e-8 to 6e-8 apart in rho1 all
-    along) are ``order_certified``, and every ladder equals an exact analysis at a rational
-    inside its segment (computed here)."""
+    20 DV points), with tubes: every segment is ``order_certified``, the fold's own through
+    the certified arc that joins the tubes of its pair, and two others with pairs of DV
+    points 3e-6 to 1e-5 and 4e-8 to 6e-8 apart in rho1 all along; every ladder equals an
+    exact analysis at a rational inside its segment (computed here)."""
     from test_family import _exact_ladders_agree
 
     from cuspcore import PAPER_ROBOT
@@ -104,8 +105,68 @@ def test_a_family_with_a_fold_has_its_order_proven_but_next_to_the_fold():
     g1 = SegmentSystem.between(PAPER_ROBOT, TWELVE).geometry(Fraction(73, 1000))
     fam = family(PAPER_ROBOT, g1, tubes=True)
     (fold,) = [e for e in fam.events if e.kind == "fold"]
-    after = [s for s in fam.segments if s.t_lo >= fold.t_hi]
-    assert after and all(s.dv_points == 20 and s.order_certified for s in after)
-    before = [s for s in fam.segments if s.t_hi < fold.t_lo]
-    assert len(before) == 3 and all(s.dv_points == 22 and s.order_certified for s in before)
+    assert [s.dv_points for s in fam.segments] == \
+        [22 if s.t_hi <= fold.t_lo else 20 for s in fam.segments]
+    assert all(s.order_certified for s in fam.segments)
+    assert any("arcs through 1 of 1 folds" in n for n in fam.notes)
     _exact_ladders_agree(fam, SegmentSystem.between(PAPER_ROBOT, g1))
+
+
+@pytest.mark.slow
+def test_the_line_through_the_fourteen_cusp_design_has_its_order_proven():
+    """The line d1 = 10.2 -> 11.0 through the 14-cusp design (bench/bench_family.py: 36 swaps
+    and a fold), with tubes: all 38 segments ``order_certified`` (the fold's through its
+    arc), every ladder equal to an exact analysis inside its segment."""
+    from test_family import _exact_ladders_agree
+
+    from cuspcore.family import family
+
+    g0 = Geometry("24.47", "17.26", "21.73", "10.2", "3.9", "8.02", 1)
+    g1 = Geometry("24.47", "17.26", "21.73", "11", "3.9", "8.02", 1)
+    fam = family(g0, g1, tubes=True)
+    assert len(fam.segments) == 38 and all(s.order_certified for s in fam.segments)
+    assert [e.kind for e in fam.events].count("fold") == 1
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+
+
+def test_the_envelope_rate_is_the_rate_the_piece_encloses(piece_and_point):
+    """g = P / D of the arcs through folds (``cuspcore.family.arcs``: d rho1^2/dt along the
+    branch by the envelope theorem) at the piece's float DV point, against d rho1^2/dt that
+    the piece encloses from its derivative bound: two routes that share no formula."""
+    from cuspcore.arith.floats import FloatPolynomials
+    from cuspcore.family.arcs import _envelope
+
+    _, _, _, piece, (ls, w0, _) = piece_and_point
+    t = piece.t_c
+    (p, d), _ = FloatPolynomials(list(_envelope(ls)))([*w0[:6], float(t), *w0[6:]])
+    with arb_precision(256):
+        rate = piece.rho2_rate(t, t)
+        assert rate.rad() < 1e-3 * abs(rate.mid())
+        assert rate.overlaps(flint.arb(p / d, 1e-9 * abs(p / d)))
+
+
+def test_a_turned_piece_holds_the_tubes_point_and_its_inverse_rate(piece_and_point):
+    """L_k with x and t exchanged (``TurnedSystem``) certifies a piece over x around the tube
+    piece's point at t = 1/16: its point there is the tube's (``_join``), and its dt/dx
+    meets 1 / (dx/dt) of the tube piece over that point's t-range."""
+    from cuspcore.family.arcs import TurnedSystem, _join
+    from cuspcore.family.tubes import Tube, _derivative, _horner, _shift
+
+    _, k, _, piece, (ls, w0, _) = piece_and_point
+    T = TurnedSystem(ls, 0)
+    x_c, t_c = Fraction(float(w0[0])), piece.t_c
+    u0 = np.array(w0, dtype=float)
+    u0[0] = float(t_c)
+    h = Fraction(1, 2 ** 24)       # a short piece: its point's enclosure inside the tube's box
+    turned = certify_piece(T, u0, x_c - h, x_c + h, _shift(T, u0, x_c))
+    assert turned is not None
+    t_range = _join([turned], Tube(0, k, pieces=[piece]), x_c, 0)
+    assert t_range is not None and abs(t_range[0] - t_c) < 1e-10 and \
+        t_range[1] - t_range[0] < 1e-12
+    with arb_precision(256):
+        tau = turned._tau(x_c, x_c)
+        dt_dx = _horner(_derivative(turned.centre[0]), tau) + ball(-turned.dw[0],
+                                                                    turned.dw[0])
+        tau = piece._tau(*t_range)
+        dx_dt = _horner(_derivative(piece.centre[0]), tau) + ball(-piece.dw[0], piece.dw[0])
+        assert not dx_dt.contains(0) and dt_dx.overlaps(1 / dx_dt)

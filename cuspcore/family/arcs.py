@@ -1,0 +1,399 @@
+"""Certified arcs through folds: the tubes of the two DV points that meet at a fold, joined.
+
+Near a fold the DV curve {L_k = 0} in (w, t) (``cuspcore.family.tubes``) turns back in t, so
+no tube in t reaches it (L_k is singular in w there).  The curve is still smooth, and a graph
+over a pose coordinate X_q along which its tangent at the fold has a component: with X_q as
+the parameter and t among the unknowns (the same polynomials, X_q and t exchanged:
+``TurnedSystem``), the pieces of ``certify_piece`` certify it as they certify a tube: for every
+X_q of a piece, exactly one solution of L_k in its set, regular (so dE4, dJ, dM_k are
+independent: the multipliers' columns), with the pieces' side checks: a DV point of p(t).
+
+**An arc** is a chain of such pieces (consecutive pieces joined as in a tube): one continuous
+piece of the DV curve.  ``fold_arc`` proves, besides:
+
+* *It continues the two tubes* (``_join``): the arc's enclosure at the X_q of each tube's
+  point at a t_cut, with its t-range T, lies for every t of T in the set of a piece of that
+  tube (but for b and b3x, which are functions of t alone: BX = B = 0, sign(b) = sigma), so
+  the arc's point there is the tube's solution.
+* *t has exactly one critical point on it* (``_unimodal``): dt/dX_q (the t-part of the
+  pieces' derivative enclosures) excludes 0 on every piece but a run of consecutive ones,
+  with opposite signs before and after the run, and on the run d^2t/dX_q^2 excludes 0 (an
+  interval solve of the twice differentiated system over the piece, H_u u'' = -sum_bc H_bc
+  z'_b z'_c): t rises, is strictly concave, falls (or the reverse, for a birth).
+* *That critical point is the certified fold*: the fold's certificate box, with the
+  multipliers of an interval solve (``tubes.lift_box``), lies in the set of an arc piece, so
+  the arc passes through it; there dt = 0 along the curve (the fold system's Jacobian is
+  regular, so dG_k/dt is not in the range of the singular dG_k/dZ), hence it is the one.
+* *The two branches keep their order in rho1* (``_branches_ordered``): by the envelope
+  theorem (the DV points are critical points of rho1^2 = E1 on {E4 = J = M_k = 0}), along
+  the curve d rho1^2 = g dt with g = P / D (``_envelope``), so the two points of one t, at
+  X_q = q_1(t) < q_2(t) on either side of the fold, have d(rho_2^2 - rho_1^2)/dt = g(q_2) -
+  g(q_1), of one sign where g' (the sign of P' D - P D') excludes 0 all along the arc
+  (halved up to ``BISECTIONS`` times per piece); as rho_1 = rho_2 at the fold, they differ,
+  in one order, at every other t.  (rho1 itself is not monotone along the arc: d rho1^2/dX_q
+  = g dt/dX_q vanishes at the fold, and the two rho1 differ by ~(t* - t)^(3/2).)
+
+Then for every t between the arc's t_cut and the fold's t* the arc has exactly two points,
+the continuations of the two tubes, with distinct rho1 in a fixed order, each in the
+enclosure of an arc piece whose t-range holds t (``separated``: against a third DV point the
+order is proven there).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from functools import cached_property
+
+import flint
+import numpy as np
+
+from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
+from ..arith.enclosure import Majorant, box_point
+from ..arith.floats import FloatPolynomials, newton
+from ..arith.krawczyk import preconditioner
+from .tubes import (PRECISION, TUBE_VARIABLES, UNKNOWNS, LagrangeSystem, Tube, TubePiece,
+                    _derivative, _full, _horner, _in_set, _joined, _shift, _Spreads, _tangent,
+                    certify_piece, lift_box)
+
+__all__ = ["TurnedSystem", "FoldArc", "fold_arc", "separated"]
+
+ARC_PIECES = 64          # the first piece: the span to the farther tube over this
+MAX_PIECES = 400         # the pieces an arc may take, at most
+FLOOR_RATIO = 2 ** 24    # the shortest piece tried: the span over this
+
+
+class TurnedSystem(LagrangeSystem):
+    """L_k of ``ls`` with the pose coordinate ``q`` (0..3) and t exchanged (the same
+    polynomials, two variables swapped): its pieces (``certify_piece``) have X_q as their
+    parameter and t among their unknowns, at unknown index q."""
+
+    def __init__(self, ls: LagrangeSystem, q: int):
+        self.k, self.sigma, self.q = ls.k, ls.sigma, q
+        gens = list(ls.polys[0].context().gens())
+        gens[q], gens[6] = gens[6], gens[q]
+        self.polys = [p.compose(*gens) for p in ls.polys]
+        self.minors = [m.compose(*gens) for m in ls.minors]
+        self.jac = [[p.derivative(TUBE_VARIABLES[j]) for j in UNKNOWNS] for p in self.polys]
+        # the Lagrange row of X_q now has the derivatives in t where the others have those of
+        # dE4, dJ, dM_k in their own X_i
+        self.reused = tuple(i for i in range(4) if i != q)
+        self.envelope = [p.compose(*gens) for p in _envelope(ls)]
+        self.spreads = _Spreads(self.polys, self.minors)
+        self.floats = FloatPolynomials(self.polys)
+        self.minor_floats = FloatPolynomials(self.minors)
+
+    @cached_property
+    def _second(self) -> tuple:
+        """Majorants of the Jacobian in the unknowns and of the second derivatives of the
+        polynomials in all ten variables (b <= c), and the largest total degree."""
+        names = TUBE_VARIABLES
+        jac = [[Majorant(d) for d in row] for row in self.jac]
+        second = [{(b, c): Majorant(p.derivative(names[b]).derivative(names[c]))
+                   for b in range(10) for c in range(b, 10)} for p in self.polys]
+        return jac, second, max(p.total_degree() for p in self.polys)
+
+    def _box(self, piece: TubePiece, degree: int, lo: Fraction | None = None,
+             hi: Fraction | None = None):
+        """The box of the piece's image over [lo, hi] (default: its whole range; all ten
+        variables), its derivative z' = (u', 1) as balls, for enclosures of polynomials of
+        ``degree``."""
+        lo = piece.t_lo if lo is None else lo
+        hi = piece.t_hi if hi is None else hi
+        u = piece.state(lo, hi)
+        tau = piece._tau(lo, hi)
+        du = [_horner(_derivative(c), tau) + ball(-d, d)
+              for c, d in zip(piece.centre, piece.dw)]
+        ends = [bounds(x) for x in _full(u, ball(lo, hi))]
+        pt = box_point([(a + b) / 2 for a, b in ends], [(b - a) / 2 for a, b in ends], degree,
+                       floats=True)
+        return pt, _full(du, flint.arb(1))
+
+    def envelope_rate(self, piece: TubePiece, lo: Fraction, hi: Fraction) -> flint.arb:
+        """A ball holding (P' D - P D') over [lo, hi] of the piece (' = d/dX_q along the arc):
+        the sign of g' for g = P / D = d rho1^2 / dt along the branch (``_envelope``)."""
+        P, D = self._envelope_majorants
+        with arb_precision(PRECISION):
+            pt, dz = self._box(piece, max(m.deg for m in (*P, *D)), lo, hi)
+            (p, *dp), (d, *dd) = ([m.enclose(pt) for m in ms] for ms in (P, D))
+            rate_p = sum((a * b for a, b in zip(dp, dz)), flint.arb(0))
+            rate_d = sum((a * b for a, b in zip(dd, dz)), flint.arb(0))
+            return rate_p * d - p * rate_d
+
+    @cached_property
+    def _envelope_majorants(self) -> tuple:
+        names = TUBE_VARIABLES
+        return tuple([Majorant(p)] + [Majorant(p.derivative(v)) for v in names]
+                     for p in self.envelope)
+
+    def t_curvature(self, piece: TubePiece) -> flint.arb:
+        """A ball holding d^2 t / dX_q^2 along the arc over the whole ``piece``: the unknowns'
+        second derivative u'' solves H_u u'' = -sum_bc H_bc z'_b z'_c (z = (u, X_q), z' =
+        (u', 1)), enclosed over the piece's image and derivative enclosures."""
+        jac, second, degree = self._second
+        with arb_precision(PRECISION):
+            pt, dz = self._box(piece, degree)
+            n = len(UNKNOWNS)
+            Hu = flint.arb_mat([[jac[i][j].enclose(pt) for j in range(n)] for i in range(n)])
+            S = []
+            for i in range(n):
+                acc = flint.arb(0)
+                for (b, c), m in second[i].items():
+                    if m.zero:
+                        continue
+                    term = m.enclose(pt) * dz[b] * dz[c]
+                    acc += term if b == c else 2 * term
+                S.append([-acc])
+            Y = preconditioner(Hu)
+            try:
+                # the rows of L_k differ by ~1e8 in scale: solved after preconditioning
+                ddu = (Y * Hu).solve(Y * flint.arb_mat(S)) if Y is not None else None
+            except ZeroDivisionError:
+                ddu = None
+            return flint.arb(0, 1e300) if ddu is None else ddu[self.q, 0]
+
+
+def _xy(piece: TubePiece, q: int, lo: Fraction, hi: Fraction) -> list:
+    """Balls of (x, y) over [lo, hi] of a turned piece (x or y may be its parameter)."""
+    state = piece.state(lo, hi)
+    return [ball(lo, hi) if a == q else state[a] for a in (0, 1)]
+
+
+@dataclass(frozen=True)
+class FoldArc:
+    """A certified arc (module docstring) joining the tubes ``labels`` at ``t_cut`` through the
+    fold at t* (``t_fold``: its certificate's enclosure): ``pieces`` of the system turned at
+    X_``q``, in order of X_q; ``before`` is True when the two DV points exist for t < t*
+    (a death at the fold), False when for t > t* (a birth)."""
+    labels: tuple
+    q: int
+    t_cut: Fraction
+    t_fold: tuple
+    before: bool
+    pieces: tuple
+
+    def t_range(self, piece: TubePiece) -> tuple[Fraction, Fraction]:
+        """Bounds of t over a piece."""
+        with arb_precision(PRECISION):
+            return bounds(piece.state(piece.t_lo, piece.t_hi)[self.q])
+
+    def rho2_pieces(self) -> list:
+        """(t_lo, t_hi, ball of rho1^2) of every piece: every point of the arc lies in one."""
+        out = []
+        with arb_precision(PRECISION):
+            for p in self.pieces:
+                x, y = _xy(p, self.q, p.t_lo, p.t_hi)
+                out.append((*self.t_range(p), x * x + y * y))
+        return out
+
+
+def _tube_end(tb: Tube, t: Fraction) -> list:
+    with arb_precision(PRECISION):
+        return tb.piece_at(t, t).state(t, t)
+
+
+def _join(pieces: list, tb: Tube, q_star: Fraction, q: int) -> tuple | None:
+    """The arc's point at X_q = q_star is the tube's solution: its enclosure there (with its
+    t-range T) lies, for every t of T, in the set of a piece of the tube covering T, where the
+    solution is unique.  Returns T (exact bounds), or None."""
+    with arb_precision(PRECISION):
+        for p in pieces:
+            if not p.t_lo <= q_star <= p.t_hi:
+                continue
+            u = p.state(q_star, q_star)
+            t_lo, t_hi = bounds(u[q])
+            w = list(u)
+            w[q] = flint.arb(_q(q_star))
+            # any piece of the tube serves (each holds its solution uniquely in its set): the
+            # shorter ones are tight, the chain's wide
+            if any(_in_set_at_t(w, piece, t_lo, t_hi) for piece in (*tb.pieces, *tb.inner)
+                   if piece.t_lo <= t_lo and t_hi <= piece.t_hi):
+                return t_lo, t_hi
+    return None
+
+
+def _in_set_at_t(w: list, piece: TubePiece, lo: Fraction, hi: Fraction) -> bool:
+    """A solution of L_k whose w lies in the balls ``w``, at some t of [lo, hi], lies in the
+    set of the tube's ``piece`` at that t: ``_in_set`` but for (b, b3x), functions of t alone
+    (BX = B = 0 and sign(b) = sigma, which both solutions satisfy), so that the solution has
+    the piece's own (b, b3x) at its t; over a range of t the balls of the other would not
+    see that correlation."""
+    tau = piece._tau(lo, hi)
+    return all(i in (4, 5) or ((d := x - _horner(c, tau)).lower() > -_q(r) and d.upper() < _q(r))
+               for i, (x, c, r) in enumerate(zip(w, piece.centre, piece.radii)))
+
+
+def _solve(T: TurnedSystem, u0, q: float):
+    out = newton(lambda u: T.float_eval(u, q), u0, iters=8, tol=1e-14)
+    return None if out is None else out[0]
+
+
+def _grow(T: TurnedSystem, u_f, q_f: Fraction, targets: list, shifted) -> list | None:
+    """The chain of turned pieces from a piece centred at q_f out past both ``targets`` (one
+    below q_f, one above), or None."""
+    span = max(abs(x - q_f) for x in targets)
+    h0 = span / ARC_PIECES
+    first = certify_piece(T, u_f, q_f - h0 / 2, q_f + h0 / 2, shifted)
+    if first is None:
+        return None
+    chain = [first]
+    for direction, target in ((1, max(targets)), (-1, min(targets))):
+        side, h = [], h0
+        t, prev_q, prev_u = (first.t_hi if direction > 0 else first.t_lo), float(q_f), u_f
+        # past the target by a piece: its ball is inside a piece, not at the chain's end
+        while (target - t) * direction > -h0 / 4:
+            if len(chain) + len(side) > MAX_PIECES or h < span / FLOOR_RATIO:
+                return None
+            lo, hi = sorted((t, t + direction * h))
+            q_c = float((lo + hi) / 2)
+            vel = _tangent(T, prev_u, prev_q)
+            u0 = None if vel is None else _solve(T, prev_u + (q_c - prev_q) * vel, q_c)
+            piece = None if u0 is None else certify_piece(T, u0, lo, hi, shifted)
+            last = side[-1] if side else first
+            if piece is None or not _joined(last, piece):
+                h /= 2
+                continue
+            side.append(piece)
+            t, prev_q, prev_u = t + direction * h, q_c, u0
+            h = min(h * 3 / 2, span / 4)
+        chain = side[::-1] + chain if direction < 0 else chain + side
+    return chain
+
+
+def _unimodal(T: TurnedSystem, pieces: list, before: bool) -> bool:
+    """t has exactly one critical point on the chain, a maximum when ``before`` (the points
+    exist for t below it), else a minimum (module docstring)."""
+    signs = []
+    with arb_precision(PRECISION):
+        for p in pieces:
+            tau = p._tau(p.t_lo, p.t_hi)
+            dt = _horner(_derivative(p.centre[T.q]), tau) + ball(-p.dw[T.q], p.dw[T.q])
+            signs.append(1 if dt > 0 else -1 if dt < 0 else 0)
+    zeros = [n for n, s in enumerate(signs) if s == 0]
+    if not zeros or zeros != list(range(zeros[0], zeros[-1] + 1)):
+        return False
+    rising = 1 if before else -1             # t rises to a maximum, or falls to a minimum
+    if any(s != rising for s in signs[:zeros[0]]) or \
+            any(s != -rising for s in signs[zeros[-1] + 1:]):
+        return False
+    for n in zeros:
+        curvature = T.t_curvature(pieces[n])
+        if not (curvature < 0 if before else curvature > 0):
+            return False
+    return True
+
+
+def _envelope(ls: LagrangeSystem) -> tuple:
+    """(P, D), polynomials of L_k's variables with P / D = g = d rho1^2 / dt along the branch
+    of DV points (the envelope theorem: rho1^2 = E1 is critical on the curve, dE1 = sum_c l_c
+    dF_c, F = (E4, J, M_k), so along the curve d rho1^2 = g dt with g = -sum_c l_c (dF_c/dt +
+    b3x' dF_c/db3x + b' dF_c/db), b3x' and b' the derivatives in t of the platform's b3x and
+    b from BX = B = 0), D = (dBX/db3x) (dB/db) = 2 d1 * 2 b, non-zero."""
+    F, BX, B = ls.polys[:3], ls.polys[7], ls.polys[8]
+    l = ls.polys[0].context().gens()[7:]
+    d_bx, d_b = BX.derivative("b3x"), B.derivative("b")
+    D = d_bx * d_b
+    beta1 = -BX.derivative("t") * d_b                                     # D * b3x'
+    beta2 = B.derivative("b3x") * BX.derivative("t") - B.derivative("t") * d_bx    # D * b'
+    P = -sum((lc * (D * f.derivative("t") + beta1 * f.derivative("b3x") +
+                    beta2 * f.derivative("b")) for lc, f in zip(l, F)), 0 * D)
+    return P, D
+
+
+def _branches_ordered(T: TurnedSystem, pieces: list) -> bool:
+    """g = d rho1^2 / dt along the branch is strictly monotone along the chain: then the two
+    points of one t (on either side of the fold, where they have one rho1) have rho1 in a
+    fixed order, as d(rho_2^2 - rho_1^2)/dt = g(q_2) - g(q_1) keeps its sign."""
+    signs = set()
+    for p in pieces:
+        found = _signs(lambda lo, hi: T.envelope_rate(p, lo, hi), p.t_lo, p.t_hi, BISECTIONS)
+        if found is None:
+            return False
+        signs |= found
+    return len(signs) == 1
+
+
+BISECTIONS = 4           # halvings of a piece where an enclosure does not exclude 0
+
+
+def _signs(f, lo: Fraction, hi: Fraction, depth: int) -> set | None:
+    """The signs of the ball f(lo, hi) over [lo, hi], halved up to ``depth`` times where it
+    holds 0; None where it still does."""
+    value = f(lo, hi)
+    if value > 0 or value < 0:
+        return {value > 0}
+    if depth == 0:
+        return None
+    mid = (lo + hi) / 2
+    left = _signs(f, lo, mid, depth - 1)
+    right = None if left is None else _signs(f, mid, hi, depth - 1)
+    return None if right is None else left | right
+
+
+def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fraction,
+             before: bool) -> FoldArc | None:
+    """The certified arc joining two tubes of ``ls`` at ``t_cut`` through the certified
+    ``fold`` (an ``EventCertificate`` of minor ls.k, box in (x, y, c, s, b, b3x, t)), or None
+    when a step of the proof (module docstring) does not pass."""
+    box = list(fold.box)
+    t_box = box[6]
+    z_f = [float((a + b) / 2) for a, b in box[:6]]
+    t_f = float((t_box[0] + t_box[1]) / 2)
+    # steering: the multipliers by least squares, the tangent's largest pose component
+    f0, J = ls.floats(_full([*z_f, 0.0, 0.0, 0.0], t_f))
+    lam, *_ = np.linalg.lstsq(-J[3:7, 7:10], f0[3:7], rcond=None)
+    w_f = np.array([*z_f, *lam])
+    kernel = np.linalg.svd(ls.float_eval(w_f, t_f)[1])[2][-1]
+    q = int(np.argmax(np.abs(kernel[:4])))
+    T = TurnedSystem(ls, q)
+    u_f = w_f.copy()
+    u_f[q] = t_f
+    u_f = _solve(T, u_f, float(w_f[q]))
+    if u_f is None:
+        return None
+    q_f = Fraction(float(w_f[q]))
+    ends = [_tube_end(tb, t_cut) for tb in (tube_i, tube_j)]
+    targets = [Fraction(float(e[q].mid())) for e in ends]
+    if not (min(targets) < q_f < max(targets)):
+        return None
+    shifted = _shift(T, u_f, q_f)
+    pieces = _grow(T, u_f, q_f, targets, shifted)
+    if pieces is None:
+        return None
+    joins = [_join(pieces, tb, x, q) for tb, x in zip((tube_i, tube_j), targets)]
+    if any(j is None for j in joins):
+        return None
+    # the tubes' part ends, and the arc's begins, past both joins
+    t_cut = max(j[1] for j in joins) if before else min(j[0] for j in joins)
+    lifted = lift_box(ls, box[:6], t_box)
+    if lifted is None:
+        return None
+    with arb_precision(PRECISION):
+        q_lo, q_hi = box[q]
+        u = list(lifted)
+        u[q] = ball(*t_box)
+        holds = any(p.t_lo <= q_lo and q_hi <= p.t_hi and _in_set(u, p, q_lo, q_hi)
+                    for p in pieces)
+    if not holds or not _unimodal(T, pieces, before) or not _branches_ordered(T, pieces):
+        return None
+    return FoldArc((tube_i.label, tube_j.label), q, t_cut, tuple(t_box), before,
+                   tuple(pieces))
+
+
+def separated(arc: FoldArc, tb: Tube, lo: Fraction, hi: Fraction) -> bool:
+    """rho1 of the arc's points at every t of [lo, hi] (``tb`` covers it) differs from the
+    tube's there: each piece's rho1^2 against the tube's over the piece's t-range (cut at
+    the tube's breaks)."""
+    with arb_precision(PRECISION):
+        for a, b, r2 in arc.rho2_pieces():
+            a, b = max(a, lo), min(b, hi)
+            if a > b:
+                continue
+            cuts = sorted({a, b, *(x for x in tb.breaks if a < x < b)})
+            for x, y in zip(cuts, cuts[1:] or cuts):
+                piece = tb.piece_at(x, y)
+                if piece is None:
+                    return False
+                d = r2 - piece.rho2(x, y)
+                if not (d > 0 or d < 0):
+                    return False
+    return True
