@@ -51,6 +51,7 @@ from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
 from ..arith.enclosure import Majorant, box_point
 from ..arith.floats import FloatPolynomials, newton
 from ..arith.krawczyk import preconditioner
+from .tracking import time_left
 from .tubes import (PRECISION, TUBE_VARIABLES, UNKNOWNS, LagrangeSystem, Tube, TubePiece,
                     _derivative, _full, _horner, _in_set, _joined, _shift, _Spreads, _tangent,
                     certify_piece, lift_box)
@@ -161,13 +162,12 @@ def _xy(piece: TubePiece, q: int, lo: Fraction, hi: Fraction) -> list:
 @dataclass(frozen=True)
 class FoldArc:
     """A certified arc (module docstring) joining the tubes ``labels`` at ``t_cut`` through the
-    fold at t* (``t_fold``: its certificate's enclosure): ``pieces`` of the system turned at
-    X_``q``, in order of X_q; ``before`` is True when the two DV points exist for t < t*
-    (a death at the fold), False when for t > t* (a birth)."""
+    fold at t*: ``pieces`` of the system turned at X_``q``, in order of X_q; ``before`` is
+    True when the two DV points exist for t < t* (a death at the fold), False when for
+    t > t* (a birth)."""
     labels: tuple
     q: int
     t_cut: Fraction
-    t_fold: tuple
     before: bool
     pieces: tuple
 
@@ -227,9 +227,10 @@ def _solve(T: TurnedSystem, u0, q: float):
     return None if out is None else out[0]
 
 
-def _grow(T: TurnedSystem, u_f, q_f: Fraction, targets: list, shifted) -> list | None:
+def _grow(T: TurnedSystem, u_f, q_f: Fraction, targets: list, shifted,
+          deadline: float | None = None) -> list | None:
     """The chain of turned pieces from a piece centred at q_f out past both ``targets`` (one
-    below q_f, one above), or None."""
+    below q_f, one above), or None (``TimeLimit`` once ``deadline`` has passed)."""
     span = max(abs(x - q_f) for x in targets)
     h0 = span / ARC_PIECES
     first = certify_piece(T, u_f, q_f - h0 / 2, q_f + h0 / 2, shifted)
@@ -241,6 +242,7 @@ def _grow(T: TurnedSystem, u_f, q_f: Fraction, targets: list, shifted) -> list |
         t, prev_q, prev_u = (first.t_hi if direction > 0 else first.t_lo), float(q_f), u_f
         # past the target by a piece: its ball is inside a piece, not at the chain's end
         while (target - t) * direction > -h0 / 4:
+            time_left(deadline)
             if len(chain) + len(side) > MAX_PIECES or h < span / FLOOR_RATIO:
                 return None
             lo, hi = sorted((t, t + direction * h))
@@ -330,10 +332,11 @@ def _signs(f, lo: Fraction, hi: Fraction, depth: int) -> set | None:
 
 
 def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fraction,
-             before: bool) -> FoldArc | None:
+             before: bool, *, deadline: float | None = None) -> FoldArc | None:
     """The certified arc joining two tubes of ``ls`` at ``t_cut`` through the certified
     ``fold`` (an ``EventCertificate`` of minor ls.k, box in (x, y, c, s, b, b3x, t)), or None
-    when a step of the proof (module docstring) does not pass."""
+    when a step of the proof (module docstring) does not pass; ``TimeLimit`` once
+    ``deadline`` (monotonic seconds) has passed."""
     box = list(fold.box)
     t_box = box[6]
     z_f = [float((a + b) / 2) for a, b in box[:6]]
@@ -356,7 +359,7 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
     if not (min(targets) < q_f < max(targets)):
         return None
     shifted = _shift(T, u_f, q_f)
-    pieces = _grow(T, u_f, q_f, targets, shifted)
+    pieces = _grow(T, u_f, q_f, targets, shifted, deadline)
     if pieces is None:
         return None
     joins = [_join(pieces, tb, x, q) for tb, x in zip((tube_i, tube_j), targets)]
@@ -375,8 +378,7 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
                     for p in pieces)
     if not holds or not _unimodal(T, pieces, before) or not _branches_ordered(T, pieces):
         return None
-    return FoldArc((tube_i.label, tube_j.label), q, t_cut, tuple(t_box), before,
-                   tuple(pieces))
+    return FoldArc((tube_i.label, tube_j.label), q, t_cut, before, tuple(pieces))
 
 
 def separated(arc: FoldArc, tb: Tube, lo: Fraction, hi: Fraction) -> bool:

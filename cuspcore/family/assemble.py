@@ -383,7 +383,8 @@ def _fold_arcs(evs: list, segments: list, tubes: dict, systems: dict, swaps: dic
             if not all(tb.covers(*((seg.t_lo, t_cut) if death else (t_cut, seg.t_hi)))
                        for tb in pair):
                 continue
-            arc = fold_arc(systems[cert.minors[0]], cert, *pair, t_cut, death)
+            arc = fold_arc(systems[cert.minors[0]], cert, *pair, t_cut, death,
+                           deadline=deadline)
             if arc is None:
                 continue
             part = replace(seg, **({"t_hi": arc.t_cut} if death else {"t_lo": arc.t_cut}))
