@@ -53,8 +53,8 @@ from ..arith.floats import FloatPolynomials, newton
 from ..arith.krawczyk import preconditioner
 from .tracking import time_left
 from .tubes import (PRECISION, TUBE_VARIABLES, UNKNOWNS, LagrangeSystem, Tube, TubePiece,
-                    _derivative, _full, _horner, _in_set, _joined, _shift, _Spreads, _tangent,
-                    certify_piece, lift_box)
+                    _full, _in_set, _joined, _shift, _Spreads, _tangent, certify_piece,
+                    lift_box)
 
 __all__ = ["TurnedSystem", "FoldArc", "fold_arc", "separated"]
 
@@ -100,10 +100,7 @@ class TurnedSystem(LagrangeSystem):
         ``degree``."""
         lo = piece.t_lo if lo is None else lo
         hi = piece.t_hi if hi is None else hi
-        u = piece.state(lo, hi)
-        tau = piece._tau(lo, hi)
-        du = [_horner(_derivative(c), tau) + ball(-d, d)
-              for c, d in zip(piece.centre, piece.dw)]
+        u, du = piece.state(lo, hi), piece.rate(lo, hi)
         ends = [bounds(x) for x in _full(u, ball(lo, hi))]
         pt = box_point([(a + b) / 2 for a, b in ends], [(b - a) / 2 for a, b in ends], degree,
                        floats=True)
@@ -205,21 +202,14 @@ def _join(pieces: list, tb: Tube, q_star: Fraction, q: int) -> tuple | None:
             w[q] = flint.arb(_q(q_star))
             # any piece of the tube serves (each holds its solution uniquely in its set): the
             # shorter ones are tight, the chain's wide
-            if any(_in_set_at_t(w, piece, t_lo, t_hi) for piece in (*tb.pieces, *tb.inner)
+            # b and b3x are functions of t alone (BX = B = 0, sign(b) = sigma, which both
+            # solutions satisfy): the solution has the piece's own at its t, a correlation
+            # that the balls over a range of t do not see
+            if any(_in_set(w, piece, t_lo, t_hi, skip=(4, 5))
+                   for piece in (*tb.pieces, *tb.inner)
                    if piece.t_lo <= t_lo and t_hi <= piece.t_hi):
                 return t_lo, t_hi
     return None
-
-
-def _in_set_at_t(w: list, piece: TubePiece, lo: Fraction, hi: Fraction) -> bool:
-    """A solution of L_k whose w lies in the balls ``w``, at some t of [lo, hi], lies in the
-    set of the tube's ``piece`` at that t: ``_in_set`` but for (b, b3x), functions of t alone
-    (BX = B = 0 and sign(b) = sigma, which both solutions satisfy), so that the solution has
-    the piece's own (b, b3x) at its t; over a range of t the balls of the other would not
-    see that correlation."""
-    tau = piece._tau(lo, hi)
-    return all(i in (4, 5) or ((d := x - _horner(c, tau)).lower() > -_q(r) and d.upper() < _q(r))
-               for i, (x, c, r) in enumerate(zip(w, piece.centre, piece.radii)))
 
 
 def _solve(T: TurnedSystem, u0, q: float):
@@ -267,8 +257,7 @@ def _unimodal(T: TurnedSystem, pieces: list, before: bool) -> bool:
     signs = []
     with arb_precision(PRECISION):
         for p in pieces:
-            tau = p._tau(p.t_lo, p.t_hi)
-            dt = _horner(_derivative(p.centre[T.q]), tau) + ball(-p.dw[T.q], p.dw[T.q])
+            dt = p.rate(p.t_lo, p.t_hi)[T.q]
             signs.append(1 if dt > 0 else -1 if dt < 0 else 0)
     zeros = [n for n, s in enumerate(signs) if s == 0]
     if not zeros or zeros != list(range(zeros[0], zeros[-1] + 1)):
@@ -342,9 +331,7 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
     z_f = [float((a + b) / 2) for a, b in box[:6]]
     t_f = float((t_box[0] + t_box[1]) / 2)
     # steering: the multipliers by least squares, the tangent's largest pose component
-    f0, J = ls.floats(_full([*z_f, 0.0, 0.0, 0.0], t_f))
-    lam, *_ = np.linalg.lstsq(-J[3:7, 7:10], f0[3:7], rcond=None)
-    w_f = np.array([*z_f, *lam])
+    w_f = ls.multipliers(z_f, t_f)
     kernel = np.linalg.svd(ls.float_eval(w_f, t_f)[1])[2][-1]
     q = int(np.argmax(np.abs(kernel[:4])))
     T = TurnedSystem(ls, q)

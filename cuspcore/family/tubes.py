@@ -144,14 +144,19 @@ class LagrangeSystem:
         f, J = self.floats(_full(w, t))
         return f, J[:, list(UNKNOWNS)]
 
-    def lift_point(self, z, t: float):
-        """w from a DV point Z = (x, y, c, s, b, b3x) at t: the multipliers by least squares,
-        then Newton on L_k (floats), or None."""
+    def multipliers(self, z, t: float) -> np.ndarray:
+        """w = (Z, l) from a point Z = (x, y, c, s, b, b3x) at t, the multipliers l by least
+        squares (floats, steering)."""
         z = np.asarray(z, dtype=float)
         # at l = 0 the Lagrange rows (3..6) are dE1, and their l-columns -dE4, -dJ, -dM_k
         f0, J = self.floats(_full([*z, 0.0, 0.0, 0.0], t))
         lam, *_ = np.linalg.lstsq(-J[3:7, 7:10], f0[3:7], rcond=None)
-        out = newton(lambda w: self.float_eval(w, t), np.array([*z, *lam]), iters=10, tol=1e-13)
+        return np.array([*z, *lam])
+
+    def lift_point(self, z, t: float):
+        """w from a DV point Z at t: ``multipliers``, then Newton on L_k (floats), or None."""
+        out = newton(lambda w: self.float_eval(w, t), self.multipliers(z, t), iters=10,
+                     tol=1e-13)
         return None if out is None else out[0]
 
 
@@ -245,12 +250,15 @@ class TubePiece:
         x, y = self.state(lo, hi, 2)
         return x * x + y * y
 
+    def rate(self, lo: Fraction, hi: Fraction, first: int | None = None) -> list:
+        """Balls holding dw/dt (its ``first`` coordinates) for every t in [lo, hi]."""
+        tau = self._tau(lo, hi)
+        return [_horner(_derivative(c), tau) + ball(-d, d)
+                for c, d in zip(self.centre[:first], self.dw)]
+
     def rho2_rate(self, lo: Fraction, hi: Fraction) -> flint.arb:
         """A ball holding d rho1^2 / dt over [lo, hi]."""
-        tau = self._tau(lo, hi)
-        x, y = self.state(lo, hi, 2)
-        dx, dy = (_horner(_derivative(c), tau) + ball(-d, d)
-                  for c, d in zip(self.centre[:2], self.dw))
+        (x, y), (dx, dy) = self.state(lo, hi, 2), self.rate(lo, hi, 2)
         return 2 * (x * dx + y * dy)
 
     def rho2_poly(self, lo: Fraction, hi: Fraction) -> tuple:
@@ -733,12 +741,14 @@ def _meet(a: TubePiece, b: TubePiece, t: Fraction) -> bool:
         return _in_set(a.state(t, t), b, t) or _in_set(b.state(t, t), a, t)
 
 
-def _in_set(balls, piece: TubePiece, lo: Fraction, hi: Fraction | None = None) -> bool:
+def _in_set(balls, piece: TubePiece, lo: Fraction, hi: Fraction | None = None,
+            skip=()) -> bool:
     """Balls (a solution's enclosure at a t of [lo, hi]) inside the set of ``piece`` there
-    (for every such t: the box c(tau) + U, tau = t - t_c)."""
+    (for every such t: the box c(tau) + U, tau = t - t_c), but for the coordinates ``skip``
+    (known to agree otherwise)."""
     tau = piece._tau(lo, lo if hi is None else hi)
-    offsets = (x - _horner(c, tau) for x, c in zip(balls, piece.centre))
-    return all(d.lower() > -_q(r) and d.upper() < _q(r) for d, r in zip(offsets, piece.radii))
+    return all(i in skip or ((d := x - _horner(c, tau)).lower() > -_q(r) and d.upper() < _q(r))
+               for i, (x, c, r) in enumerate(zip(balls, piece.centre, piece.radii)))
 
 
 def order_between(a: Tube, b: Tube, lo: Fraction, hi: Fraction, *,

@@ -150,7 +150,7 @@ def test_a_turned_piece_holds_the_tubes_point_and_its_inverse_rate(piece_and_poi
     piece's point at t = 1/16: its point there is the tube's (``_join``), and its dt/dx
     meets 1 / (dx/dt) of the tube piece over that point's t-range."""
     from cuspcore.family.arcs import TurnedSystem, _join
-    from cuspcore.family.tubes import Tube, _derivative, _horner, _shift
+    from cuspcore.family.tubes import Tube, _shift
 
     _, k, _, piece, (ls, w0, _) = piece_and_point
     T = TurnedSystem(ls, 0)
@@ -164,9 +164,6 @@ def test_a_turned_piece_holds_the_tubes_point_and_its_inverse_rate(piece_and_poi
     assert t_range is not None and abs(t_range[0] - t_c) < 1e-10 and \
         t_range[1] - t_range[0] < 1e-12
     with arb_precision(256):
-        tau = turned._tau(x_c, x_c)
-        dt_dx = _horner(_derivative(turned.centre[0]), tau) + ball(-turned.dw[0],
-                                                                    turned.dw[0])
-        tau = piece._tau(*t_range)
-        dx_dt = _horner(_derivative(piece.centre[0]), tau) + ball(-piece.dw[0], piece.dw[0])
+        dt_dx = turned.rate(x_c, x_c)[0]
+        dx_dt = piece.rate(*t_range)[0]
         assert not dx_dt.contains(0) and dt_dx.overlaps(1 / dx_dt)
