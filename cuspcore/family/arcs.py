@@ -16,8 +16,9 @@ piece of the DV curve.  ``fold_arc`` proves, besides:
   tube (but for b and b3x, which are functions of t alone: BX = B = 0, sign(b) = sigma), so
   the arc's point there is the tube's solution.
 * *t has exactly one critical point on it* (``_unimodal``): dt/dX_q (the t-part of the
-  pieces' derivative enclosures) excludes 0 on every piece but a run of consecutive ones,
-  with opposite signs before and after the run, and on the run d^2t/dX_q^2 excludes 0 (an
+  pieces' derivative enclosures) excludes 0 on every piece (or each half of a piece, halved
+  up to ``BISECTIONS`` times) but a run of consecutive ones, with opposite signs before and
+  after the run, and on the run d^2t/dX_q^2 excludes 0 (an
   interval solve of the twice differentiated system over the piece, H_u u'' = -sum_bc H_bc
   z'_b z'_c): t rises, is strictly concave, falls (or the reverse, for a birth).
 * *That critical point is the certified fold*: the fold's certificate box, with the
@@ -36,7 +37,7 @@ piece of the DV curve.  ``fold_arc`` proves, besides:
 Then for every t between the arc's t_cut and the fold's t* the arc has exactly two points,
 the continuations of the two tubes, with distinct rho1 in a fixed order, each in the
 enclosure of an arc piece whose t-range holds t (``separated``: against a third DV point the
-order is proven there).
+order is proven there, on halves of the pieces where whole ones do not separate).
 """
 from __future__ import annotations
 
@@ -123,13 +124,15 @@ class TurnedSystem(LagrangeSystem):
         return tuple([Majorant(p)] + [Majorant(p.derivative(v)) for v in names]
                      for p in self.envelope)
 
-    def t_curvature(self, piece: TubePiece) -> flint.arb:
-        """A ball holding d^2 t / dX_q^2 along the arc over the whole ``piece``: the unknowns'
-        second derivative u'' solves H_u u'' = -sum_bc H_bc z'_b z'_c (z = (u, X_q), z' =
-        (u', 1)), enclosed over the piece's image and derivative enclosures."""
+    def t_curvature(self, piece: TubePiece, lo: Fraction | None = None,
+                    hi: Fraction | None = None) -> flint.arb:
+        """A ball holding d^2 t / dX_q^2 along the arc over [lo, hi] of the ``piece`` (default:
+        all of it): the unknowns' second derivative u'' solves H_u u'' = -sum_bc H_bc z'_b z'_c
+        (z = (u, X_q), z' = (u', 1)), enclosed over the piece's image and derivative
+        enclosures there."""
         jac, second, degree = self._second
         with arb_precision(PRECISION):
-            pt, dz = self._box(piece, degree)
+            pt, dz = self._box(piece, degree, lo, hi)
             n = len(UNKNOWNS)
             Hu = flint.arb_mat([[jac[i][j].enclose(pt) for j in range(n)] for i in range(n)])
             S = []
@@ -168,19 +171,12 @@ class FoldArc:
     before: bool
     pieces: tuple
 
-    def t_range(self, piece: TubePiece) -> tuple[Fraction, Fraction]:
-        """Bounds of t over a piece."""
+    def rho2_over(self, piece: TubePiece, lo: Fraction, hi: Fraction) -> tuple:
+        """(t_lo, t_hi, ball of rho1^2): bounds of t and rho1^2 at the arc's points with X_q
+        in [lo, hi] of ``piece``."""
         with arb_precision(PRECISION):
-            return bounds(piece.state(piece.t_lo, piece.t_hi)[self.q])
-
-    def rho2_pieces(self) -> list:
-        """(t_lo, t_hi, ball of rho1^2) of every piece: every point of the arc lies in one."""
-        out = []
-        with arb_precision(PRECISION):
-            for p in self.pieces:
-                x, y = _xy(p, self.q, p.t_lo, p.t_hi)
-                out.append((*self.t_range(p), x * x + y * y))
-        return out
+            x, y = _xy(piece, self.q, lo, hi)
+            return (*bounds(piece.state(lo, hi)[self.q]), x * x + y * y)
 
 
 def _tube_end(tb: Tube, t: Fraction) -> list:
@@ -253,12 +249,24 @@ def _grow(T: TurnedSystem, u_f, q_f: Fraction, targets: list, shifted,
 
 def _unimodal(T: TurnedSystem, pieces: list, before: bool) -> bool:
     """t has exactly one critical point on the chain, a maximum when ``before`` (the points
-    exist for t below it), else a minimum (module docstring)."""
-    signs = []
+    exist for t below it), else a minimum (module docstring).  The X_q-ranges of the pieces
+    are taken in order, a piece's halved up to ``BISECTIONS`` times where its dt/dX_q holds
+    0 (a piece of the chain is long where it certifies easily, longer than the run)."""
+    leaves = []                              # (piece, lo, hi, sign of dt/dX_q or 0), in order
+
+    def split(p, lo, hi, depth):
+        dt = p.rate(lo, hi)[T.q]
+        sign = 1 if dt > 0 else -1 if dt < 0 else 0
+        if sign or depth == 0:
+            leaves.append((p, lo, hi, sign))
+            return
+        mid = (lo + hi) / 2
+        split(p, lo, mid, depth - 1)
+        split(p, mid, hi, depth - 1)
     with arb_precision(PRECISION):
         for p in pieces:
-            dt = p.rate(p.t_lo, p.t_hi)[T.q]
-            signs.append(1 if dt > 0 else -1 if dt < 0 else 0)
+            split(p, p.t_lo, p.t_hi, BISECTIONS)
+    signs = [leaf[3] for leaf in leaves]
     zeros = [n for n, s in enumerate(signs) if s == 0]
     if not zeros or zeros != list(range(zeros[0], zeros[-1] + 1)):
         return False
@@ -267,7 +275,7 @@ def _unimodal(T: TurnedSystem, pieces: list, before: bool) -> bool:
             any(s != -rising for s in signs[zeros[-1] + 1:]):
         return False
     for n in zeros:
-        curvature = T.t_curvature(pieces[n])
+        curvature = T.t_curvature(*leaves[n][:3])
         if not (curvature < 0 if before else curvature > 0):
             return False
     return True
@@ -371,18 +379,32 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
 def separated(arc: FoldArc, tb: Tube, lo: Fraction, hi: Fraction) -> bool:
     """rho1 of the arc's points at every t of [lo, hi] (``tb`` covers it) differs from the
     tube's there: each piece's rho1^2 against the tube's over the piece's t-range (cut at
-    the tube's breaks)."""
+    the tube's breaks), the piece halved up to ``APART_BISECTIONS`` times where they overlap
+    (far from the fold t moves fast along the arc: a piece's t-range is wide there)."""
     with arb_precision(PRECISION):
-        for a, b, r2 in arc.rho2_pieces():
-            a, b = max(a, lo), min(b, hi)
-            if a > b:
-                continue
-            cuts = sorted({a, b, *(x for x in tb.breaks if a < x < b)})
-            for x, y in zip(cuts, cuts[1:] or cuts):
-                piece = tb.piece_at(x, y)
-                if piece is None:
-                    return False
-                d = r2 - piece.rho2(x, y)
-                if not (d > 0 or d < 0):
-                    return False
+        return all(_apart(arc, p, p.t_lo, p.t_hi, tb, lo, hi, APART_BISECTIONS)
+                   for p in arc.pieces)
+
+
+APART_BISECTIONS = 8
+
+
+def _apart(arc: FoldArc, piece: TubePiece, a: Fraction, b: Fraction, tb: Tube, lo: Fraction,
+           hi: Fraction, depth: int) -> bool:
+    t_lo, t_hi, r2 = arc.rho2_over(piece, a, b)
+    t_lo, t_hi = max(t_lo, lo), min(t_hi, hi)
+    if t_lo > t_hi:
+        return True
+    cuts = sorted({t_lo, t_hi, *(x for x in tb.breaks if t_lo < x < t_hi)})
+    for x, y in zip(cuts, cuts[1:] or cuts):
+        other = tb.piece_at(x, y)
+        if other is None:
+            return False
+        d = r2 - other.rho2(x, y)
+        if not (d > 0 or d < 0):
+            if depth == 0:
+                return False
+            mid = (a + b) / 2
+            return all(_apart(arc, piece, u, v, tb, lo, hi, depth - 1)
+                       for u, v in ((a, mid), (mid, b)))
     return True

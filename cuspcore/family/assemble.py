@@ -303,12 +303,10 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
     by ``holds_swap``, from the sign of d(rho_i^2 - rho_j^2)/dt)."""
     systems, tubes = {}, {}
     for p in tr.points:
-        if p.k not in systems:
-            systems[p.k] = LagrangeSystem(seg, p.k)
         lo, hi = _exact(p.ts[0]), _exact(p.ts[-1])
         anchor = lo if lo == 0 else hi if hi == 1 else Fraction(round((lo + hi) * 2 ** 19),
                                                                 2 ** 20)
-        tubes[p.label] = tube(systems[p.k], p, lo, hi, anchor, deadline=deadline)
+        tubes[p.label] = _tube(seg, systems, p, lo, hi, anchor, deadline)
     ends = ((a0, Fraction(0)), (a1, Fraction(1)))
     if not all(_ends_match(tubes, a, t) for a, t in ends):
         for tb in tubes.values():          # tighter enclosures where the exact analyses are
@@ -340,13 +338,16 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
                  (t.label in near and t.covers(part.t_lo, part.t_hi))]
         proven = len(alive) == s.dv_points and all(
             _pair_order(a, b, part if near & {a.label, b.label} else s, swaps, systems, tr,
-                        deadline) and _arc_order(arc, a, b, s)
+                        deadline) and _arc_order(arc, a, b, s, systems, tr)
             for n, a in enumerate(alive) for b in alive[n + 1:])
         out.append(replace(s, order_certified=proven))
     pieces = sum(len(t.pieces) for t in tubes.values())
     gaps = sum(len(t.gaps) for t in tubes.values())
     folds = sum(e.kind == "fold" for e in evs)
-    notes.append(f"tubes: {pieces} certified pieces, {gaps} gaps; arcs through {len(arcs)} of "
+    moved = sum(t.k != tr.points[t.label].k for t in tubes.values())
+    notes.append(f"tubes: {pieces} certified pieces, {gaps} gaps"
+                 + (f", {moved} in another minor's system" if moved else "")
+                 + f"; arcs through {len(arcs)} of "
                  f"{folds} folds; order certified on {sum(s.order_certified for s in out)} of "
                  f"{len(out)} segments")
     return evs, out
@@ -395,9 +396,11 @@ def _fold_arcs(evs: list, segments: list, tubes: dict, systems: dict, swaps: dic
     return out
 
 
-def _arc_order(arc, a, b, s) -> bool:
+def _arc_order(arc, a, b, s, systems: dict, tr: Tracking) -> bool:
     """On the arc's part of the segment ``s``: the arc's two DV points (ordered by the arc's
-    proof) against every other tube; True when the segment has no arc or neither is its."""
+    proof) against every other tube (with a short piece of that tube over the part where its
+    own pieces enclose rho1 too loosely); True when the segment has no arc or neither is
+    its."""
     if arc is None:
         return True
     lo, hi = (arc.t_cut, s.t_hi) if arc.before else (s.t_lo, arc.t_cut)
@@ -405,7 +408,9 @@ def _arc_order(arc, a, b, s) -> bool:
     if not mine or len(mine) == 2:
         return True
     other = b if a.label in mine else a
-    return separated(arc, other, lo, hi)
+    return separated(arc, other, lo, hi) or (
+        refine(systems[other.k], tr.points[other.label], other, lo, hi)
+        and separated(arc, other, lo, hi))
 
 
 def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> bool:
@@ -445,6 +450,36 @@ def _pair_order(a, b, s, swaps: dict, systems: dict, tr: Tracking, deadline) -> 
             else:
                 return False
     return False
+
+
+# a tube that leaves more than this of its range uncovered in its own minor's system is grown
+# again in the others' (a gap before a fold is shorter: every L_k is singular at the fold)
+STRAY_GAP = Fraction(1, 2 ** 12)
+
+
+def _tube(seg: SegmentSystem, systems: dict, p: TrackedPoint, lo: Fraction, hi: Fraction,
+          anchor: Fraction, deadline):
+    """The tube of the tracked point ``p`` over [lo, hi] in the system L_k of its minor k; where
+    that one leaves more than ``STRAY_GAP`` uncovered, the tube of another minor's system that
+    leaves least (L_k can be nearly singular all along a stretch of a DV point where the
+    others are not: its pieces fail there, theirs certify).  A tube in any L_k' is a DV
+    point's (its pieces check that one minor of the rows {dE_i : i != k'} is non-zero), so
+    what the tubes prove does not depend on the choice; ``systems`` (k -> L_k) gains the
+    systems built."""
+    def grown(k):
+        if k not in systems:
+            systems[k] = LagrangeSystem(seg, k)
+        return tube(systems[k], p, lo, hi, anchor, deadline=deadline)
+
+    def uncovered(tb):
+        return sum(b - a for a, b in tb.gaps)
+    best = grown(p.k)
+    for k in range(len(seg.M)):
+        if uncovered(best) <= STRAY_GAP:
+            break
+        if k != p.k and uncovered(other := grown(k)) < uncovered(best):
+            best = other
+    return best
 
 
 def _ends_match(tubes: dict, a: Analysis, t: Fraction) -> bool:

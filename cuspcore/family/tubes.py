@@ -649,7 +649,7 @@ def tube(ls: LagrangeSystem, point, t_from: Fraction, t_to: Fraction, anchor: Fr
     after a success and halved after a failure (or a chain that does not join); below
     ``FLOOR`` the rest of that side is a gap.  ``TimeLimit`` once ``deadline`` (monotonic
     seconds) has passed."""
-    out = Tube(point.label, point.k)
+    out = Tube(point.label, ls.k)
     for direction in (1, -1):
         pieces, t, h, shifted = [], anchor, H0, None
         end = t_to if direction > 0 else t_from

@@ -129,6 +129,82 @@ def test_the_line_through_the_fourteen_cusp_design_has_its_order_proven():
     _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
 
 
+@pytest.mark.slow
+def test_a_tube_is_grown_in_another_minors_system_where_its_own_fails():
+    """The line d1 = 10.2 -> 11.0 at d2 = 4.2 of the 14-cusp plane: L_0, the system of the
+    tracked minor of one DV point, is nearly singular along it near t = 0.1834 (no piece
+    certifies there, down to 2^-16), the other minors' systems are not; its tube is grown in
+    another, and every segment is ``order_certified`` but the one after the fold at a singular
+    point of the cusp curve (no arc through such a fold); every ladder equals an exact
+    analysis inside its segment.  Before, the tube stopped there: no segment certified."""
+    from test_family import _exact_ladders_agree
+
+    from cuspcore.family import family
+
+    g0 = Geometry("24.47", "17.26", "21.73", "10.2", "4.2", "8.02", 1)
+    g1 = Geometry("24.47", "17.26", "21.73", "11", "4.2", "8.02", 1)
+    fam = family(g0, g1, tubes=True)
+    (fold,) = [e for e in fam.events if e.kind == "fold"]
+    assert fold.certified and fold.certificate.singular
+    assert [s.t_lo for s in fam.segments if not s.order_certified] == [fold.t_hi]
+    assert any("1 in another minor's system" in n and "arcs through 0 of 1 folds" in n
+               for n in fam.notes)
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+
+
+@pytest.mark.slow
+def test_arcs_pass_the_regular_folds_of_a_line_with_three():
+    """The line d2 = 3.6 -> 4.2 at d1 = 10.4 of the 14-cusp plane: three certified folds, two
+    of them regular; the arcs pass both (t's critical point located on halves of the arc's
+    pieces where a whole piece's dt/dX_q holds 0) and every segment is ``order_certified``
+    but the one next to the third, at a singular point of the cusp curve; every ladder
+    equals an exact analysis inside its segment."""
+    from test_family import _exact_ladders_agree
+
+    from cuspcore.family import family
+
+    g0 = Geometry("24.47", "17.26", "21.73", "10.4", "3.6", "8.02", 1)
+    g1 = Geometry("24.47", "17.26", "21.73", "10.4", "4.2", "8.02", 1)
+    fam = family(g0, g1, tubes=True)
+    folds = [e for e in fam.events if e.kind == "fold"]
+    assert len(folds) == 3 and all(e.certified for e in folds)
+    (singular,) = [e for e in folds if e.certificate.singular]
+    assert any("arcs through 2 of 3 folds" in n for n in fam.notes)
+    assert [s for s in fam.segments if not s.order_certified] == \
+        [s for s in fam.segments if s.t_hi == singular.t_lo]
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+
+
+def test_a_tube_moves_to_another_minors_system_only_where_its_own_leaves_a_long_gap(
+        monkeypatch):
+    """``_tube`` (stand-in tubes, no algebra): the own minor's tube is kept when its gaps are
+    at most STRAY_GAP long (the gap before a fold), else the tube of the other minor that
+    leaves least uncovered, when it leaves less."""
+    import cuspcore.family.assemble as A
+    from cuspcore.family.tubes import Tube
+
+    gaps = {}
+    monkeypatch.setattr(A, "LagrangeSystem", lambda seg, k: k)
+    monkeypatch.setattr(A, "tube", lambda k, p, lo, hi, anchor, deadline: Tube(p.label, k,
+                                                                              gaps=gaps[k]))
+
+    class Point:
+        label, k = 7, 0
+
+    class Seg:
+        M = [None] * 4
+
+    def chosen(**by_k):
+        gaps.clear()
+        gaps.update({int(k[1]): v for k, v in by_k.items()})
+        return A._tube(Seg, {}, Point, Fraction(0), Fraction(1), Fraction(0), None).k
+    short, long = [(Fraction(1, 2), Fraction(1, 2) + A.STRAY_GAP)], [(Fraction(1, 2), 1)]
+    assert chosen(k0=short, k1=[], k2=[], k3=[]) == 0
+    assert chosen(k0=long, k1=long, k2=[(Fraction(3, 4), 1)], k3=[(Fraction(7, 8), 1)]) == 3
+    assert chosen(k0=long, k1=[], k2=[], k3=[]) == 1
+    assert chosen(k0=long, k1=long, k2=long, k3=long) == 0
+
+
 def test_the_envelope_rate_is_the_rate_the_piece_encloses(piece_and_point):
     """g = P / D of the arcs through folds (``cuspcore.family.arcs``: d rho1^2/dt along the
     branch by the envelope theorem) at the piece's float DV point, against d rho1^2/dt that
