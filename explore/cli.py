@@ -248,6 +248,8 @@ def cmd_map(a) -> int:
                      scheduler=a.scheduler, progress=not a.no_progress,
                      dask_options=_dask_options(a))
     print(report.line())
+    for note in report.drawn.notes if report.drawn is not None else ():
+        print(f"  {note}")       # what the map leaves out or does not prove, line by line
     if a.plot:
         from .reports.map_chart import map_figure, regions_figure
         from .map.boundaries import load_boundaries

@@ -29,7 +29,7 @@ from .spec import families_identity, load_families_spec
 from .store import family_id, repair_families, scan_families, write_family
 
 __all__ = ["FamilyTask", "evaluate_family", "run_segments", "run_families", "FamiliesReport",
-           "TIMEOUT_FACTOR", "TUBES_FACTOR"]
+           "unordered_segments", "TIMEOUT_FACTOR", "TUBES_FACTOR"]
 
 TIMEOUT_FACTOR = 8       # a family makes several exact analyses: its limit, in study timeouts
 TUBES_FACTOR = 8         # and its tubes cost 2.5x to 7x the family (bench/README.md): 8x that limit
@@ -59,7 +59,7 @@ class FamilyTask:
 
     @property
     def key(self) -> str:
-        return family_id(*self.ids)
+        return family_id(*self.ids, self.tubes)
 
     @property
     def limit(self) -> float | None:
@@ -134,10 +134,15 @@ def run_segments(path: Path, tasks: Iterable[FamilyTask], backend, *, echo=None,
     return {t.key: stored[t.key] for t in tasks}
 
 
-def _order_line(row: dict) -> str:
+def unordered_segments(row: dict) -> tuple[int, int]:
+    """(segments whose DV points' order is not certified, segments) of an ok family's row."""
     segments = json.loads(row["segments"])
-    return (f", order certified on {sum(bool(s.get('order_certified')) for s in segments)}"
-            f"/{len(segments)} segments")
+    return sum(not s.get("order_certified") for s in segments), len(segments)
+
+
+def _order_line(row: dict) -> str:
+    missing, n = unordered_segments(row)
+    return f", order certified on {n - missing}/{n} segments"
 
 
 @dataclass

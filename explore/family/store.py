@@ -38,9 +38,12 @@ FAMILY_SCHEMA = pa.schema(
     metadata={b"explore.family_schema": b"1"})
 
 
-def family_id(start_id: str, end_id: str) -> str:
-    """The id of the family from the design ``start_id`` to ``end_id`` (their geometry ids)."""
-    return hashlib.sha256(f"{start_id}>{end_id}".encode()).hexdigest()[:16]
+def family_id(start_id: str, end_id: str, tubes: bool = False) -> str:
+    """The id of the family from the design ``start_id`` to ``end_id`` (their geometry ids),
+    computed with certified tubes or not: the two are different rows (a map drawn again with
+    tubes must not reuse a seed line's row without them)."""
+    return hashlib.sha256(f"{start_id}>{end_id}{'+tubes' if tubes else ''}".encode()
+                          ).hexdigest()[:16]
 
 
 def _folder(path) -> Path:

@@ -14,6 +14,9 @@
    analysis at a point inside each face (a row of the dataset), faces of one count merged; the
    seed lines' families checked against the regions (where they disagree is said).
 
+With ``[map] tubes`` every family runs with certified tubes: the seed lines say on which of
+their segments the order of the DV points is proven (no swap missed there).
+
 A region that crosses no seed line and touches no traced curve can be missed: the seed lines are
 1/resolution of the ranges apart.  Everything is stored as it arrives, so a killed map resumes.
 """
@@ -23,7 +26,7 @@ import json
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-from ..family.run import FamilyTask, run_segments
+from ..family.run import FamilyTask, run_segments, unordered_segments
 from ..study.design import Candidate, exact_str, geometry_id
 from ..study.spec import FIELDS
 from .curves import (Plane, TraceTask, certify_work, covers, junction_starts, keep_vertices,
@@ -40,9 +43,12 @@ __all__ = ["DrawnReport", "draw_map", "seed_tasks"]
 class DrawnReport:
     """What drawing a map found: seed lines (and those whose family failed), events that change
     max_cusps (and those no curve passes through), curves, vertices (and those certified),
-    regions (and those that disagree with a seed line), and notes."""
+    regions (and those that disagree with a seed line), and notes; with ``[map] tubes``, the seed
+    lines' segments and those with their DV points' order certified."""
     seed_lines: int = 0
     seed_failed: int = 0
+    seed_segments: int = 0
+    seed_ordered: int | None = None
     events: int = 0
     uncovered: int = 0
     curves: int = 0
@@ -55,7 +61,10 @@ class DrawnReport:
     notes: list = field(default_factory=list)
 
     def line(self) -> str:
-        return (f"{self.seed_lines} seed lines ({self.seed_failed} failed), {self.events} "
+        ordered = ("" if self.seed_ordered is None else
+                   f"; order certified on {self.seed_ordered} of their {self.seed_segments} "
+                   "segments")
+        return (f"{self.seed_lines} seed lines ({self.seed_failed} failed{ordered}), {self.events} "
                 f"events changing max_cusps ({self.uncovered} on no curve), {self.curves} "
                 f"curves, {self.vertices} vertices ({self.certified} certified), "
                 f"{self.regions} regions ({self.disagree} disagreeing with a seed line)"
@@ -73,7 +82,8 @@ def seed_tasks(m) -> list[tuple[tuple[str, int], FamilyTask]]:
             a, b = ((m.design(0, k), m.design(m.finest, k)) if axis == "u"
                     else (m.design(k, 0), m.design(k, m.finest)))
             out.append(((axis, k), FamilyTask.between(a, b, m.sigma, m.study.name,
-                                                      m.study.timeout, outside="none")))
+                                                      m.study.timeout, outside="none",
+                                                      tubes=m.tubes)))
     return out
 
 
@@ -116,6 +126,7 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
     rows = run_segments(path, [t for _, t in seeds], backend, echo=echo if progress else None,
                         work=edge_work)
     starts, lines = [], []          # lines: (axis, value, segments, span) of every family
+    report.seed_ordered = 0 if m.tubes else None
     for (axis, index), task in seeds:
         row = rows[task.key]
         if row["status"] != "ok":
@@ -123,6 +134,10 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
             report.notes.append(f"seed line {axis}={index}/{m.finest}: family {row['status']} "
                                 f"({(row['error'] or '')[:120]})")
             continue
+        if m.tubes:
+            missing, n = _order_note(report.notes, f"seed line {axis}={index}", m, row)
+            report.seed_ordered += n - missing
+            report.seed_segments += n
         starts += seed_starts(plane, axis, index, row)
         lines.append((axis, float(plane.value(axis, index)), json.loads(row["segments"]),
                       (0.0, 1.0)))
@@ -169,6 +184,8 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
                 report.notes.append(f"a handover check on {axis}={index}/{m.finest}: family "
                                     f"{row['status']} ({(row['error'] or '')[:120]})")
                 continue
+            if m.tubes:
+                _order_note(report.notes, f"a handover check on {axis}={index}", m, row)
             lines.append((axis, float(plane.value(axis, index)), json.loads(row["segments"]),
                           span))
             new += [s for s in seed_starts(plane, axis, index, row, span)
@@ -195,6 +212,16 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
     write_vertices(path, vertex_rows)
     write_regions(path, region_rows)
     return report, written
+
+
+def _order_note(notes: list, what: str, m, row: dict) -> tuple[int, int]:
+    """(segments without their order certified, segments) of the family ``row``; a note when
+    some are."""
+    missing, n = unordered_segments(row)
+    if missing:
+        notes.append(f"{what}/{m.finest}: the order of the DV points not certified on "
+                     f"{missing} of its {n} segments (a swap there can be missed)")
+    return missing, n
 
 
 def _trace(m, plane, path, starts, curves: dict, backend, trace_fn, say) -> list[dict]:
@@ -316,7 +343,8 @@ def handover_tasks(m, plane, kept, chains, regions) -> list[tuple[tuple, FamilyT
                 span = (float(plane.value("t" if axis == "u" else "u", i0)),
                         float(plane.value("t" if axis == "u" else "u", i1)))
                 out.append(((axis, index, span), FamilyTask.between(
-                    a, b, m.sigma, m.study.name, m.study.timeout, outside="none")))
+                    a, b, m.sigma, m.study.name, m.study.timeout, outside="none",
+                    tubes=m.tubes)))
     return out
 
 

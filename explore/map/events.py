@@ -89,5 +89,5 @@ def edge_tasks(spec, lattice, brackets: list[dict]) -> list[FamilyTask]:
         ra, rb = by_id[br["geometry_id_a"]], by_id[br["geometry_id_b"]]
         tasks.append(FamilyTask(tuple((f, ra[f]) for f in FIELDS),
                                 tuple((f, rb[f]) for f in FIELDS), spec.sigma, spec.study.name,
-                                spec.study.timeout, outside="none"))
+                                spec.study.timeout, outside="none", tubes=spec.tubes))
     return tasks

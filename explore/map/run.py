@@ -30,7 +30,7 @@ from ..engine.evaluate import evaluate
 from ..engine.loop import (Progress, echo_stderr, open_results,
                            with_overrides)
 from ..study.design import Candidate, exact_str, geometry_id
-from ..family.run import evaluate_family, run_segments
+from ..family.run import evaluate_family, run_segments, unordered_segments
 from ..family.store import repair_families
 from ..study.spec import FIELDS
 from .boundaries import boundary_points, repair_boundaries, write_boundaries
@@ -55,6 +55,8 @@ class MapReport:
     by_status: dict = field(default_factory=dict)
     boundaries: int = 0
     events: int = 0             # boundary points that are certified events ([map] events)
+    edge_segments: int = 0              # ([map] tubes) the edge families' segments, and
+    edges_ordered: int | None = None    # those with their DV points' order certified
     full_grid: int = 0          # nodes of the uniform grid at the finest resolution
     wall_s: float = 0.0
     drawn: DrawnReport | None = None     # a map drawn from its boundaries
@@ -68,7 +70,11 @@ class MapReport:
         saved = f"{self.full_grid / max(self.nodes, 1):.1f}x fewer than the uniform grid"
         return (f"{self.study}: {self.nodes} designs ({st}) on {self.levels} levels, "
                 f"{self.computed} computed now; {saved}; {self.boundaries} boundary points "
-                f"({self.events} certified events); "
+                f"({self.events} certified events"
+                + ("" if self.edges_ordered is None else
+                   f"; order certified on {self.edges_ordered} of the {self.edge_segments} "
+                   "segments of their families")
+                + "); "
                 f"{self.wall_s:.1f} s -> {self.path}")
 
 
@@ -175,6 +181,10 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
                                 work=_edge_work)
             pools.current.close()
             points = event_points(points, tasks, rows)
+            if m.tubes:
+                counts = [unordered_segments(r) for r in rows.values() if r["status"] == "ok"]
+                report.edge_segments = sum(n for _, n in counts)
+                report.edges_ordered = report.edge_segments - sum(m for m, _ in counts)
         write_boundaries(path, points)
     # what is stored: distinct designs (the spec keeps nodes distinct; this counts rows anyway)
     report.nodes = len({row["geometry_id"] for row in lattice.rows.values()})

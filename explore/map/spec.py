@@ -13,6 +13,9 @@ design parameters ``explore map`` charts, and how finely.  Example::
     method = "boundaries"    # seed lines, traced curves and regions; "quadtree": nodes
     events = false           # (quadtree) true: the family on each bracket edge certifies
                              # its events
+    tubes = false            # true: every family of the map (seed lines, handover checks,
+                             # bracket edges) with certified tubes: their segments say
+                             # order_certified (3x to 7x the families' time)
 
 The grid nodes are ``lo + k (hi - lo) / finest`` (k = 0 .. finest) rounded to the study's
 ``decimals`` (short decimals analyse faster): the range bounds must be written with at most
@@ -30,7 +33,7 @@ from ..study.spec import FIELDS, StudySpec, StudySpecError, load_extension, tabl
 
 __all__ = ["MapSpec", "parse_map", "load_map", "map_identity"]
 
-_KEYS = {"x", "y", "resolution", "finest", "events", "method"}
+_KEYS = {"x", "y", "resolution", "finest", "events", "method", "tubes"}
 METHODS = ("boundaries", "quadtree")
 MAX_FINEST = 4096
 
@@ -46,6 +49,7 @@ class MapSpec:
     finest: int
     events: bool = False
     method: str = "boundaries"
+    tubes: bool = False
 
     @property
     def sigma(self) -> int:
@@ -117,7 +121,13 @@ def parse_map(study: StudySpec) -> MapSpec:
     if events and method != "quadtree":
         raise StudySpecError("map.events: only with method = \"quadtree\" (a map drawn from "
                              "its boundaries certifies every vertex already)")
-    spec = MapSpec(study, axes[0], axes[1], resolution, finest, events, method)
+    tubes = raw.get("tubes", False)
+    if not isinstance(tubes, bool):
+        raise StudySpecError(f"map.tubes: true or false, got {tubes!r}")
+    if tubes and method == "quadtree" and not events:
+        raise StudySpecError("map.tubes: a quadtree map runs families only with events = true "
+                             "(the tubes are the families')")
+    spec = MapSpec(study, axes[0], axes[1], resolution, finest, events, method, tubes)
     unit = Fraction(1, 10 ** study.decimals)
     for axis in axes:
         lo, hi = study.params[axis].range

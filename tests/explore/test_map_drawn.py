@@ -20,6 +20,7 @@ import pytest
 import explore
 from explore.engine.evaluate import evaluate
 from explore.map.curves import Plane
+from explore.map.drawn import seed_tasks
 from explore.map.query import MapNotDrawn, parse_point, query
 from explore.map.run import run_map
 from explore.map.spec import load_map
@@ -253,6 +254,64 @@ def test_a_resumed_map_computes_nothing_again(drawn, tmp_path):
                 _certify_work=failing)
     assert again.computed == 0
     assert explore.load_regions(report.path).equals(before)
+
+
+def test_tubes_run_every_seed_family_again_and_say_which_lines_lack_the_order(drawn, tmp_path):
+    """The same map with ``[map] tubes = true``, in a copy of its directory: every seed family
+    runs again, with tubes (a family's row with tubes is another row: its family_id differs),
+    and nothing else does (the analyses, traces and certificates are the same).  The stand-in
+    family proves the order on every segment except on the line t = 1/2; the run counts the
+    other lines and names that one."""
+    import shutil
+    spec, report = drawn
+    copy = tmp_path / "r"
+    shutil.copytree(report.path, copy / report.path.name, ignore=shutil.ignore_patterns("_lock"))
+    tubes_spec = tmp_path / "drawn.toml"
+    tubes_spec.write_text(map_study("drawn", 32, extra="tubes = true"))
+    m = load_map(tubes_spec)
+    assert m.tubes and not load_map(spec).tubes
+
+    def seed_with_tubes(task):
+        assert task.tubes
+        row = fake_seed(task)
+        middle = unit(dict(task.start))[0] == unit(dict(task.end))[0] == 0.5
+        row["segments"] = json.dumps([{**s, "order_certified": not middle}
+                                      for s in json.loads(row["segments"])])
+        return row
+
+    work = functools.partial(evaluate, work=analysis(count))
+    again = run_map(tubes_spec, results=copy, progress=False, echo=lambda line: None,
+                    _evaluate=work, _edge_work=seed_with_tubes, _trace_work=failing,
+                    _certify_work=failing)
+    assert again.computed == 0
+    lines = report.drawn.seed_lines
+    segments = {k: len(json.loads(r["segments"])) for k, r in
+                ((k, fake_seed(t)) for k, t in seed_tasks(m))}
+    middle = sum(n for (axis, k), n in segments.items() if axis == "t" and k == 16)
+    assert again.drawn.seed_segments == sum(segments.values()) > middle > 0
+    assert again.drawn.seed_ordered == again.drawn.seed_segments - middle
+    assert again.drawn.regions == report.drawn.regions
+    assert (f"order certified on {again.drawn.seed_ordered} of their "
+            f"{again.drawn.seed_segments} segments") in again.drawn.line()
+    (note,) = [n for n in again.drawn.notes if "order" in n]
+    assert note.startswith(f"seed line t=16/32: the order of the DV points not certified on "
+                           f"{middle} of its {middle} segments")
+    families = list((copy / report.path.name / "families").glob("family-*.parquet"))
+    assert len(families) == 2 * lines
+    assert "order certified" not in report.drawn.line()
+
+
+def test_tubes_are_true_or_false_and_need_families(tmp_path):
+    spec = tmp_path / "m.toml"
+    spec.write_text(map_study("m", 32, extra='tubes = "yes"'))
+    with pytest.raises(explore.StudySpecError, match=r"^map.tubes: true or false, got 'yes'"):
+        load_map(spec)
+    spec.write_text(map_study("m", 32, extra='method = "quadtree"\ntubes = true'))
+    with pytest.raises(explore.StudySpecError, match=r"^map.tubes: a quadtree map runs "
+                                                     r"families only with events = true"):
+        load_map(spec)
+    spec.write_text(map_study("m", 32, extra='method = "quadtree"\nevents = true\ntubes = true'))
+    assert load_map(spec).tubes
 
 
 def test_a_damaged_regions_file_is_said_and_written_again(drawn, tmp_path):
