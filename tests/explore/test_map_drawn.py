@@ -13,6 +13,7 @@ import functools
 import json
 import math
 import random
+from dataclasses import replace
 from fractions import Fraction
 
 import pytest
@@ -478,3 +479,39 @@ def test_the_plane_of_the_14_cusp_design_drawn_from_its_boundaries(tmp_path):
             wrong.append((float(x), float(y), c, got))
     assert not wrong, wrong
     assert counted > 0.9 * len(lattice)
+
+
+@pytest.mark.slow
+def test_the_plane_of_the_14_cusp_design_with_tubes(tmp_path):
+    """The same plane drawn again with ``tubes = true`` in the same directory: its seed families
+    run again with tubes, with the same events and ladders as without them, and the same curves,
+    vertices and regions; the segments whose order is not certified are each next to a fold of
+    their line (an arc through it not proven: docs/design.md section 9), and they are few."""
+    spec = tmp_path / "drawn.toml"
+    spec.write_text(REAL.format(method="boundaries"))
+    plain = run_map(spec, results=tmp_path / "results", progress=False, echo=lambda line: None)
+    spec.write_text(REAL.format(method="boundaries") + "tubes = true\n")
+    tubes = run_map(spec, results=tmp_path / "results", progress=False, echo=lambda line: None)
+    assert tubes.computed == 0
+    for field in ("seed_lines", "events", "curves", "vertices", "certified", "regions",
+                  "disagree"):
+        assert getattr(tubes.drawn, field) == getattr(plain.drawn, field), field
+    m = load_map(spec)
+    rows = {r["family_id"]: r for r in explore.load_families(plain.path).to_dict("records")}
+    unordered = 0
+    for _, task in seed_tasks(m):
+        with_tubes = rows[task.key]
+        without = rows[replace(task, tubes=False).key]
+        events = json.loads(with_tubes["events"])
+        segments = json.loads(with_tubes["segments"])
+        assert [(e["kind"], e["t_lo"], e["t_hi"]) for e in events] == \
+            [(e["kind"], e["t_lo"], e["t_hi"]) for e in json.loads(without["events"])]
+        assert [s["counts"] for s in segments] == \
+            [s["counts"] for s in json.loads(without["segments"])]
+        folds = {x for e in events if e["kind"] == "fold" for x in (e["t_lo"], e["t_hi"])}
+        for s in segments:
+            if not s["order_certified"]:
+                unordered += 1
+                assert s["t_lo"] in folds or s["t_hi"] in folds, s
+    assert tubes.drawn.seed_ordered == tubes.drawn.seed_segments - unordered
+    assert unordered < 0.05 * tubes.drawn.seed_segments
