@@ -30,7 +30,7 @@ piece of the DV curve.  ``fold_arc`` proves, besides:
   the curve d rho1^2 = g dt with g = P / D (``_envelope``), so the two points of one t, at
   X_q = q_1(t) < q_2(t) on either side of the fold, have d(rho_2^2 - rho_1^2)/dt = g(q_2) -
   g(q_1), of one sign where g' (the sign of P' D - P D') excludes 0 all along the arc
-  (halved up to ``BISECTIONS`` times per piece); as rho_1 = rho_2 at the fold, they differ,
+  (halved up to ``ENVELOPE_BISECTIONS`` times per piece); as rho_1 = rho_2 at the fold, they differ,
   in one order, at every other t.  (rho1 itself is not monotone along the arc: d rho1^2/dX_q
   = g dt/dX_q vanishes at the fold, and the two rho1 differ by ~(t* - t)^(3/2).)
 
@@ -304,7 +304,8 @@ def _branches_ordered(T: TurnedSystem, pieces: list) -> bool:
     fixed order, as d(rho_2^2 - rho_1^2)/dt = g(q_2) - g(q_1) keeps its sign."""
     signs = set()
     for p in pieces:
-        found = _signs(lambda lo, hi: T.envelope_rate(p, lo, hi), p.t_lo, p.t_hi, BISECTIONS)
+        found = _signs(lambda lo, hi: T.envelope_rate(p, lo, hi), p.t_lo, p.t_hi,
+                       ENVELOPE_BISECTIONS)
         if found is None:
             return False
         signs |= found
@@ -312,6 +313,9 @@ def _branches_ordered(T: TurnedSystem, pieces: list) -> bool:
 
 
 BISECTIONS = 4           # halvings of a piece where an enclosure does not exclude 0
+# and for g' (its enclosure over a piece overestimates most: on an arc 2^-11 from a fold of the
+# 14-cusp plane, 4 halvings left g' undecided on the outer pieces, 7 decided it on all)
+ENVELOPE_BISECTIONS = 7
 
 
 def _signs(f, lo: Fraction, hi: Fraction, depth: int) -> set | None:
