@@ -184,7 +184,7 @@ def run_map(spec, *, results: str | Path = "results", workers: int | None = None
             if m.tubes:
                 counts = [unordered_segments(r) for r in rows.values() if r["status"] == "ok"]
                 report.edge_segments = sum(n for _, n in counts)
-                report.edges_ordered = report.edge_segments - sum(m for m, _ in counts)
+                report.edges_ordered = report.edge_segments - sum(x for x, _ in counts)
         write_boundaries(path, points)
     # what is stored: distinct designs (the spec keeps nodes distinct; this counts rows anyway)
     report.nodes = len({row["geometry_id"] for row in lattice.rows.values()})
