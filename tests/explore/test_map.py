@@ -7,6 +7,7 @@ boundaries, resume and the chart are checked against an exact reference in secon
 compares the rows of a small real map with fresh ``cuspcore.analyze``.
 """
 import functools
+import json
 import os
 import signal
 import subprocess
@@ -282,6 +283,26 @@ def test_the_chart_reads_back(disc, tmp_path):
 
 
 # -- certified events on the bracket edges ([map] events = true) --------------------------------
+
+def test_tubes_on_the_bracket_edges_count_the_segments_with_their_order(tmp_path, disc):
+    """A quadtree map with ``events`` and ``tubes``: every edge family runs with tubes, and the
+    run says on how many of their segments the order is certified (the stand-in certifies the
+    order on the edges above the disc's centre only)."""
+    def edge_with_tubes(task):
+        assert task.tubes
+        row = fake_edge(None, task)
+        above = Fraction(dict(task.start)["A3y"]) > 5
+        row["segments"] = json.dumps([{"order_certified": above}, {"order_certified": True}])
+        return row
+    spec = map_file(tmp_path, extra="events = true\ntubes = true\n")
+    report = run(spec, disc_rows(disc, tmp_path), edges=edge_with_tubes)
+    above = sum(Fraction(r["y_lo"]) > 5 for r in
+                explore.load_boundaries(report.path).to_dict("records"))
+    assert report.edge_segments == 2 * report.boundaries > 0
+    assert report.edges_ordered == report.boundaries + above < report.edge_segments
+    assert (f"order certified on {report.edges_ordered} of the {report.edge_segments} segments"
+            in report.line())
+
 
 def test_events_replace_the_brackets_where_the_family_certifies_them(tmp_path, disc):
     spec = map_file(tmp_path, extra="events = true\n")
