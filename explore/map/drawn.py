@@ -131,11 +131,11 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
         row = rows[task.key]
         if row["status"] != "ok":
             report.seed_failed += 1
-            report.notes.append(f"seed line {axis}={index}/{m.finest}: family {row['status']} "
+            report.notes.append(f"seed line {_line(m, axis, index)}: family {row['status']} "
                                 f"({(row['error'] or '')[:120]})")
             continue
         if m.tubes:
-            missing, n = _order_note(report.notes, f"seed line {axis}={index}", m, row)
+            missing, n = _order_note(report.notes, f"seed line {_line(m, axis, index)}", row)
             report.seed_ordered += n - missing
             report.seed_segments += n
         starts += seed_starts(plane, axis, index, row)
@@ -144,7 +144,8 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
     report.events = len(starts)
     for s in starts:
         if s["w0"] is None:
-            report.notes.append(f"an uncertified event on seed line {s['axis']}={s['index']} "
+            report.notes.append(f"an uncertified event on seed line "
+                                f"{_line(m, s['axis'], s['index'])} "
                                 f"at t={s['t']:.9g} starts no curve")
     curves, damaged = stored_curves(path)
     for line in damaged:
@@ -181,11 +182,11 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
             row = found[task.key]
             report.checks += 1
             if row["status"] != "ok":
-                report.notes.append(f"a handover check on {axis}={index}/{m.finest}: family "
+                report.notes.append(f"a handover check on {_line(m, axis, index)}: family "
                                     f"{row['status']} ({(row['error'] or '')[:120]})")
                 continue
             if m.tubes:
-                _order_note(report.notes, f"a handover check on {axis}={index}", m, row)
+                _order_note(report.notes, f"a handover check on {_line(m, axis, index)}", row)
             lines.append((axis, float(plane.value(axis, index)), json.loads(row["segments"]),
                           span))
             new += [s for s in seed_starts(plane, axis, index, row, span)
@@ -214,12 +215,18 @@ def draw_map(m, path, store, pools, stored_rows: dict, bar, echo, progress: bool
     return report, written
 
 
-def _order_note(notes: list, what: str, m, row: dict) -> tuple[int, int]:
+def _line(m, axis: str, index: int) -> str:
+    """A lattice line as the notes name it: its index and the parameter's exact value."""
+    name = m.y if axis == "u" else m.x
+    return f"{axis}={index}/{m.finest} ({name} = {exact_str(m.value(name, index))})"
+
+
+def _order_note(notes: list, what: str, row: dict) -> tuple[int, int]:
     """(segments without their order certified, segments) of the family ``row``; a note when
     some are."""
     missing, n = unordered_segments(row)
     if missing:
-        notes.append(f"{what}/{m.finest}: the order of the DV points not certified on "
+        notes.append(f"{what}: the order of the DV points not certified on "
                      f"{missing} of its {n} segments (a swap there can be missed)")
     return missing, n
 

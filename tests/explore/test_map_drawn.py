@@ -295,7 +295,8 @@ def test_tubes_run_every_seed_family_again_and_say_which_lines_lack_the_order(dr
     assert (f"order certified on {again.drawn.seed_ordered} of their "
             f"{again.drawn.seed_segments} segments") in again.drawn.line()
     (note,) = [n for n in again.drawn.notes if "order" in n]
-    assert note.startswith(f"seed line t=16/32: the order of the DV points not certified on "
+    assert note.startswith(f"seed line t=16/32 (A2x = 6.5): the order of the DV points not "
+                           f"certified on "
                            f"{middle} of its {middle} segments")
     families = list((copy / report.path.name / "families").glob("family-*.parquet"))
     assert len(families) == 2 * lines
