@@ -50,11 +50,11 @@ import numpy as np
 
 from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
 from ..arith.enclosure import Majorant, box_point
-from ..arith.floats import FloatPolynomials, newton
+from ..arith.floats import newton
 from ..arith.krawczyk import preconditioner
 from .tracking import time_left
 from .tubes import (PRECISION, TUBE_VARIABLES, UNKNOWNS, LagrangeSystem, Tube, TubePiece,
-                    _full, _in_set, _joined, _shift, _Spreads, _tangent, certify_piece,
+                    _full, _in_set, _joined, _shift, _tangent, certify_piece,
                     lift_box)
 
 __all__ = ["TurnedSystem", "FoldArc", "fold_arc", "separated"]
@@ -73,16 +73,12 @@ class TurnedSystem(LagrangeSystem):
         self.k, self.sigma, self.q = ls.k, ls.sigma, q
         gens = list(ls.polys[0].context().gens())
         gens[q], gens[6] = gens[6], gens[q]
-        self.polys = [p.compose(*gens) for p in ls.polys]
-        self.minors = [m.compose(*gens) for m in ls.minors]
-        self.jac = [[p.derivative(TUBE_VARIABLES[j]) for j in UNKNOWNS] for p in self.polys]
         # the Lagrange row of X_q now has the derivatives in t where the others have those of
         # dE4, dJ, dM_k in their own X_i
-        self.reused = tuple(i for i in range(4) if i != q)
+        self._finish([p.compose(*gens) for p in ls.polys],
+                     [m.compose(*gens) for m in ls.minors],
+                     reused=tuple(i for i in range(4) if i != q))
         self.envelope = [p.compose(*gens) for p in _envelope(ls)]
-        self.spreads = _Spreads(self.polys, self.minors)
-        self.floats = FloatPolynomials(self.polys)
-        self.minor_floats = FloatPolynomials(self.minors)
 
     @cached_property
     def _second(self) -> tuple:

@@ -115,24 +115,33 @@ class LagrangeSystem:
         l1, l2, l3 = ctx.gens()[7:]
         g = lambda p: [lift(q) for q in gradient(p)]  # noqa: E731
         g4, gJ, gM, g1 = g(seg.E[3]), g(seg.J), g(seg.M[k]), g(seg.E[0])
-        self.polys = [lift(seg.E[3]), lift(seg.J), lift(seg.M[k])]
-        self.polys += [g1[i] - l1 * g4[i] - l2 * gJ[i] - l3 * gM[i] for i in range(4)]
-        self.polys += [lift(seg.BX), lift(seg.B)]
-        names = TUBE_VARIABLES
-        self.jac = [[p.derivative(names[j]) for j in UNKNOWNS] for p in self.polys]
-        # certify_piece reuses rows 0..2 for the multipliers' columns of the Lagrange rows
+        polys = [lift(seg.E[3]), lift(seg.J), lift(seg.M[k])]
+        polys += [g1[i] - l1 * g4[i] - l2 * gJ[i] - l3 * gM[i] for i in range(4)]
+        polys += [lift(seg.BX), lift(seg.B)]
+        rows = [g(seg.E[i]) for i in range(4) if i != k]
+        minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])
+                  for j in range(4)]
+        # the Lagrange rows whose multiplier columns certify_piece reuses (rows 0..2)
+        self._finish(polys, minors, reused=(0, 1, 2, 3))
         if not all(self.jac[3 + i][6 + c] == -self.jac[c][i] for i in range(4)
                    for c in range(3)):
             raise RuntimeError("the Lagrange system's multiplier columns are not -dE4, -dJ, "
                                "-dM_k (please report this design)")
-        self.reused = (0, 1, 2, 3)    # the Lagrange rows whose multiplier columns are reused
-        self.abs_jac, _ = _absolute_derivatives(self.polys)
-        rows = [g(seg.E[i]) for i in range(4) if i != k]
-        self.minors = [(-1) ** j * det3([[r[i] for i in range(4) if i != j] for r in rows])
-                       for j in range(4)]
-        self.spreads = _Spreads(self.polys, self.minors)
-        self.floats = FloatPolynomials(self.polys)
-        self.minor_floats = FloatPolynomials(self.minors)
+
+    def _finish(self, polys: list, minors: list, reused: tuple) -> None:
+        """What a system derives from its 9 polynomials and 4 minors: the Jacobian in w, the
+        spreads, the float evaluators; ``reused``: the Lagrange rows (3 + i) whose multiplier
+        columns are -(rows 0..2)'s derivatives in X_i."""
+        self.polys, self.minors, self.reused = polys, minors, reused
+        self.jac = [[p.derivative(TUBE_VARIABLES[j]) for j in UNKNOWNS] for p in polys]
+        self.spreads = _Spreads(polys, minors)
+        self.floats = FloatPolynomials(polys)
+        self.minor_floats = FloatPolynomials(minors)
+
+    @cached_property
+    def abs_jac(self) -> list:
+        """The absolute polynomials of the Jacobian in w (for ``lift_box``)."""
+        return _absolute_derivatives(self.polys)[0]
 
     @cached_property
     def abs_lagrange(self) -> list:
