@@ -249,19 +249,11 @@ def _unimodal(T: TurnedSystem, pieces: list, before: bool) -> bool:
     are taken in order, a piece's halved up to ``BISECTIONS`` times where its dt/dX_q holds
     0 (a piece of the chain is long where it certifies easily, longer than the run)."""
     leaves = []                              # (piece, lo, hi, sign of dt/dX_q or 0), in order
-
-    def split(p, lo, hi, depth):
-        dt = p.rate(lo, hi)[T.q]
-        sign = 1 if dt > 0 else -1 if dt < 0 else 0
-        if sign or depth == 0:
-            leaves.append((p, lo, hi, sign))
-            return
-        mid = (lo + hi) / 2
-        split(p, lo, mid, depth - 1)
-        split(p, mid, hi, depth - 1)
     with arb_precision(PRECISION):
         for p in pieces:
-            split(p, p.t_lo, p.t_hi, BISECTIONS)
+            leaves += [(p, *leaf) for leaf in _leaves(lambda lo, hi: p.rate(lo, hi)[T.q],
+                                                      p.t_lo, p.t_hi, BISECTIONS,
+                                                      undecided=True)]
     signs = [leaf[3] for leaf in leaves]
     zeros = [n for n, s in enumerate(signs) if s == 0]
     if not zeros or zeros != list(range(zeros[0], zeros[-1] + 1)):
@@ -300,11 +292,11 @@ def _branches_ordered(T: TurnedSystem, pieces: list) -> bool:
     fixed order, as d(rho_2^2 - rho_1^2)/dt = g(q_2) - g(q_1) keeps its sign."""
     signs = set()
     for p in pieces:
-        found = _signs(lambda lo, hi: T.envelope_rate(p, lo, hi), p.t_lo, p.t_hi,
-                       ENVELOPE_BISECTIONS)
+        found = _leaves(lambda lo, hi: T.envelope_rate(p, lo, hi), p.t_lo, p.t_hi,
+                        ENVELOPE_BISECTIONS, undecided=False)
         if found is None:
             return False
-        signs |= found
+        signs |= {sign for _, _, sign in found}
     return len(signs) == 1
 
 
@@ -314,18 +306,19 @@ BISECTIONS = 4           # halvings of a piece where an enclosure does not exclu
 ENVELOPE_BISECTIONS = 7
 
 
-def _signs(f, lo: Fraction, hi: Fraction, depth: int) -> set | None:
-    """The signs of the ball f(lo, hi) over [lo, hi], halved up to ``depth`` times where it
-    holds 0; None where it still does."""
+def _leaves(f, lo: Fraction, hi: Fraction, depth: int, *, undecided: bool) -> list | None:
+    """[(lo, hi, sign)] covering [lo, hi] in order: the sign (1 or -1) of the ball f(lo, hi),
+    halved up to ``depth`` times where it holds 0; where it still does, a leaf of sign 0 when
+    ``undecided``, else None at once."""
     value = f(lo, hi)
     if value > 0 or value < 0:
-        return {value > 0}
+        return [(lo, hi, 1 if value > 0 else -1)]
     if depth == 0:
-        return None
+        return [(lo, hi, 0)] if undecided else None
     mid = (lo + hi) / 2
-    left = _signs(f, lo, mid, depth - 1)
-    right = None if left is None else _signs(f, mid, hi, depth - 1)
-    return None if right is None else left | right
+    left = _leaves(f, lo, mid, depth - 1, undecided=undecided)
+    right = None if left is None else _leaves(f, mid, hi, depth - 1, undecided=undecided)
+    return None if right is None else left + right
 
 
 def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fraction,

@@ -330,15 +330,16 @@ def _prove_order(seg: SegmentSystem, tr: Tracking, evs: list, segments: list, a0
     out = []
     for s in segments:
         arc = arcs.get((s.t_lo, s.t_hi))
-        # with an arc through the fold at one end: its two tubes up to the arc's t_cut
-        part = s if arc is None else replace(s, **({"t_hi": arc.t_cut} if arc.before else
-                                                  {"t_lo": arc.t_cut}))
+        # with an arc through the fold at one end: its two tubes up to the arc's t_cut (where
+        # ``_fold_arcs`` proved their own order)
+        part = _tubes_part(arc, s)
         near = set() if arc is None else set(arc.labels)
         alive = [t for t in tubes.values() if t.covers(s.t_lo, s.t_hi) or
                  (t.label in near and t.covers(part.t_lo, part.t_hi))]
         proven = len(alive) == s.dv_points and all(
-            _pair_order(a, b, part if near & {a.label, b.label} else s, swaps, systems, tr,
-                        deadline) and _arc_order(arc, a, b, s, systems, tr)
+            (near == {a.label, b.label} or
+             _pair_order(a, b, part if near & {a.label, b.label} else s, swaps, systems, tr,
+                         deadline)) and _arc_order(arc, a, b, s, systems, tr)
             for n, a in enumerate(alive) for b in alive[n + 1:])
         out.append(replace(s, order_certified=proven))
     pieces = sum(len(t.pieces) for t in tubes.values())
@@ -388,12 +389,20 @@ def _fold_arcs(evs: list, segments: list, tubes: dict, systems: dict, swaps: dic
                            deadline=deadline)
             if arc is None:
                 continue
-            part = replace(seg, **({"t_hi": arc.t_cut} if death else {"t_lo": arc.t_cut}))
+            part = _tubes_part(arc, seg)
             if all(tb.covers(part.t_lo, part.t_hi) for tb in pair) and \
                     _pair_order(*pair, part, swaps, systems, tr, deadline):
                 out[(seg.t_lo, seg.t_hi)] = arc
                 break
     return out
+
+
+def _tubes_part(arc, s: Segment) -> Segment:
+    """The part of the segment ``s`` that the tubes cover up to the arc at its end (all of it
+    without an arc)."""
+    if arc is None:
+        return s
+    return replace(s, **({"t_hi": arc.t_cut} if arc.before else {"t_lo": arc.t_cut}))
 
 
 def _arc_order(arc, a, b, s, systems: dict, tr: Tracking) -> bool:
