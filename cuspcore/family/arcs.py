@@ -34,6 +34,16 @@ piece of the DV curve.  ``fold_arc`` proves, besides:
   in one order, at every other t.  (rho1 itself is not monotone along the arc: d rho1^2/dX_q
   = g dt/dX_q vanishes at the fold, and the two rho1 differ by ~(t* - t)^(3/2).)
 
+**At a singular point of the cusp curve** (a fold certified ``singular``: dE4, dJ, dM_k may be
+dependent there, and then L_k's multipliers run off to infinity as t -> t*) the arc is grown
+in a chart of projective multipliers (``ChartSystem``: m0 dE1 = sum_c l_c dF_c with the largest
+coefficient of the dependency set to 1), regular through the fold; its points at the joins
+(m0 != 0) are taken back to L_k's coordinates.  Every point of the fold's box is a solution of
+the chart (with m0 = 0 where dF is dependent), so the steps above hold as they are, but for
+the order: g = P / (m0 D) has a pole at the fold, and instead rho1^2 is strictly monotone along
+the whole arc (``_rho2_monotone``: d rho1^2 / dX_q = g dt/dX_q excludes 0, t' and m0 vanishing
+together at the fold), so the two points of one t differ in rho1, in one order.
+
 Then for every t between the arc's t_cut and the fold's t* the arc has exactly two points,
 the continuations of the two tubes, with distinct rho1 in a fixed order, each in the
 enclosure of an arc piece whose t-range holds t (``separated``: against a third DV point the
@@ -57,28 +67,61 @@ from .tubes import (PRECISION, TUBE_VARIABLES, UNKNOWNS, LagrangeSystem, Tube, T
                     _full, _in_set, _joined, _shift, _tangent, certify_piece,
                     lift_box)
 
-__all__ = ["TurnedSystem", "FoldArc", "fold_arc", "separated"]
+__all__ = ["ChartSystem", "TurnedSystem", "FoldArc", "fold_arc", "separated"]
 
 ARC_PIECES = 64          # the first piece: the span to the farther tube over this
 MAX_PIECES = 400         # the pieces an arc may take, at most
 FLOOR_RATIO = 2 ** 24    # the shortest piece tried: the span over this
 
 
+class ChartSystem(LagrangeSystem):
+    """L_k of ``ls`` with projective multipliers (m0 : l1 : l2 : l3), in the chart l_c = 1
+    (``c`` 0..2): the Lagrange rows m0 dE1 - sum_{j != c} l_j dF_j - dF_c, F = (E4, J, M_k),
+    with m0 in the place of l_c.  Where m0 != 0 its solutions are those of L_k (l_j / m0,
+    and 1 / m0 for l_c: ``lagrange``); it stays regular through a singular point of the cusp
+    curve (dF dependent: m0 = 0 there), where L_k's multipliers run off to infinity."""
+
+    def __init__(self, ls: LagrangeSystem, c: int):
+        self.k, self.sigma, self.chart = ls.k, ls.sigma, c
+        gens = ls.polys[0].context().gens()
+        zero = 0 * gens[0]
+        mults = gens[7:]
+        polys = list(ls.polys)
+        for i in range(3, 7):
+            row = ls.polys[i]
+            # the row is dE1 - sum_j l_j dF_j: dE1 at l = 0, dF_j its derivative in -l_j
+            grad_e1 = row.compose(*gens[:7], zero, zero, zero)
+            grad_f = [-row.derivative(TUBE_VARIABLES[7 + j]) for j in range(3)]
+            polys[i] = mults[c] * grad_e1 - grad_f[c] - sum(
+                (mults[j] * grad_f[j] for j in range(3) if j != c), zero)
+        self._finish(polys, list(ls.minors), reused=())
+
+    def lagrange(self, w: list) -> list:
+        """Balls of w in L_k's coordinates from balls of w in this chart (m0 != 0)."""
+        m0 = w[6 + self.chart]
+        return [*w[:6], *(1 / m0 if j == self.chart else w[6 + j] / m0 for j in range(3))]
+
+
 class TurnedSystem(LagrangeSystem):
-    """L_k of ``ls`` with the pose coordinate ``q`` (0..3) and t exchanged (the same
-    polynomials, two variables swapped): its pieces (``certify_piece``) have X_q as their
-    parameter and t among their unknowns, at unknown index q."""
+    """L_k of ``ls`` (or a ``ChartSystem`` of it) with the pose coordinate ``q`` (0..3) and t
+    exchanged (the same polynomials, two variables swapped): its pieces (``certify_piece``)
+    have X_q as their parameter and t among their unknowns, at unknown index q."""
 
     def __init__(self, ls: LagrangeSystem, q: int):
-        self.k, self.sigma, self.q = ls.k, ls.sigma, q
+        self.k, self.sigma, self.q, self.base = ls.k, ls.sigma, q, ls
         gens = list(ls.polys[0].context().gens())
         gens[q], gens[6] = gens[6], gens[q]
+        self._gens = gens
         # the Lagrange row of X_q now has the derivatives in t where the others have those of
         # dE4, dJ, dM_k in their own X_i
         self._finish([p.compose(*gens) for p in ls.polys],
                      [m.compose(*gens) for m in ls.minors],
-                     reused=tuple(i for i in range(4) if i != q))
-        self.envelope = [p.compose(*gens) for p in _envelope(ls)]
+                     reused=tuple(i for i in ls.reused if i != q))
+
+    @cached_property
+    def envelope(self) -> list:
+        """(P, D) of ``_envelope`` in the turned variables (L_k's multipliers only)."""
+        return [p.compose(*self._gens) for p in _envelope(self.base)]
 
     @cached_property
     def _second(self) -> tuple:
@@ -180,10 +223,11 @@ def _tube_end(tb: Tube, t: Fraction) -> list:
         return tb.piece_at(t, t).state(t, t)
 
 
-def _join(pieces: list, tb: Tube, q_star: Fraction, q: int) -> tuple | None:
+def _join(pieces: list, tb: Tube, q_star: Fraction, q: int, ls: LagrangeSystem) -> tuple | None:
     """The arc's point at X_q = q_star is the tube's solution: its enclosure there (with its
-    t-range T) lies, for every t of T, in the set of a piece of the tube covering T, where the
-    solution is unique.  Returns T (exact bounds), or None."""
+    t-range T; in L_k's coordinates when ``ls`` is a chart) lies, for every t of T, in the set
+    of a piece of the tube covering T, where the solution is unique.  Returns T (exact
+    bounds), or None."""
     with arb_precision(PRECISION):
         for p in pieces:
             if not p.t_lo <= q_star <= p.t_hi:
@@ -192,6 +236,10 @@ def _join(pieces: list, tb: Tube, q_star: Fraction, q: int) -> tuple | None:
             t_lo, t_hi = bounds(u[q])
             w = list(u)
             w[q] = flint.arb(_q(q_star))
+            if isinstance(ls, ChartSystem):
+                if w[6 + ls.chart].contains(0):
+                    return None
+                w = ls.lagrange(w)
             # any piece of the tube serves (each holds its solution uniquely in its set): the
             # shorter ones are tight, the chain's wide
             # b and b3x are functions of t alone (BX = B = 0, sign(b) = sigma, which both
@@ -300,6 +348,29 @@ def _branches_ordered(T: TurnedSystem, pieces: list) -> bool:
     return len(signs) == 1
 
 
+def _rho2_monotone(T: TurnedSystem, pieces: list) -> bool:
+    """rho1^2 is strictly monotone along the chain (d rho1^2 / dX_q, from the pieces' state
+    and derivative enclosures, excludes 0 on every piece or its halves, one sign): then the
+    two points of one t, on either side of the fold, have distinct rho1 in a fixed order.  At
+    a singular point of the cusp curve this holds through the fold (d rho1^2 = g dt with
+    g = P / (m0 D): t' and m0 both vanish there), at a regular fold it cannot (g is finite
+    there: ``_branches_ordered``)."""
+    def rate(p: TubePiece, lo: Fraction, hi: Fraction) -> flint.arb:
+        du = p.rate(lo, hi)
+        xy = _xy(p, T.q, lo, hi)
+        dxy = [flint.arb(1) if a == T.q else du[a] for a in (0, 1)]
+        return 2 * (xy[0] * dxy[0] + xy[1] * dxy[1])
+    signs = set()
+    with arb_precision(PRECISION):
+        for p in pieces:
+            found = _leaves(lambda lo, hi: rate(p, lo, hi), p.t_lo, p.t_hi,
+                            ENVELOPE_BISECTIONS, undecided=False)
+            if found is None:
+                return False
+            signs |= {sign for _, _, sign in found}
+    return len(signs) == 1
+
+
 BISECTIONS = 4           # halvings of a piece where an enclosure does not exclude 0
 # and for g' (its enclosure over a piece overestimates most: on an arc 2^-11 from a fold of the
 # 14-cusp plane, 4 halvings left g' undecided on the outer pieces, 7 decided it on all)
@@ -331,6 +402,12 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
     t_box = box[6]
     z_f = [float((a + b) / 2) for a, b in box[:6]]
     t_f = float((t_box[0] + t_box[1]) / 2)
+    if fold.singular:
+        # at a singular point of the cusp curve dE4, dJ, dM_k are dependent: the chart of
+        # the projective multipliers where the largest coefficient of their dependency is 1
+        # (steering, floats: the multiplier columns of L_k at l = 0 are -dF)
+        columns = ls.float_eval([*z_f, 0.0, 0.0, 0.0], t_f)[1][3:7, 6:9]
+        ls = ChartSystem(ls, int(np.argmax(np.abs(np.linalg.svd(columns)[2][-1]))))
     # steering: the multipliers by least squares, the tangent's largest pose component
     w_f = ls.multipliers(z_f, t_f)
     kernel = np.linalg.svd(ls.float_eval(w_f, t_f)[1])[2][-1]
@@ -350,7 +427,7 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
     pieces = _grow(T, u_f, q_f, targets, shifted, deadline)
     if pieces is None:
         return None
-    joins = [_join(pieces, tb, x, q) for tb, x in zip((tube_i, tube_j), targets)]
+    joins = [_join(pieces, tb, x, q, ls) for tb, x in zip((tube_i, tube_j), targets)]
     if any(j is None for j in joins):
         return None
     # the tubes' part ends, and the arc's begins, past both joins
@@ -364,7 +441,8 @@ def fold_arc(ls: LagrangeSystem, fold, tube_i: Tube, tube_j: Tube, t_cut: Fracti
         u[q] = ball(*t_box)
         holds = any(p.t_lo <= q_lo and q_hi <= p.t_hi and _in_set(u, p, q_lo, q_hi)
                     for p in pieces)
-    if not holds or not _unimodal(T, pieces, before) or not _branches_ordered(T, pieces):
+    ordered = _rho2_monotone if fold.singular else _branches_ordered
+    if not holds or not _unimodal(T, pieces, before) or not ordered(T, pieces):
         return None
     return FoldArc((tube_i.label, tube_j.label), q, t_cut, before, tuple(pieces))
 

@@ -133,10 +133,11 @@ GUARANTEE = ("events with certified=true: certified_by says how (a Krawczyk proo
              "DV points of t = 0 and t = 1 one to one, and the order of every pair is proven on "
              "the segment (next to a certified fold, the fold's two DV points lie in their "
              "chains up to a t_cut and from there on a certified arc through the fold: a chain "
-             "of Krawczyk boxes of the Lagrange system with a pose coordinate as parameter, "
-             "joined to both chains, on which t has exactly one critical point, the certified "
-             "fold, and along which the two points' rho1 keep one order, by the envelope "
-             "theorem); "
+             "of Krawczyk boxes of the Lagrange system with a pose coordinate as parameter "
+             "(at a singular fold, with projective multipliers), joined to both chains, on "
+             "which t has exactly one critical point, the certified fold, and along which the "
+             "two points' rho1 keep one order, by the envelope theorem, or at a singular fold "
+             "as rho1 is monotone along the arc); "
              "complete=false everywhere: a pair of DV points born from complex solutions and "
              "dying again, which neither end sees, is not excluded, and without a certified "
              "order neither are two swaps of one pair between two samples (docs/design.md "
@@ -369,7 +370,7 @@ def _fold_arcs(evs: list, segments: list, tubes: dict, systems: dict, swaps: dic
     out = {}
     for e in evs:
         cert = e.certificate
-        if e.kind != "fold" or cert is None or cert.singular or len(e.labels) != 2 or \
+        if e.kind != "fold" or cert is None or len(e.labels) != 2 or \
                 any(tubes[x].k != cert.minors[0] or not tubes[x].pieces for x in e.labels):
             continue
         pair = [tubes[x] for x in e.labels]

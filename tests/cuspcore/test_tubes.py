@@ -134,9 +134,11 @@ def test_a_tube_is_grown_in_another_minors_system_where_its_own_fails():
     """The line d1 = 10.2 -> 11.0 at d2 = 4.2 of the 14-cusp plane: L_0, the system of the
     tracked minor of one DV point, is nearly singular along it near t = 0.1834 (no piece
     certifies there, down to 2^-16), the other minors' systems are not; its tube is grown in
-    another, and every segment is ``order_certified`` but the one after the fold at a singular
-    point of the cusp curve (no arc through such a fold); every ladder equals an exact
-    analysis inside its segment.  Before, the tube stopped there: no segment certified."""
+    another.  Its one fold is at a singular point of the cusp curve, passed by an arc in a
+    chart of projective multipliers; every segment is ``order_certified``, and every ladder
+    equals an exact analysis inside its segment and within 2^-12 of the fold on either side.
+    Before, the tube stopped at t = 0.1834 (no segment certified), then the segment after the
+    fold was not (no arc through such a fold)."""
     from test_family import _exact_ladders_agree
 
     from cuspcore.family import family
@@ -146,19 +148,33 @@ def test_a_tube_is_grown_in_another_minors_system_where_its_own_fails():
     fam = family(g0, g1, tubes=True)
     (fold,) = [e for e in fam.events if e.kind == "fold"]
     assert fold.certified and fold.certificate.singular
-    assert [s.t_lo for s in fam.segments if not s.order_certified] == [fold.t_hi]
-    assert any("1 in another minor's system" in n and "arcs through 0 of 1 folds" in n
+    assert all(s.order_certified for s in fam.segments)
+    assert any("1 in another minor's system" in n and "arcs through 1 of 1 folds" in n
                for n in fam.notes)
-    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+    seg = SegmentSystem.between(g0, g1)
+    _exact_ladders_agree(fam, seg)
+    _ladders_next_to_agree(fam, seg, fold)
+
+
+def _ladders_next_to_agree(fam, seg, fold, near=Fraction(1, 2 ** 12)):
+    """The ladders of the two segments at ``fold`` equal exact analyses at rationals within
+    ``near`` of it (where the arc, not the tubes, proves the pair's order), computed here."""
+    from cuspcore.arith.exact import simplest_between
+
+    for lo, hi in ((fold.t_lo - near, fold.t_lo), (fold.t_hi, fold.t_hi + near)):
+        (s,) = [s for s in fam.segments if s.t_lo <= lo and hi <= s.t_hi]
+        a = analyze(seg.geometry(simplest_between(lo, hi)), workers=1)
+        assert tuple(iv.cusps for iv in a.intervals) == s.counts, (float(lo), s.counts)
 
 
 @pytest.mark.slow
-def test_arcs_pass_the_regular_folds_of_a_line_with_three():
-    """The line d2 = 3.6 -> 4.2 at d1 = 10.4 of the 14-cusp plane: three certified folds, two
-    of them regular; the arcs pass both (t's critical point located on halves of the arc's
-    pieces where a whole piece's dt/dX_q holds 0) and every segment is ``order_certified``
-    but the one next to the third, at a singular point of the cusp curve; every ladder
-    equals an exact analysis inside its segment."""
+def test_arcs_pass_the_folds_of_a_line_with_three():
+    """The line d2 = 3.6 -> 4.2 at d1 = 10.4 of the 14-cusp plane: three certified folds, one
+    at a singular point of the cusp curve; the arcs pass all three (t's critical point located
+    on halves of the arc's pieces where a whole piece's dt/dX_q holds 0; at the singular one,
+    in a chart of projective multipliers, rho1 monotone along the arc) and every segment is
+    ``order_certified``; every ladder equals an exact analysis inside its segment, and within
+    2^-12 of the singular fold on either side."""
     from test_family import _exact_ladders_agree
 
     from cuspcore.family import family
@@ -169,10 +185,11 @@ def test_arcs_pass_the_regular_folds_of_a_line_with_three():
     folds = [e for e in fam.events if e.kind == "fold"]
     assert len(folds) == 3 and all(e.certified for e in folds)
     (singular,) = [e for e in folds if e.certificate.singular]
-    assert any("arcs through 2 of 3 folds" in n for n in fam.notes)
-    assert [s for s in fam.segments if not s.order_certified] == \
-        [s for s in fam.segments if s.t_hi == singular.t_lo]
-    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+    assert any("arcs through 3 of 3 folds" in n for n in fam.notes)
+    assert all(s.order_certified for s in fam.segments)
+    seg = SegmentSystem.between(g0, g1)
+    _exact_ladders_agree(fam, seg)
+    _ladders_next_to_agree(fam, seg, singular)
 
 
 def test_a_tube_moves_to_another_minors_system_only_where_its_own_leaves_a_long_gap(
@@ -236,10 +253,33 @@ def test_a_turned_piece_holds_the_tubes_point_and_its_inverse_rate(piece_and_poi
     h = Fraction(1, 2 ** 24)       # a short piece: its point's enclosure inside the tube's box
     turned = certify_piece(T, u0, x_c - h, x_c + h, _shift(T, u0, x_c))
     assert turned is not None
-    t_range = _join([turned], Tube(0, k, pieces=[piece]), x_c, 0)
+    t_range = _join([turned], Tube(0, k, pieces=[piece]), x_c, 0, ls)
     assert t_range is not None and abs(t_range[0] - t_c) < 1e-10 and \
         t_range[1] - t_range[0] < 1e-12
     with arb_precision(256):
         dt_dx = turned.rate(x_c, x_c)[0]
         dx_dt = piece.rate(*t_range)[0]
         assert not dx_dt.contains(0) and dt_dx.overlaps(1 / dx_dt)
+
+
+@pytest.mark.parametrize("chart", [0, 1, 2])
+def test_a_chart_of_projective_multipliers_holds_the_tubes_point(piece_and_point, chart):
+    """L_k with projective multipliers in the chart l_c = 1 (``ChartSystem``, the system of
+    the arcs through singular points of the cusp curve), turned at x, certifies a piece around
+    the tube piece's point at t = 1/16 taken into the chart (m0 = 1 / l_c, l_j / l_c); its
+    point there, taken back (``ChartSystem.lagrange``), is the tube's (``_join``)."""
+    from cuspcore.family.arcs import ChartSystem, TurnedSystem, _join
+    from cuspcore.family.tubes import Tube, _shift
+
+    _, k, _, piece, (ls, w0, _) = piece_and_point
+    cs = ChartSystem(ls, chart)
+    T = TurnedSystem(cs, 0)
+    x_c, t_c = Fraction(float(w0[0])), piece.t_c
+    lam = np.array(w0[6:], dtype=float)
+    u0 = np.array([float(t_c), *w0[1:6], *(1 / lam[j] if j == chart else lam[j] / lam[chart]
+                                            for j in range(3))])
+    h = Fraction(1, 2 ** 24)
+    turned = certify_piece(T, u0, x_c - h, x_c + h, _shift(T, u0, x_c))
+    assert turned is not None
+    t_range = _join([turned], Tube(0, k, pieces=[piece]), x_c, 0, cs)
+    assert t_range is not None and abs(t_range[0] - t_c) < 1e-10
