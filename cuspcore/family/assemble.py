@@ -44,7 +44,7 @@ from .arcs import fold_arc, separated
 from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import FOLD_PAIRS, SINGULAR_PAIRS, Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
-from .system import SegmentSystem, similar_designs
+from .system import SegmentSystem, similar_designs, vertex_designs
 from .tubes import LagrangeSystem, holds_swap, order_between, refine, refine_ends, tube
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
                        track)
@@ -268,7 +268,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     clock = time.perf_counter()
     events = _certified_events(seg, tr, certify)
     seconds["certification"] = time.perf_counter() - clock
-    notes = []
+    notes = [_vertex_note(seg, i, lo, hi) for i, (lo, hi) in vertex_designs(seg)]
     if not exact_segments:
         out = _by_arithmetic(seg, tr, events, a0, a1, origin, born_origin, g1, notes)
         if out is not None:
@@ -281,6 +281,20 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     evs, segments = _by_exact_analyses(tr, events, analysis, outside, window)
     seconds["analyses_segments"] = time.perf_counter() - clock
     return Family(g0, g1, evs, segments, tr, analysis.done, seconds, notes)
+
+
+def _vertex_note(seg: SegmentSystem, i: int, lo: Fraction, hi: Fraction) -> str:
+    """What a family says of a vertex design on its segment (``vertex_designs``)."""
+    A2x, A3x, A3y, d1, _, d3 = (float(v) for v in seg.design((lo + hi) / 2))
+    side, far = {2: (d1, A2x), 3: (d3, float(np.hypot(A3x, A3y)))}.get(i, (0.0, 0.0))
+    reach = "rho1 = 0" if i == 1 else f"rho1 ~ {abs(side - far):.6g} and {side + far:.6g}"
+    where = ("every design of the segment is" if (lo, hi) == (0, 1) else
+             f"t ~ {float(lo):.10f} (exact enclosure of width {float(hi - lo):.0e}) is")
+    return (f"{where} a vertex design: the platform's angle at B{i} equals the base's at A{i} "
+            f"(modulo pi), so the two poses with B{i} at A{i} and the platform's sides there "
+            f"along the base's are points of the cusp curve (leg {i} of length 0; {reach}); "
+            "near it DV points can crowd at those rho1, and events there can stay uncertified "
+            "(docs/design.md section 9)")
 
 
 # half-lengths of the shorter pieces where an order is not proven (next to a swap: two rho1

@@ -23,7 +23,7 @@ from functools import cached_property
 
 import flint
 
-from ..arith.balls import bounds, fmpq as _q
+from ..arith.balls import arb_precision, ball, bounds, fmpq as _q
 from ..arith.exact import Bounds
 from ..arith.enclosure import BoxPoint, Majorant, box_point
 from ..arith.floats import FloatPolynomials
@@ -31,7 +31,7 @@ from ..errors import GeometryError
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
 
 __all__ = ["PARAMS", "SEG_VARIABLES", "SegmentSystem", "ExactLocal", "design_vector",
-           "similar_designs"]
+           "similar_designs", "vertex_designs"]
 
 PARAMS = Geometry.FIELDS                       # A2x, A3x, A3y, d1, d2, d3
 SEG_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t")
@@ -191,20 +191,80 @@ def similar_designs(seg: SegmentSystem) -> list[Bounds]:
     if common.is_zero() or common.degree() < 1:
         return []
     out = []
-    num = flint.fmpz_poly([int(c * common.denom()) for c in common.coeffs()])
+    for lo, hi in _roots_in_unit(common):
+        a3y = seg.p0[2] + seg.dp[2] * lo, seg.p0[2] + seg.dp[2] * hi
+        if all((v > 0) == (seg.sigma > 0) and v != 0 for v in a3y):
+            out.append((lo, hi))
+    return out
+
+
+def _roots_in_unit(poly: flint.fmpq_poly) -> list[Bounds]:
+    """The real roots of ``poly`` (not zero, degree >= 1) in [0, 1], each as rational bounds
+    of width ~2^-60 (clipped to [0, 1]), or exactly when it is rational: isolated by flint's
+    certified complex root finding (a real root has an exactly zero imaginary part)."""
+    out = []
+    num = flint.fmpz_poly([int(c * poly.denom()) for c in poly.coeffs()])
     for root, _ in num.complex_roots():
         if not root.imag.contains(0) or not root.real.overlaps(flint.arb(0.5, 0.5)):   # [0, 1]
             continue
         lo, hi = bounds(root.real)
         cand = _short_rational(lo, hi)
-        if common(_q(cand)) == 0:
+        if poly(_q(cand)) == 0:
             lo = hi = cand
         if hi < 0 or lo > 1:
             continue
-        a3y = seg.p0[2] + seg.dp[2] * lo, seg.p0[2] + seg.dp[2] * hi
-        if all((v > 0) == (seg.sigma > 0) and v != 0 for v in a3y):
-            out.append((max(lo, Fraction(0)), min(hi, Fraction(1))))
+        out.append((max(lo, Fraction(0)), min(hi, Fraction(1))))
     return out
+
+
+def vertex_designs(seg: SegmentSystem) -> list[tuple[int, Bounds]]:
+    """(i, exact enclosure of t) for the t in [0, 1] where the design p(t) is a *vertex
+    design*: the platform's angle at B_i equals the base's at A_i modulo pi (so that, with B_i
+    at A_i, the platform's two sides at B_i can lie along the base's two sides at A_i).  Then
+    those two poses (one the other turned by pi about A_i) are points of the cusp curve, with
+    leg i of length 0 (docs/design.md section 9); i is 1, 2 or 3.  The whole segment, (i, (0,
+    1)), when every design of it is one.
+
+    With the sides at vertex i taken in cyclic order (to B_i+1, then B_i+2), the signed
+    cotangents agree: N_p / (sigma sqrt(H)) = N_b / (2 A2x A3y), N the sum of the squared sides
+    at the vertex less the opposite one's (the base's: twice the dot product), H = 16 area^2 of
+    the platform (Heron's).  Squared, a polynomial in t, isolated as in ``similar_designs``,
+    its roots kept where N_p A2x A3y and sigma N_b have one sign (both proven non-zero of one
+    sign, or both exactly zero)."""
+    t = flint.fmpq_poly([0, 1])
+    A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(d) * t for a, d in zip(seg.p0, seg.dp))
+    heron = 2 * (d1 ** 2 * d2 ** 2 + d2 ** 2 * d3 ** 2 + d3 ** 2 * d1 ** 2) - \
+        d1 ** 4 - d2 ** 4 - d3 ** 4
+    base = ((0 * t, 0 * t), (A2x, 0 * t), (A3x, A3y))
+    platform_sq = (d1 ** 2 + d3 ** 2 - d2 ** 2, d1 ** 2 + d2 ** 2 - d3 ** 2,
+                   d2 ** 2 + d3 ** 2 - d1 ** 2)
+    cross = A2x * A3y
+    out = []
+    for i in range(3):
+        (ax, ay), (bx, by), (cx, cy) = base[i], base[(i + 1) % 3], base[(i + 2) % 3]
+        n_b = 2 * ((bx - ax) * (cx - ax) + (by - ay) * (cy - ay))
+        n_p = platform_sq[i]
+        poly = 4 * n_p ** 2 * cross ** 2 - n_b ** 2 * heron
+        if poly.is_zero():
+            out.append((i + 1, (Fraction(0), Fraction(1))))
+            continue
+        if poly.degree() < 1:
+            continue
+        for lo, hi in _roots_in_unit(poly):
+            left, right = (_sign_over(p, lo, hi) for p in (n_p * cross, seg.sigma * n_b))
+            if left is not None and left == right:
+                out.append((i + 1, (lo, hi)))
+    return out
+
+
+def _sign_over(poly: flint.fmpq_poly, lo: Fraction, hi: Fraction) -> int | None:
+    """The sign of ``poly`` on [lo, hi] (0 when it is zero there: at a rational root, or
+    identically), or None when it is not proven."""
+    if lo == hi or poly.is_zero():
+        return (poly(_q(lo)) > 0) - (poly(_q(lo)) < 0)
+    with arb_precision(256):
+        value = flint.arb_poly(list(poly.coeffs()))(ball(lo, hi))
+        return 1 if value > 0 else -1 if value < 0 else None
 
 
 def _short_rational(lo: Fraction, hi: Fraction) -> Fraction:
