@@ -15,6 +15,7 @@ import math
 import random
 from dataclasses import replace
 from fractions import Fraction
+from pathlib import Path
 
 import pytest
 
@@ -425,6 +426,30 @@ def test_the_chart_draws_regions_curves_vertices_and_a_zoom(drawn, tmp_path):
     assert 'id="region-0"' in svg and 'id="certified-vertices"' in svg
     assert 'id="zoom"' in svg               # the band is thinner than 2% of the frame
     assert "can be missed" in svg
+
+
+def test_the_chart_draws_the_vertex_designs_of_the_plane():
+    """The plane of the paper's robot (``studies/map_paper.toml``, no map drawn: empty regions
+    and vertices) is crossed by the vertex designs of B3: the chart's dotted curve meets the
+    line d2 = 14.5 where the platform's angle at B3 (law of cosines) equals the base's at A3,
+    computed here, d1 = 17.9707; and it is the only vertex curve of that plane."""
+    import pandas as pd
+
+    from explore.reports.map_chart import regions_figure
+    spec = load_map(Path(__file__).parents[2] / "studies" / "map_paper.toml")
+    regions = pd.DataFrame({c: [] for c in ("region", "polygon", "max_cusps", "agrees")})
+    vertices = pd.DataFrame({c: [] for c in ("curve", "kind", "seq", "x_float", "y_float",
+                                             "certified", "certified_by")})
+    fig = regions_figure(spec, regions, vertices)
+    curves = [c for c in fig.axes[0].collections if str(c.get_gid()).startswith("vertex")]
+    assert [c.get_gid() for c in curves] == ["vertex-design-3"]
+    cos_a3 = 100 / (10 * math.hypot(15.91, 10))        # A3A1 . A3A2 / (|A3A1| |A3A2|)
+    d1 = math.sqrt(14.5 ** 2 + 20.84 ** 2 - 2 * 14.5 * 20.84 * cos_a3)
+    points = [xy for path in curves[0].get_paths() for xy in path.vertices]
+    low = min(points, key=lambda xy: abs(xy[1] - 14.5))
+    assert abs(low[1] - 14.5) < 1e-9 and abs(low[0] - d1) < 1e-3
+    assert "vertex design: angle at B3 = at A3" in [
+        t.get_text() for t in fig.axes[0].get_legend().get_texts()]
 
 
 REAL = """
