@@ -44,7 +44,7 @@ from .arcs import fold_arc, separated
 from .events import EventCertificate, certify_fold, certify_swap, fold_point
 from .ladders import FOLD_PAIRS, SINGULAR_PAIRS, Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
-from .system import SegmentSystem, similar_designs, vertex_designs
+from .system import SegmentSystem, edge_designs, similar_designs, vertex_designs
 from .tubes import LagrangeSystem, holds_swap, order_between, refine, refine_ends, tube
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
                        track)
@@ -269,6 +269,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
     events = _certified_events(seg, tr, certify)
     seconds["certification"] = time.perf_counter() - clock
     notes = [_vertex_note(seg, i, lo, hi) for i, (lo, hi) in vertex_designs(seg)]
+    notes += [_edge_note(seg, pair, lo, hi) for pair, (lo, hi) in edge_designs(seg)]
     if not exact_segments:
         out = _by_arithmetic(seg, tr, events, a0, a1, origin, born_origin, g1, notes)
         if out is not None:
@@ -288,13 +289,38 @@ def _vertex_note(seg: SegmentSystem, i: int, lo: Fraction, hi: Fraction) -> str:
     A2x, A3x, A3y, d1, _, d3 = (float(v) for v in seg.design((lo + hi) / 2))
     side, far = {2: (d1, A2x), 3: (d3, float(np.hypot(A3x, A3y)))}.get(i, (0.0, 0.0))
     reach = "rho1 = 0" if i == 1 else f"rho1 ~ {abs(side - far):.6g} and {side + far:.6g}"
-    where = ("every design of the segment is" if (lo, hi) == (0, 1) else
-             f"t ~ {float(lo):.10f} (exact enclosure of width {float(hi - lo):.0e}) is")
-    return (f"{where} a vertex design: the platform's angle at B{i} equals the base's at A{i} "
-            f"(modulo pi), so the two poses with B{i} at A{i} and the platform's sides there "
-            f"along the base's are points of the cusp curve (leg {i} of length 0; {reach}); "
+    return (f"{_where(lo, hi)} a vertex design: the platform's angle at B{i} equals the "
+            f"base's at A{i} (modulo pi), so the two poses with B{i} at A{i} and the "
+            f"platform's sides there along the base's are points of the cusp curve (leg {i} of "
+            f"length 0; {reach}); "
             "near it DV points can crowd at those rho1, and events there can stay uncertified "
             "(docs/design.md section 9)")
+
+
+def _edge_note(seg: SegmentSystem, pair: tuple, lo: Fraction, hi: Fraction) -> str:
+    """What a family says of an edge design on its segment (``edge_designs``)."""
+    i, j = pair
+    if i == 1:
+        reach = "rho1 = 0"
+    else:
+        # B1 of the platform placed with B2 at A2 and B3 at A3 (floats: for the note only)
+        A2x, A3x, A3y, d1, d2, d3 = (float(v) for v in seg.design((lo + hi) / 2))
+        b3x = (d1 ** 2 + d3 ** 2 - d2 ** 2) / (2 * d1)
+        b3y = seg.sigma * float(np.sqrt(max(d3 ** 2 - b3x ** 2, 0.0)))
+        turn = np.arctan2(A3y, A3x - A2x) - np.arctan2(b3y, b3x - d1)
+        reach = f"rho1 ~ {float(np.hypot(A2x - d1 * np.cos(turn), -d1 * np.sin(turn))):.6g}"
+    return (f"{_where(lo, hi)} an edge design: the platform's side B{i}B{j} has the length of "
+            f"the base's A{i}A{j}, so the pose with B{i} at A{i} and B{j} at A{j} is a point of "
+            f"the cusp curve (legs {i} and {j} of length 0; {reach}); near it DV points can "
+            "crowd at that rho1, and events can stay uncertified (docs/design.md section 9)")
+
+
+def _where(lo: Fraction, hi: Fraction) -> str:
+    if (lo, hi) == (0, 1):
+        return "every design of the segment is"
+    if lo == hi:
+        return f"t = {to_str(lo)} is"
+    return f"t ~ {float(lo):.10f} (exact enclosure of width {float(hi - lo):.0e}) is"
 
 
 # half-lengths of the shorter pieces where an order is not proven (next to a swap: two rho1

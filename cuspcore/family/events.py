@@ -166,13 +166,16 @@ def fold_float_eval(fl, u):
     Jacobian, the last row by central differences of the float Jacobian (steering only)."""
     v, J = fl(u)
     row = np.empty(len(u))
-    for a in range(len(u)):
-        h = 1e-7 * (1 + abs(u[a]))
-        up, dn = np.array(u, float), np.array(u, float)
-        up[a] += h
-        dn[a] -= h
-        row[a] = (np.linalg.det(fl(up)[1][:4, :4]) - np.linalg.det(fl(dn)[1][:4, :4])) / (2 * h)
-    return np.concatenate([v, [np.linalg.det(J[:4, :4])]]), np.vstack([J, row])
+    # a diverging Newton iterate overflows the determinants: inf/nan, which newton refuses
+    with np.errstate(over="ignore", invalid="ignore"):
+        for a in range(len(u)):
+            h = 1e-7 * (1 + abs(u[a]))
+            up, dn = np.array(u, float), np.array(u, float)
+            up[a] += h
+            dn[a] -= h
+            row[a] = (np.linalg.det(fl(up)[1][:4, :4]) -
+                      np.linalg.det(fl(dn)[1][:4, :4])) / (2 * h)
+        return np.concatenate([v, [np.linalg.det(J[:4, :4])]]), np.vstack([J, row])
 
 
 class FoldSystem:

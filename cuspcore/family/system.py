@@ -31,7 +31,7 @@ from ..errors import GeometryError
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
 
 __all__ = ["PARAMS", "SEG_VARIABLES", "SegmentSystem", "ExactLocal", "design_vector",
-           "similar_designs", "vertex_designs"]
+           "similar_designs", "vertex_designs", "edge_designs"]
 
 PARAMS = Geometry.FIELDS                       # A2x, A3x, A3y, d1, d2, d3
 SEG_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t")
@@ -254,6 +254,26 @@ def vertex_designs(seg: SegmentSystem) -> list[tuple[int, Bounds]]:
             left, right = (_sign_over(p, lo, hi) for p in (n_p * cross, seg.sigma * n_b))
             if left is not None and left == right:
                 out.append((i + 1, (lo, hi)))
+    return out
+
+
+def edge_designs(seg: SegmentSystem) -> list[tuple[tuple[int, int], Bounds]]:
+    """((i, j), exact enclosure of t) for the t in [0, 1] where the design p(t) is an *edge
+    design*: the platform's side B_i B_j has the length of the base's side A_i A_j.  Then the
+    pose with B_i at A_i and B_j at A_j is a point of the cusp curve (the rows dE_i and dE_j
+    are 0 there, so J and every M_k vanish), with legs i and j of length 0; rho1 = 0 there
+    when 1 is i or j.  The whole segment, ((i, j), (0, 1)), when every design of it is one.
+    The roots of d_ij(t)^2 - |A_i A_j|(t)^2, isolated as in ``similar_designs``."""
+    t = flint.fmpq_poly([0, 1])
+    A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(d) * t for a, d in zip(seg.p0, seg.dp))
+    out = []
+    for pair, poly in (((1, 2), d1 ** 2 - A2x ** 2),
+                       ((2, 3), d2 ** 2 - (A3x - A2x) ** 2 - A3y ** 2),
+                       ((1, 3), d3 ** 2 - A3x ** 2 - A3y ** 2)):
+        if poly.is_zero():
+            out.append((pair, (Fraction(0), Fraction(1))))
+        elif poly.degree() >= 1:
+            out += [(pair, b) for b in _roots_in_unit(poly)]
     return out
 
 

@@ -127,7 +127,7 @@ def map_figure(spec: MapSpec, rows: pd.DataFrame, boundaries: pd.DataFrame):
         ax.plot(xs[fi], ys[fj], linestyle="none", marker="x", ms=3, color="0.35",
                 gid="failed-nodes", label="failed design (degenerate, timeout, invalid)")
         handles.append(ax.lines[-1])
-    handles += _vertex_curves(ax, spec)
+    handles += _leg_designs(ax, spec)
     handles += _known_designs(ax, spec)
     _frame(ax, spec, handles, "")
     return fig
@@ -151,11 +151,13 @@ def _known_designs(ax, spec: MapSpec, **style) -> list:
     return out
 
 
-def _vertex_curves(ax, spec: MapSpec, grid: int = 401) -> list:
-    """The vertex designs of the plane (``cuspcore.family.system.vertex_designs``: the
-    platform's angle at B_i equals the base's at A_i modulo pi, where a family's DV points can
-    crowd) as dotted grey curves, the zero set of N_p 2 A2x A3y - sigma N_b sqrt(H) on a grid
-    (floats: display only); their handles."""
+def _leg_designs(ax, spec: MapSpec, grid: int = 401) -> list:
+    """The plane's designs where legs of length 0 give cusp configurations (section 9 of
+    docs/design.md, where a family's DV points can crowd): vertex designs
+    (``cuspcore.family.system.vertex_designs``: the platform's angle at B_i equals the base's
+    at A_i modulo pi; the zero set of N_p 2 A2x A3y - sigma N_b sqrt(H)) dotted, edge designs
+    (``edge_designs``: |B_i B_j| = |A_i A_j|) dash-dotted, in grey, on a grid (floats: display
+    only); their handles."""
     from matplotlib.lines import Line2D
 
     (x0, x1), (y0, y1) = ((float(a), float(b)) for a, b in
@@ -168,18 +170,24 @@ def _vertex_curves(ax, spec: MapSpec, grid: int = 401) -> list:
     root = np.sqrt(np.where(heron > 0, heron, np.nan))
     base = [(0 * X, 0 * X), (p["A2x"] + 0 * X, 0 * X), (p["A3x"] + 0 * X, p["A3y"] + 0 * X)]
     platform = (d1**2 + d3**2 - d2**2, d1**2 + d2**2 - d3**2, d2**2 + d3**2 - d1**2)
-    out = []
+    curves = []
     for i in range(3):
         (ax_, ay), (bx, by), (cx, cy) = base[i], base[(i + 1) % 3], base[(i + 2) % 3]
         n_b = 2 * ((bx - ax_) * (cx - ax_) + (by - ay) * (cy - ay))
-        f = platform[i] * 2 * p["A2x"] * p["A3y"] - spec.sigma * n_b * root
+        curves.append((f"vertex-design-{i + 1}", ":",
+                       f"vertex design: angle at B{i + 1} = at A{i + 1}",
+                       platform[i] * 2 * p["A2x"] * p["A3y"] - spec.sigma * n_b * root))
+    for (i, j), side in (((1, 2), d1), ((2, 3), d2), ((1, 3), d3)):
+        (ax_, ay), (bx, by) = base[i - 1], base[j - 1]
+        curves.append((f"edge-design-{i}{j}", "-.", f"edge design: |B{i}B{j}| = |A{i}A{j}|",
+                       side**2 - (bx - ax_)**2 - (by - ay)**2))
+    out = []
+    for gid, style, label, f in curves:
         if not (np.nanmin(f) < 0 < np.nanmax(f)):
             continue
-        lines = ax.contour(X, Y, f, levels=[0], colors="0.35", linewidths=0.8,
-                           linestyles=":")
-        lines.set_gid(f"vertex-design-{i + 1}")
-        out.append(Line2D([], [], color="0.35", lw=0.8, linestyle=":",
-                          label=f"vertex design: angle at B{i + 1} = at A{i + 1}"))
+        ax.contour(X, Y, f, levels=[0], colors="0.35", linewidths=0.8,
+                   linestyles=style).set_gid(gid)
+        out.append(Line2D([], [], color="0.35", lw=0.8, linestyle=style, label=label))
     return out
 
 
@@ -279,7 +287,7 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
     if len(regions) and ((regions["max_cusps"].isna()) | (~regions["agrees"])).any():
         handles.append(Patch(facecolor="white", edgecolor="0.5", hatch="////",
                              label="count unknown or disagreeing"))
-    handles += _vertex_curves(ax, spec)
+    handles += _leg_designs(ax, spec)
     handles += _known_designs(ax, spec)
     thin = _thinnest(geoms, (x1 - x0, y1 - y0))
     if thin is not None:

@@ -428,11 +428,12 @@ def test_the_chart_draws_regions_curves_vertices_and_a_zoom(drawn, tmp_path):
     assert "can be missed" in svg
 
 
-def test_the_chart_draws_the_vertex_designs_of_the_plane():
+def test_the_chart_draws_the_vertex_and_edge_designs_of_the_plane():
     """The plane of the paper's robot (``studies/map_paper.toml``, no map drawn: empty regions
-    and vertices) is crossed by the vertex designs of B3: the chart's dotted curve meets the
-    line d2 = 14.5 where the platform's angle at B3 (law of cosines) equals the base's at A3,
-    computed here, d1 = 17.9707; and it is the only vertex curve of that plane."""
+    and vertices) is crossed by the vertex designs of B3 and the edge designs of B1B2: the
+    chart's dotted curve meets the line d2 = 14.5 where the platform's angle at B3 (law of
+    cosines) equals the base's at A3, computed here, d1 = 17.9707; the dash-dotted one is the
+    line d1 = |A1A2| = 15.91; no other such curve crosses that plane."""
     import pandas as pd
 
     from explore.reports.map_chart import regions_figure
@@ -441,15 +442,18 @@ def test_the_chart_draws_the_vertex_designs_of_the_plane():
     vertices = pd.DataFrame({c: [] for c in ("curve", "kind", "seq", "x_float", "y_float",
                                              "certified", "certified_by")})
     fig = regions_figure(spec, regions, vertices)
-    curves = [c for c in fig.axes[0].collections if str(c.get_gid()).startswith("vertex")]
-    assert [c.get_gid() for c in curves] == ["vertex-design-3"]
+    curves = [c for c in fig.axes[0].collections if "-design-" in str(c.get_gid())]
+    assert [c.get_gid() for c in curves] == ["vertex-design-3", "edge-design-12"]
+    edge = [xy for path in curves[1].get_paths() for xy in path.vertices]
+    assert all(abs(x - 15.91) < 1e-9 for x, _ in edge)
     cos_a3 = 100 / (10 * math.hypot(15.91, 10))        # A3A1 . A3A2 / (|A3A1| |A3A2|)
     d1 = math.sqrt(14.5 ** 2 + 20.84 ** 2 - 2 * 14.5 * 20.84 * cos_a3)
     points = [xy for path in curves[0].get_paths() for xy in path.vertices]
     low = min(points, key=lambda xy: abs(xy[1] - 14.5))
     assert abs(low[1] - 14.5) < 1e-9 and abs(low[0] - d1) < 1e-3
-    assert "vertex design: angle at B3 = at A3" in [
-        t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "vertex design: angle at B3 = at A3" in labels
+    assert "edge design: |B1B2| = |A1A2|" in labels
 
 
 REAL = """

@@ -1,10 +1,11 @@
-"""Vertex designs along a segment (``cuspcore.family.system.vertex_designs``): the platform's
-angle at B_i equals the base's at A_i modulo pi.
+"""Designs along a segment where legs of length 0 give cusp configurations
+(``cuspcore.family.system``): vertex designs (``vertex_designs``: the platform's angle at B_i
+equals the base's at A_i modulo pi) and edge designs (``edge_designs``: |B_i B_j| = |A_i A_j|).
 
 References: the cusp curve's own polynomials (J, M_1..M_4 of ``SegmentSystem``), evaluated in
-256-bit balls at the two poses with B_i at A_i and the platform's sides along the base's, and
-the exact analysis (msolve) of a design next to the vertex design, whose DV points crowd at
-the rho1 of those poses (docs/design.md section 9)."""
+balls at the poses with B_i at A_i and the platform's sides along the base's (or B_i, B_j at
+A_i, A_j), the angles and sides computed here, and the exact analysis (msolve) of a design
+next to one, whose DV points crowd at the rho1 of those poses (docs/design.md section 9)."""
 import math
 from fractions import Fraction
 
@@ -14,7 +15,7 @@ import pytest
 from cuspcore import Geometry, analyze
 from cuspcore.arith.balls import arb_precision, ball
 from cuspcore.arith.exact import simplest_between
-from cuspcore.family.system import SegmentSystem, vertex_designs
+from cuspcore.family.system import SegmentSystem, edge_designs, vertex_designs
 
 PAPER_LINE = (Geometry("15.91", "0", "10", "15", "14.5", "20.84", 1),
               Geometry("15.91", "0", "10", "19", "14.5", "20.84", 1))
@@ -67,15 +68,16 @@ def _angle_gap(seg: SegmentSystem, i: int, t: Fraction) -> flint.arb:
     return platform - base
 
 
-def _narrowed(seg: SegmentSystem, i: int, lo: Fraction, hi: Fraction) -> tuple:
-    """[lo, hi] bisected 160 times on the sign of ``_angle_gap`` (which must change there)."""
-    f_lo, f_hi = _angle_gap(seg, i, lo), _angle_gap(seg, i, hi)
+def _narrowed(f, lo: Fraction, hi: Fraction) -> tuple:
+    """[lo, hi] bisected 160 times on the sign of the ball-valued ``f`` (which must change
+    there)."""
+    if lo == hi:
+        return lo, hi
+    f_lo, f_hi = f(lo), f(hi)
     assert (f_lo < 0 < f_hi) or (f_hi < 0 < f_lo)
     for _ in range(160):
         mid = (lo + hi) / 2
-        f_mid = _angle_gap(seg, i, mid)
-        if f_mid == 0:
-            return mid, mid
+        f_mid = f(mid)
         if (f_mid < 0) == (f_lo < 0):
             lo, f_lo = mid, f_mid
         else:
@@ -97,7 +99,7 @@ def test_at_a_vertex_design_both_poses_lie_on_the_cusp_curve(segment, vertex):
     assert i == vertex and hi - lo < Fraction(1, 2 ** 50)
     with arb_precision(512):
         # the platform's and the base's angles, computed here, agree inside [lo, hi]
-        t_star = ball(*_narrowed(seg, i, lo, hi))
+        t_star = ball(*_narrowed(lambda t: _angle_gap(seg, i, t), lo, hi))
         for at, off in zip(_vertex_poses(seg, i, t_star),
                            _vertex_poses(seg, i, t_star + ball(Fraction(1, 100)))):
             scale = abs(_value(seg.M[i - 1], off))
@@ -125,11 +127,12 @@ def test_the_dv_points_of_a_design_next_to_a_vertex_design_crowd_at_its_poses_rh
 def test_no_vertex_design_on_a_segment_away_from_one():
     """The reference family (12 -> 14 cusps) crosses none; in floats, at 1001 designs of it,
     the platform's angle at every vertex (law of cosines) differs from the base's by more
-    than 0.05 rad modulo pi (the signed angles: the same orientation of both triangles)."""
+    than 0.05 rad modulo pi (the signed angles: the same orientation of both triangles), and
+    every side from the base's by more than 1."""
     g0 = Geometry("24.5", "17.4", "21.7", "10.4", "4", "8", 1)
     g1 = Geometry("24.47", "17.26", "21.73", "10.63", "3.9", "8.02", 1)
     seg = SegmentSystem.between(g0, g1)
-    assert vertex_designs(seg) == []
+    assert vertex_designs(seg) == [] and edge_designs(seg) == []
     for n in range(1001):
         A2x, A3x, A3y, d1, d2, d3 = (float(v) for v in seg.design(Fraction(n, 1000)))
         base = [(0.0, 0.0), (A2x, 0.0), (A3x, A3y)]
@@ -144,3 +147,62 @@ def test_no_vertex_design_on_a_segment_away_from_one():
                                (qx - px) * (rx - px) + (qy - py) * (ry - py))
             gap = (platform - angle) % math.pi
             assert min(gap, math.pi - gap) > 0.05
+            assert abs(sides[tuple(sorted((i, j)))] - math.hypot(qx - px, qy - py)) > 1
+
+
+PAPER_D2 = (Geometry("15.91", "0", "10", "15", "16.54", "20.84", 1),
+            Geometry("15.91", "0", "10", "19", "16.54", "20.84", 1))
+# d2 from 18 to 19.5 at the paper's d1, d3: d2 passes |A2A3| = 18.79
+EDGE_TWO_THREE = (Geometry("15.91", "0", "10", "17.04", "18", "20.84", 1),
+                  Geometry("15.91", "0", "10", "17.04", "19.5", "20.84", 1))
+
+
+@pytest.mark.parametrize("segment, pair, t_star", [
+    (PAPER_D2, (1, 2), (15.91 - 15) / 4),                        # d1 = A2x
+    (EDGE_TWO_THREE, (2, 3), (math.hypot(15.91, 10) - 18) / 1.5)])
+def test_an_edge_design_is_found_and_its_pose_lies_on_the_cusp_curve(segment, pair, t_star):
+    """The edge design found where the platform's side B_iB_j has the base's A_iA_j length
+    (computed here); at it, the pose with B_i at A_i and B_j at A_j (the platform turned so,
+    its orientation sigma) has E_i, E_j, J and every M_k zero (to 1e-40; the enclosure
+    narrowed by bisection on the sides computed here)."""
+    seg = SegmentSystem.between(*segment)
+    (found,) = edge_designs(seg)
+    assert found[0] == pair
+    lo, hi = found[1]
+    assert abs(float(lo) - t_star) < 1e-12 and hi - lo < Fraction(1, 2 ** 50)
+    i, j = pair
+    def side_gap(t):
+        p = [ball(v) for v in seg.design(t)]
+        world = [(0, 0), (p[0], 0), (p[1], p[2])]
+        (px, py), (qx, qy) = world[i - 1], world[j - 1]
+        return p[{(1, 2): 3, (2, 3): 4, (1, 3): 5}[pair]] ** 2 - (qx - px) ** 2 - (qy - py) ** 2
+
+    with arb_precision(512):
+        # the side and the base's side, computed here, agree inside [lo, hi]
+        t = ball(*_narrowed(side_gap, lo, hi))
+        A2x, A3x, A3y, d1, d2, d3 = (ball(a) + ball(d) * t for a, d in zip(seg.p0, seg.dp))
+        b3x = (d1 ** 2 + d3 ** 2 - d2 ** 2) / (2 * d1)
+        b = seg.sigma * (d3 ** 2 - b3x ** 2).sqrt()
+        frame = [(flint.arb(0), flint.arb(0)), (d1, flint.arb(0)), (b3x, b)]    # B1, B2, B3
+        world = [(flint.arb(0), flint.arb(0)), (A2x, flint.arb(0)), (A3x, A3y)]
+        (fx, fy), (gx, gy) = frame[i - 1], frame[j - 1]
+        (px, py), (qx, qy) = world[i - 1], world[j - 1]
+        turn = flint.arb.atan2(qy - py, qx - px) - flint.arb.atan2(gy - fy, gx - fx)
+        c, s_ = turn.cos(), turn.sin()
+        # B1 = B_i - R (frame B_i)
+        x, y = px - (c * fx - s_ * fy), py - (s_ * fx + c * fy)
+        pose = (x, y, c, s_, b, b3x, t)
+        for p in (seg.E[i - 1], seg.E[j - 1], seg.J, *seg.M):
+            assert abs(_value(p, pose)) < 1e-40
+
+
+def test_the_dv_points_next_to_an_edge_design_crowd_at_rho1_zero():
+    """On the line d2 = 16.54 of the paper's plane (through the paper's robot), d1 = A2x at
+    t = 0.2275: at a rational within 2^-10 of it, three exact DV points lie below rho1 = 0.01
+    (their structure shrinks to B1 = A1, B2 = A2 as t -> t*, linearly; 0.012, 0.134 and 0.134
+    at t = 0.25)."""
+    seg = SegmentSystem.between(*PAPER_D2)
+    t_star = Fraction(91, 400)
+    near = simplest_between(t_star + Fraction(1, 2 ** 12), t_star + Fraction(1, 2 ** 10))
+    a = analyze(seg.geometry(near), workers=1)
+    assert sum(p.value < 0.01 for p in a.dv_points) >= 3
