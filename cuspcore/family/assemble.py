@@ -596,6 +596,7 @@ def _born(seg: SegmentSystem, tr: Tracking, a1: Analysis, g1: Geometry, hmax: fl
     for p in back.points:
         p.label += shift
         p.ts, p.zs, p.dets = p.ts[::-1], p.zs[::-1], p.dets[::-1]
+        _cut_at_stopped(p, tr.points)
         points.append(p)
     cands = list(tr.candidates)
     for c in back.candidates:
@@ -605,6 +606,29 @@ def _born(seg: SegmentSystem, tr: Tracking, a1: Analysis, g1: Geometry, hmax: fl
         for f in points[:shift]:
             cands += _crossings(f, b)
     return Tracking(points, cands, tr.steps + back.steps, tr.seconds + back.seconds), origin
+
+
+def _cut_at_stopped(b: TrackedPoint, forward: list) -> None:
+    """A point tracked back from t = 1 that reaches t = 0 is a DV point of t = 0, so one that
+    a forward track followed until it stopped before t = 1 (where DV points collapse, e.g. at
+    an edge design, docs/design.md section 9, where they pass through one pose): the two are
+    one DV point, and ``b`` keeps only its states after that stop (without the cut the two
+    tracks of one point cross again and again in floats, each crossing a swap that no
+    certificate holds).  Steering only: the events found are certified as the others."""
+    if b.stopped is not None or b.ts[0] > 1e-12:
+        return
+    for f in forward:
+        if f.stopped is None or f.ts[-1] >= 1 - 1e-12:
+            continue
+        scale = 1 + float(np.max(np.abs(np.asarray(f.zs[0][:5]))))
+        if float(np.max(np.abs(np.asarray(f.zs[0][:5]) - np.asarray(b.zs[0][:5])))) > \
+                1e-6 * scale:
+            continue
+        keep = [n for n, t in enumerate(b.ts) if t >= f.ts[-1]]
+        if len(keep) >= 2:
+            b.ts, b.zs, b.dets = ([x[n] for n in keep] for x in (b.ts, b.zs, b.dets))
+            b.stopped = f.stopped
+        return
 
 
 PARTNER_DT = 1e-6      # how far from a fold, in t, its partner's track starts

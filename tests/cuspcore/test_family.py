@@ -344,3 +344,57 @@ def test_a_fold_at_a_singular_point_of_the_cusp_curve_is_certified_as_such():
     cb, ca = [iv.cusps for iv in before.intervals], [iv.cusps for iv in after.intervals]
     i = next(n for n, (x, y) in enumerate(zip(steps(cb), steps(ca))) if x != y)
     assert steps(cb)[i:i + 2] == [-2, 2] and steps(cb)[i + 2:] == steps(ca)[i:]
+
+
+def test_a_track_back_to_t0_is_cut_where_the_forward_track_of_its_point_stopped():
+    """``_cut_at_stopped`` (stand-in tracks, no algebra): a point tracked back from t = 1 that
+    reaches t = 0 at the start of a forward track that stopped (collapse) keeps only its states
+    after that stop; one that stops before t = 0, or reaches the start of a forward track that
+    ran to t = 1, or of none, is left as it is."""
+    import numpy as np
+
+    from cuspcore.family.assemble import _cut_at_stopped
+    from cuspcore.family.tracking import TrackedPoint
+
+    def point(label, ts, z0, stopped=None):
+        zs = [np.array(z0, float) + t * np.ones(5) for t in ts]
+        return TrackedPoint(label, 0, list(ts), zs, [1] * len(ts), stopped=stopped)
+
+    ts = [0.0, 0.1, 0.2, 0.3, 0.5, 1.0]
+    forward = [point(0, [0.0, 0.1, 0.22], [1, 2, 3, 4, 5], stopped="collapse"),
+               point(1, ts, [9, 9, 9, 9, 9])]
+    back = point(2, ts, [1, 2, 3, 4, 5])
+    _cut_at_stopped(back, forward)
+    assert back.ts == [0.3, 0.5, 1.0] and len(back.zs) == len(back.dets) == 3
+    assert back.stopped == "collapse" and np.allclose(back.zs[0], np.array([1, 2, 3, 4, 5]) + 0.3)
+    for other in (point(3, ts[1:], [1, 2, 3, 4, 5], stopped="fold"),      # stops before t = 0
+                  point(4, ts, [9, 9, 9, 9, 9]),                          # the one that ran on
+                  point(5, ts, [7, 7, 7, 7, 7])):                         # no forward start
+        before = list(other.ts)
+        _cut_at_stopped(other, forward)
+        assert other.ts == before
+
+
+@pytest.mark.slow
+def test_the_line_through_the_paper_robot_crosses_an_edge_design_without_phantom_swaps():
+    """d1 from 15 to 19 at the paper's A2x, A3, d2, d3: at t = 0.2275, d1 = A2x (an edge
+    design), three DV points pass through rho1 = 0 and two forward tracks stop there (they
+    collapse onto one pose); the two DV points of t = 1 tracked back used to run on to t = 0
+    beside them, and their crossings in floats made 249 uncertified swaps (285 events, 275
+    segments, 710 s).  Now: the edge design in the notes, fewer than 60 events, and every
+    segment's ladder (by exact analyses: events near the designs stay uncertified) equal to an
+    exact analysis inside it, computed here; the ladder changes at t ~ 0.0675 (8 -> 10)."""
+    g0 = Geometry("15.91", "0", "10", "15", "16.54", "20.84", 1)
+    g1 = Geometry("15.91", "0", "10", "19", "16.54", "20.84", 1)
+    fam = family(g0, g1)
+    assert any("t = 0.2275 is an edge design" in n for n in fam.notes)
+    assert len(fam.events) < 60
+    assert [s.max_cusps for s in fam.segments][:1] == [8]
+    change = next(e for e in fam.events if e.max_cusps_before != e.max_cusps_after)
+    assert _between(change, 0.0674, 0.0676) and (change.max_cusps_before,
+                                                  change.max_cusps_after) == (8, 10)
+    _exact_ladders_agree(fam, SegmentSystem.between(g0, g1))
+
+
+def _between(e, lo, hi):
+    return lo < float(e.t_lo) <= float(e.t_hi) < hi
