@@ -316,6 +316,7 @@ def _edge_note(seg: SegmentSystem, pair: tuple, lo: Fraction, hi: Fraction) -> s
 
 
 def _where(lo: Fraction, hi: Fraction) -> str:
+    """Where on the segment an exact enclosure of t lies, for a note."""
     if (lo, hi) == (0, 1):
         return "every design of the segment is"
     if lo == hi:

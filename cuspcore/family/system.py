@@ -31,7 +31,7 @@ from ..errors import GeometryError
 from ..model import Coefficients, Geometry, cusp_determinants, dv_determinant, legs
 
 __all__ = ["PARAMS", "SEG_VARIABLES", "SegmentSystem", "ExactLocal", "design_vector",
-           "similar_designs", "vertex_designs", "edge_designs"]
+           "similar_designs", "vertex_designs", "edge_designs", "leg_terms"]
 
 PARAMS = Geometry.FIELDS                       # A2x, A3x, A3y, d1, d2, d3
 SEG_VARIABLES = ("x", "y", "c", "s", "b", "b3x", "t")
@@ -217,6 +217,35 @@ def _roots_in_unit(poly: flint.fmpq_poly) -> list[Bounds]:
     return out
 
 
+def leg_terms(A2x, A3x, A3y, d1, d2, d3) -> tuple:
+    """The terms of the vertex and edge conditions (``vertex_designs``, ``edge_designs``), in
+    whatever ring the six values live (exact polynomials in t, or float arrays for a chart):
+    (H, C, vertex, edge) with H = 16 area^2 of the platform (Heron's), C = A2x A3y (the base's
+    cross product), vertex[i] = (N_p, N_b) at vertex i + 1 (the squared sides there less the
+    opposite one, the base's: twice the dot product of its sides, taken in cyclic order), and
+    edge = [((i, j), d_ij^2 - |A_i A_j|^2)]."""
+    zero = 0 * A2x
+    base = ((zero, zero), (A2x, zero), (A3x, A3y))
+    heron = 2 * (d1 ** 2 * d2 ** 2 + d2 ** 2 * d3 ** 2 + d3 ** 2 * d1 ** 2) - \
+        d1 ** 4 - d2 ** 4 - d3 ** 4
+    platform = (d1 ** 2 + d3 ** 2 - d2 ** 2, d1 ** 2 + d2 ** 2 - d3 ** 2,
+                d2 ** 2 + d3 ** 2 - d1 ** 2)
+    vertex = []
+    for i in range(3):
+        (ax, ay), (bx, by), (cx, cy) = base[i], base[(i + 1) % 3], base[(i + 2) % 3]
+        vertex.append((platform[i], 2 * ((bx - ax) * (cx - ax) + (by - ay) * (cy - ay))))
+    edge = []
+    for (i, j), side in (((1, 2), d1), ((2, 3), d2), ((1, 3), d3)):
+        (ax, ay), (bx, by) = base[i - 1], base[j - 1]
+        edge.append(((i, j), side ** 2 - (bx - ax) ** 2 - (by - ay) ** 2))
+    return heron, A2x * A3y, vertex, edge
+
+
+def _leg_terms(seg: SegmentSystem) -> tuple:
+    t = flint.fmpq_poly([0, 1])
+    return leg_terms(*(_q(a) + _q(d) * t for a, d in zip(seg.p0, seg.dp)))
+
+
 def vertex_designs(seg: SegmentSystem) -> list[tuple[int, Bounds]]:
     """(i, exact enclosure of t) for the t in [0, 1] where the design p(t) is a *vertex
     design*: the platform's angle at B_i equals the base's at A_i modulo pi (so that, with B_i
@@ -226,24 +255,12 @@ def vertex_designs(seg: SegmentSystem) -> list[tuple[int, Bounds]]:
     1)), when every design of it is one.
 
     With the sides at vertex i taken in cyclic order (to B_i+1, then B_i+2), the signed
-    cotangents agree: N_p / (sigma sqrt(H)) = N_b / (2 A2x A3y), N the sum of the squared sides
-    at the vertex less the opposite one's (the base's: twice the dot product), H = 16 area^2 of
-    the platform (Heron's).  Squared, a polynomial in t, isolated as in ``similar_designs``,
-    its roots kept where N_p A2x A3y and sigma N_b have one sign (both proven non-zero of one
-    sign, or both exactly zero)."""
-    t = flint.fmpq_poly([0, 1])
-    A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(d) * t for a, d in zip(seg.p0, seg.dp))
-    heron = 2 * (d1 ** 2 * d2 ** 2 + d2 ** 2 * d3 ** 2 + d3 ** 2 * d1 ** 2) - \
-        d1 ** 4 - d2 ** 4 - d3 ** 4
-    base = ((0 * t, 0 * t), (A2x, 0 * t), (A3x, A3y))
-    platform_sq = (d1 ** 2 + d3 ** 2 - d2 ** 2, d1 ** 2 + d2 ** 2 - d3 ** 2,
-                   d2 ** 2 + d3 ** 2 - d1 ** 2)
-    cross = A2x * A3y
+    cotangents agree: N_p / (sigma sqrt(H)) = N_b / (2 A2x A3y) (``leg_terms``).  Squared, a
+    polynomial in t, isolated as in ``similar_designs``, its roots kept where N_p A2x A3y and
+    sigma N_b have one sign (both proven non-zero of one sign, or both exactly zero)."""
+    heron, cross, vertex, _ = _leg_terms(seg)
     out = []
-    for i in range(3):
-        (ax, ay), (bx, by), (cx, cy) = base[i], base[(i + 1) % 3], base[(i + 2) % 3]
-        n_b = 2 * ((bx - ax) * (cx - ax) + (by - ay) * (cy - ay))
-        n_p = platform_sq[i]
+    for i, (n_p, n_b) in enumerate(vertex):
         poly = 4 * n_p ** 2 * cross ** 2 - n_b ** 2 * heron
         if poly.is_zero():
             out.append((i + 1, (Fraction(0), Fraction(1))))
@@ -264,12 +281,8 @@ def edge_designs(seg: SegmentSystem) -> list[tuple[tuple[int, int], Bounds]]:
     are 0 there, so J and every M_k vanish), with legs i and j of length 0; rho1 = 0 there
     when 1 is i or j.  The whole segment, ((i, j), (0, 1)), when every design of it is one.
     The roots of d_ij(t)^2 - |A_i A_j|(t)^2, isolated as in ``similar_designs``."""
-    t = flint.fmpq_poly([0, 1])
-    A2x, A3x, A3y, d1, d2, d3 = (_q(a) + _q(d) * t for a, d in zip(seg.p0, seg.dp))
     out = []
-    for pair, poly in (((1, 2), d1 ** 2 - A2x ** 2),
-                       ((2, 3), d2 ** 2 - (A3x - A2x) ** 2 - A3y ** 2),
-                       ((1, 3), d3 ** 2 - A3x ** 2 - A3y ** 2)):
+    for pair, poly in _leg_terms(seg)[3]:
         if poly.is_zero():
             out.append((pair, (Fraction(0), Fraction(1))))
         elif poly.degree() >= 1:

@@ -155,32 +155,26 @@ def _leg_designs(ax, spec: MapSpec, grid: int = 401) -> list:
     """The plane's designs where legs of length 0 give cusp configurations (section 9 of
     docs/design.md, where a family's DV points can crowd): vertex designs
     (``cuspcore.family.system.vertex_designs``: the platform's angle at B_i equals the base's
-    at A_i modulo pi; the zero set of N_p 2 A2x A3y - sigma N_b sqrt(H)) dotted, edge designs
-    (``edge_designs``: |B_i B_j| = |A_i A_j|) dash-dotted, in grey, on a grid (floats: display
-    only); their handles."""
+    at A_i modulo pi, the zero set of N_p 2 A2x A3y - sigma N_b sqrt(H)) dotted, edge designs
+    (``edge_designs``: |B_i B_j| = |A_i A_j|) dash-dotted, in grey: the terms of
+    ``leg_terms`` on a grid (floats: display only); their handles."""
     from matplotlib.lines import Line2D
+
+    from cuspcore.family.system import leg_terms
 
     (x0, x1), (y0, y1) = ((float(a), float(b)) for a, b in
                           (spec.study.params[spec.x].range, spec.study.params[spec.y].range))
     X, Y = np.meshgrid(np.linspace(x0, x1, grid), np.linspace(y0, y1, grid))
-    p = {f: float(spec.study.params[f].value) for f in FIELDS if f not in (spec.x, spec.y)}
+    p = {f: float(spec.study.params[f].value) + 0 * X for f in FIELDS
+         if f not in (spec.x, spec.y)}
     p[spec.x], p[spec.y] = X, Y
-    d1, d2, d3 = p["d1"], p["d2"], p["d3"]
-    heron = 2 * (d1**2 * d2**2 + d2**2 * d3**2 + d3**2 * d1**2) - d1**4 - d2**4 - d3**4
+    heron, cross, vertex, edge = leg_terms(*(p[f] for f in FIELDS))
     root = np.sqrt(np.where(heron > 0, heron, np.nan))
-    base = [(0 * X, 0 * X), (p["A2x"] + 0 * X, 0 * X), (p["A3x"] + 0 * X, p["A3y"] + 0 * X)]
-    platform = (d1**2 + d3**2 - d2**2, d1**2 + d2**2 - d3**2, d2**2 + d3**2 - d1**2)
-    curves = []
-    for i in range(3):
-        (ax_, ay), (bx, by), (cx, cy) = base[i], base[(i + 1) % 3], base[(i + 2) % 3]
-        n_b = 2 * ((bx - ax_) * (cx - ax_) + (by - ay) * (cy - ay))
-        curves.append((f"vertex-design-{i + 1}", ":",
-                       f"vertex design: angle at B{i + 1} = at A{i + 1}",
-                       platform[i] * 2 * p["A2x"] * p["A3y"] - spec.sigma * n_b * root))
-    for (i, j), side in (((1, 2), d1), ((2, 3), d2), ((1, 3), d3)):
-        (ax_, ay), (bx, by) = base[i - 1], base[j - 1]
-        curves.append((f"edge-design-{i}{j}", "-.", f"edge design: |B{i}B{j}| = |A{i}A{j}|",
-                       side**2 - (bx - ax_)**2 - (by - ay)**2))
+    curves = [(f"vertex-design-{i + 1}", ":", f"vertex design: angle at B{i + 1} = at A{i + 1}",
+               n_p * 2 * cross - spec.sigma * n_b * root)
+              for i, (n_p, n_b) in enumerate(vertex)]
+    curves += [(f"edge-design-{i}{j}", "-.", f"edge design: |B{i}B{j}| = |A{i}A{j}|", f)
+               for (i, j), f in edge]
     out = []
     for gid, style, label, f in curves:
         if not (np.nanmin(f) < 0 < np.nanmax(f)):
