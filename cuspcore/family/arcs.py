@@ -96,9 +96,12 @@ class ChartSystem(LagrangeSystem):
                 (mults[j] * grad_f[j] for j in range(3) if j != c), zero)
         self._finish(polys, list(ls.minors), reused=())
 
-    def lagrange(self, w: list) -> list:
-        """Balls of w in L_k's coordinates from balls of w in this chart (m0 != 0)."""
+    def lagrange(self, w: list) -> list | None:
+        """Balls of w in L_k's coordinates from balls of w in this chart, or None when m0's
+        ball holds 0."""
         m0 = w[6 + self.chart]
+        if m0.contains(0):
+            return None
         return [*w[:6], *(1 / m0 if j == self.chart else w[6 + j] / m0 for j in range(3))]
 
 
@@ -236,10 +239,9 @@ def _join(pieces: list, tb: Tube, q_star: Fraction, q: int, ls: LagrangeSystem) 
             t_lo, t_hi = bounds(u[q])
             w = list(u)
             w[q] = flint.arb(_q(q_star))
-            if isinstance(ls, ChartSystem):
-                if w[6 + ls.chart].contains(0):
-                    return None
-                w = ls.lagrange(w)
+            w = ls.lagrange(w)
+            if w is None:
+                return None
             # any piece of the tube serves (each holds its solution uniquely in its set): the
             # shorter ones are tight, the chain's wide
             # b and b3x are functions of t alone (BX = B = 0, sign(b) = sigma, which both
@@ -338,13 +340,20 @@ def _branches_ordered(T: TurnedSystem, pieces: list) -> bool:
     """g = d rho1^2 / dt along the branch is strictly monotone along the chain: then the two
     points of one t (on either side of the fold, where they have one rho1) have rho1 in a
     fixed order, as d(rho_2^2 - rho_1^2)/dt = g(q_2) - g(q_1) keeps its sign."""
+    return _one_sign(pieces, T.envelope_rate)
+
+
+def _one_sign(pieces: list, rate) -> bool:
+    """The ball ``rate(piece, lo, hi)`` excludes 0 with one sign all along the chain, on every
+    piece or its halves (halved up to ``ENVELOPE_BISECTIONS`` times)."""
     signs = set()
-    for p in pieces:
-        found = _leaves(lambda lo, hi: T.envelope_rate(p, lo, hi), p.t_lo, p.t_hi,
-                        ENVELOPE_BISECTIONS, undecided=False)
-        if found is None:
-            return False
-        signs |= {sign for _, _, sign in found}
+    with arb_precision(PRECISION):
+        for p in pieces:
+            found = _leaves(lambda lo, hi: rate(p, lo, hi), p.t_lo, p.t_hi,
+                            ENVELOPE_BISECTIONS, undecided=False)
+            if found is None:
+                return False
+            signs |= {sign for _, _, sign in found}
     return len(signs) == 1
 
 
@@ -360,15 +369,7 @@ def _rho2_monotone(T: TurnedSystem, pieces: list) -> bool:
         xy = _xy(p, T.q, lo, hi)
         dxy = [flint.arb(1) if a == T.q else du[a] for a in (0, 1)]
         return 2 * (xy[0] * dxy[0] + xy[1] * dxy[1])
-    signs = set()
-    with arb_precision(PRECISION):
-        for p in pieces:
-            found = _leaves(lambda lo, hi: rate(p, lo, hi), p.t_lo, p.t_hi,
-                            ENVELOPE_BISECTIONS, undecided=False)
-            if found is None:
-                return False
-            signs |= {sign for _, _, sign in found}
-    return len(signs) == 1
+    return _one_sign(pieces, rate)
 
 
 BISECTIONS = 4           # halvings of a piece where an enclosure does not exclude 0

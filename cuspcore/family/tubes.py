@@ -153,6 +153,10 @@ class LagrangeSystem:
         f, J = self.floats(_full(w, t))
         return f, J[:, list(UNKNOWNS)]
 
+    def lagrange(self, w: list) -> list:
+        """Balls of w in L_k's own coordinates: w itself (a ``ChartSystem`` converts)."""
+        return w
+
     def multipliers(self, z, t: float) -> np.ndarray:
         """w = (Z, l) from a point Z = (x, y, c, s, b, b3x) at t, the multipliers l by least
         squares (floats, steering)."""
