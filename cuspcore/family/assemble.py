@@ -48,6 +48,7 @@ from .system import SegmentSystem, edge_designs, similar_designs, vertex_designs
 from .tubes import LagrangeSystem, holds_swap, order_between, refine, refine_ends, tube
 from .tracking import (EventGuess, TrackedPoint, Tracking, pair_folds, swap_guess, time_left,
                        track)
+from .unseen import locate_fold
 
 __all__ = ["Event", "Segment", "Family", "family", "family_table", "GUARANTEE"]
 
@@ -279,7 +280,7 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
                 seconds["tubes"] = time.perf_counter() - clock
             return Family(g0, g1, *out, tr, analysis.done, seconds, notes)
     clock = time.perf_counter()
-    evs, segments = _by_exact_analyses(tr, events, analysis, outside, window)
+    evs, segments = _by_exact_analyses(tr, events, analysis, outside, window, certify)
     seconds["analyses_segments"] = time.perf_counter() - clock
     return Family(g0, g1, evs, segments, tr, analysis.done, seconds, notes)
 
@@ -747,13 +748,10 @@ def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[d
     events = []
     for c in sorted(pair_folds(tr), key=lambda c: c.t):
         cert = None
-        if c.kind == "swap":
-            pi, pj = tr.points[c.labels[0]], tr.points[c.labels[1]]
-            u0 = swap_guess(seg, pi, pj, c.t)
-            if certify and u0 is not None:
-                cert = certify_swap(seg, pi.k, pj.k, u0)
+        if c.kind == "swap" and certify:
+            cert = _swap_certificate(seg, tr.points[c.labels[0]], tr.points[c.labels[1]], c.t)
         elif c.kind == "fold" and certify:
-            cert = certify_fold(seg, c.minors[0], c.u0)
+            cert = _fold_certificate(seg, c)
         if cert is not None:
             t_lo, t_hi = cert.t
             z = [float((lo + hi) / 2) for lo, hi in cert.box]
@@ -771,6 +769,32 @@ def _certified_events(seg: SegmentSystem, tr: Tracking, certify: bool) -> list[d
     # tracking can come in the wrong order (two swaps 1.3e-4 apart in t on a seed line)
     events.sort(key=lambda e: (e["t_lo"], e["t_hi"]))
     return events
+
+
+def _swap_certificate(seg: SegmentSystem, pi: TrackedPoint, pj: TrackedPoint,
+                      t: float) -> EventCertificate | None:
+    """The certificate of a swap guessed at t, seeded at the tracked states: in the tracked
+    points' minors, else in minors chosen afresh at those states (a tracked minor's system can
+    be nearly singular at the swap, where its Newton fails: found next to vertex designs)."""
+    u0 = swap_guess(seg, pi, pj, t)
+    cert = None if u0 is None else certify_swap(seg, pi.k, pj.k, u0)
+    if cert is None:
+        ci, cj = (choose_minor(seg, p.state_at(t), t) for p in (pi, pj))
+        if ci is not None and cj is not None and (ci[0], cj[0]) != (pi.k, pj.k):
+            zi, zj = ci[1], cj[1]
+            cert = certify_swap(seg, ci[0], cj[0],
+                                np.array([*zi[:4], *zj[:4], zi[4], zi[5], t]))
+    return cert
+
+
+def _fold_certificate(seg: SegmentSystem, c: EventGuess) -> EventCertificate | None:
+    """The certificate of a fold guessed at ``c.u0``: in its minor, else in the others."""
+    for k in dict.fromkeys((c.minors[0], 0, 1, 2, 3)):
+        u = c.u0 if k == c.minors[0] else fold_point(seg, k, c.u0)
+        cert = None if u is None else certify_fold(seg, k, u)
+        if cert is not None:
+            return cert
+    return None
 
 
 def _certified_by(kind: str, cert: EventCertificate | None) -> str | None:
@@ -905,7 +929,7 @@ def _by_arithmetic(seg: SegmentSystem, tr: Tracking, events: list[dict], a0: Ana
 
 
 def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
-                       window: Fraction):
+                       window: Fraction, certify: bool = True):
     """Events and segments with an exact analysis at each segment's sample (and just outside
     the events that change max_cusps): the way of ``exact_segments``."""
     cuts = [Fraction(0)] + [x for e in events for x in (e["t_lo"], e["t_hi"])] + [Fraction(1)]
@@ -919,13 +943,11 @@ def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
         a = analysis(s)
         segments.append(Segment(lo, hi, s, a.max_cusps, _counts(a), len(a.dv_points),
                                 counts_by=f"exact analysis at t={to_str(s)}"))
-    out_events = []
-    for n, e in enumerate(events):
-        before, after = segments[n], segments[n + 1]
+
+    def event(e: dict, before: Segment, after: Segment, left: Fraction, right: Fraction):
         tb, ta = before.sample, after.sample
         tight = outside == "all" or (outside == "changes" and before.max_cusps != after.max_cusps)
         if tight:
-            left, right = cuts[2 * n], cuts[2 * n + 3]
             lo_gap = min(window, (e["t_lo"] - left) / 2)
             hi_gap = min(window, (right - e["t_hi"]) / 2)
             if lo_gap > 0:
@@ -933,12 +955,18 @@ def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
             if hi_gap > 0:
                 ta = _short(e["t_hi"], e["t_hi"] + hi_gap)
         ab, aa = analysis(tb), analysis(ta)
-        out_events.append(Event(**e, t_before=tb, t_after=ta,
-                                max_cusps_before=ab.max_cusps, max_cusps_after=aa.max_cusps,
-                                counts_before=_counts(ab), counts_after=_counts(aa)))
+        return Event(**e, t_before=tb, t_after=ta, max_cusps_before=ab.max_cusps,
+                     max_cusps_after=aa.max_cusps, counts_before=_counts(ab),
+                     counts_after=_counts(aa))
+
+    out_events = [event(e, segments[n], segments[n + 1], cuts[2 * n], cuts[2 * n + 3])
+                  for n, e in enumerate(events)]
     # births and deaths not seen by the tracking: DV numbers that differ from the tracked ones
     # (a change of dv_points - tracked points between two samples: a birth or death that the
-    # tracking did not follow, or a lost track; reported uncertified, bracketed by the samples)
+    # tracking did not follow, or a lost track; located and certified from the exact analyses
+    # when their numbers of DV solutions differ by two, ``locate_fold``; else reported
+    # uncertified, bracketed by the samples, or by the narrower pair of exact analyses that
+    # ``locate_fold`` reached)
     # (a point born along the segment, tracked from t = 1 or a partner, is alive from its
     # first state on only)
     alive = lambda t: sum(1 for p in tr.points if p.ts[0] <= t <= p.ts[-1])  # noqa: E731
@@ -946,8 +974,21 @@ def _by_exact_analyses(tr: Tracking, events: list[dict], analysis, outside: str,
     for i in range(1, len(segments)):
         if delta[i] != delta[i - 1]:
             a, b = segments[i - 1], segments[i]
-            out_events.append(Event("fold", (), (), a.sample, b.sample, False, a.sample,
-                                    b.sample, a.max_cusps, b.max_cusps, a.counts, b.counts))
+            found = locate_fold(analysis.seg, analysis, a.sample, b.sample) if certify else None
+            lo, hi, cert = found or (a.sample, b.sample, None)
+            if cert is None:
+                before, after = analysis(lo), analysis(hi)
+                out_events.append(Event("fold", (), (), lo, hi, False, lo, hi,
+                                        before.max_cusps, after.max_cusps, _counts(before),
+                                        _counts(after)))
+                continue
+            x, y = (float((u + v) / 2) for u, v in cert.box[:2])
+            e = dict(kind="fold", labels=(), rho1=(float(np.hypot(x, y)),), t_lo=cert.t[0],
+                     t_hi=cert.t[1], certified=True, certificate=cert,
+                     certified_by=_certified_by("fold", cert) + ", located between the exact "
+                     f"analyses at t = {to_str(lo)} and t = {to_str(hi)}, whose numbers of DV "
+                     "solutions differ by two (a fold the tracking did not follow)")
+            out_events.append(event(e, a, b, lo, hi))
     out_events.sort(key=lambda e: e.t_lo)
     return out_events, segments
 
