@@ -23,7 +23,8 @@ from ..analysis.cusp import cusps as certified_cusps
 from ..analysis.cusp import parse_rho1
 from ..arith.exact import to_str
 
-__all__ = ["plot_slice", "plot_counts", "counts_figure", "plot_curve", "bound_labels"]
+__all__ = ["plot_slice", "plot_counts", "counts_figure", "plot_curve", "bound_labels",
+           "zoom_ticks"]
 
 CURVE_COLOR = "#1f4e99"
 CUSP_COLOR = "#c0392b"
@@ -160,11 +161,13 @@ def _number(ax, xy, members, groups, curve_xy):
                     color=CUSP_COLOR, fontweight="bold", gid="cusp-number", zorder=4)
 
 
-def _zoom_ticks(panel, centre, w: float):
-    """Readable ticks on a zoom window of half-width w: plain values while they need few digits,
-    else round offsets from a short value near the window's centre, named by the axis label."""
+def zoom_ticks(panel, centre, half, names=("rho2", "rho3")):
+    """Readable ticks on a zoom window around ``centre`` of half-widths ``half`` (one for both
+    axes, or (x, y)): plain values while they need few digits, else round offsets from a short
+    value near the window's centre, named by the axis label (``names``)."""
     from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator
-    for axis, c, name in ((panel.xaxis, centre[0], "rho2"), (panel.yaxis, centre[1], "rho3")):
+    halves = (half, half) if np.isscalar(half) else half
+    for axis, c, w, name in zip((panel.xaxis, panel.yaxis), centre, halves, names):
         if w >= 1e-3 * max(1.0, abs(c)):
             axis.set_major_locator(MaxNLocator(3))
             axis.set_major_formatter(FuncFormatter(lambda t, _: f"{t:.4g}"))
@@ -237,7 +240,7 @@ def plot_slice(g, rho1, ax=None, points=None, *, grid: int = 360, numbers: bool 
         panel.set_ylim(c[1] - w, c[1] + w)
         panel.set_aspect("equal", adjustable="box")
         panel.tick_params(labelsize=6.5, length=2, pad=1)
-        _zoom_ticks(panel, c, w)
+        zoom_ticks(panel, c, w)
         panel.set_title(f"{labels[i]}: cusps {_name(members)}", fontsize=8, pad=3)
         panel.grid(True, lw=0.4, color="0.9", zorder=0)
         (ax if parent < 0 else panels[parent]).indicate_inset(

@@ -298,7 +298,7 @@ def _regions(m, plane, path, kept, chains, certs, lines, store, pools, stored_ro
     notes = _attach_junctions(kept, chains, 1 / m.finest, plane.to_xy)
     fs = faces([_polyline(c, chain)[0] for c, chain in zip(kept, chains)])
     margin = 0.05 / m.finest
-    samples = [sample_point(f, plane.point, m.study.decimals, margin) for f in fs]
+    samples = [sample_point(f, plane.point, m.study.decimals, margin, m.finest) for f in fs]
     cands = []
     base_index = (m.finest + 1) ** 2
     for k, s in enumerate(samples):

@@ -68,16 +68,24 @@ def faces(polylines: list[list[tuple[float, float]]]) -> list[Polygon]:
     return sorted(out, key=lambda f: -f.area)
 
 
-def sample_point(face: Polygon, to_xy, decimals: int, margin: float
+def sample_point(face: Polygon, to_xy, decimals: int, margin: float, finest: int | None = None
                  ) -> tuple[Fraction, Fraction] | None:
     """An exact point (x, y) inside ``face`` (unit coordinates; ``to_xy`` maps (t, u) to exact
     (x, y)): the face's representative point rounded to ``decimals`` digits when that stays at
     least ``margin`` inside, else with up to 6 more digits, else the point itself (exact
-    binary); None for a face thinner than 2 x margin everywhere."""
+    binary); None for a face thinner than 2 x margin everywhere.  A face thinner than that
+    (a thin band between two curves) is sampled, when ``finest`` is given, between two of its
+    corners on one lattice line (k / finest in t or u): certified vertices of the curves around
+    it.  Elsewhere its sides are chords between vertices, off the curves by more than a thin
+    band is wide (3e-4 against 5e-5 on the paper's plane), so a point inside the face can lie
+    outside the band."""
     inner = face.buffer(-margin)
     if inner.is_empty:
         inner = face
-    p = inner.representative_point()
+        p = _on_lattice(face, finest) if finest else None
+        p = face.representative_point() if p is None else p
+    else:
+        p = inner.representative_point()
     x, y = to_xy(Fraction(p.x), Fraction(p.y))
     from_xy = _inverse(to_xy)
     for d in range(decimals, decimals + 7):
@@ -87,6 +95,25 @@ def sample_point(face: Polygon, to_xy, decimals: int, margin: float
         if inner.contains(Point(float(t), float(u))):
             return q
     return (x, y) if face.contains(p) else None
+
+
+def _on_lattice(face: Polygon, finest: int) -> Point | None:
+    """The middle of the longest segment between two corners of ``face`` on one lattice line
+    (certified vertices of its curves) that lies inside it, or None."""
+    lines: dict = {}
+    for x, y in face.exterior.coords[:-1]:
+        for axis, v, w in ((0, x, y), (1, y, x)):
+            k = round(v * finest)
+            if abs(v * finest - k) < 1e-9:
+                lines.setdefault((axis, k), []).append((w, (x, y)))
+    best, length = None, 0.0
+    for corners in lines.values():
+        corners.sort()
+        for (wa, a), (wb, b) in zip(corners, corners[1:]):
+            mid = Point((a[0] + b[0]) / 2, (a[1] + b[1]) / 2)
+            if wb - wa > length and face.contains(mid):
+                best, length = mid, wb - wa
+    return best
 
 
 def _inverse(to_xy):

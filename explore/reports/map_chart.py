@@ -220,9 +220,10 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
     The caption says what can be missed: a region that crosses no seed line."""
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
-    from matplotlib.ticker import MaxNLocator
     from matplotlib.patches import Patch
     from matplotlib.patches import Polygon as PolygonPatch
+
+    from cuspcore.display.plots import zoom_ticks
 
     fig = Figure(figsize=(7.2, 5.6), layout="constrained")
     ax = fig.add_subplot()
@@ -288,10 +289,12 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
         g = geoms[thin]
         cx, cy = g.representative_point().coords[0]
         unit = shapely.affinity.scale(g, 1 / (x1 - x0), 1 / (y1 - y0), origin=(0, 0))
-        w = min(max(12 * unit.area / unit.length, 0.03), 1.0) * (x1 - x0)
+        # as close as the region needs: a band of 1e-6 (two swap curves next to each other,
+        # the paper's plane) is seen only at ~1e5 times
+        w = min(max(12 * unit.area / unit.length, 1e-9), 1.0) * (x1 - x0)
         h = w * (y1 - y0) / (x1 - x0)
         # beside the map, under the legend: the zoom must not hide part of the plane
-        inset = ax.inset_axes([1.08, 0.0, 0.42, 0.42])
+        inset = ax.inset_axes([1.06, 0.0, 0.32, 0.42])
         inset.set_gid("zoom")
         draw(inset, lw=0.6, ms=3)
         _known_designs(inset, spec, ms=8)
@@ -299,8 +302,8 @@ def regions_figure(spec: MapSpec, regions: pd.DataFrame, vertices: pd.DataFrame)
         inset.set_ylim(cy - h / 2, cy + h / 2)
         inset.tick_params(labelsize=6.5)
         inset.yaxis.tick_right()       # on the left they ran into the map's frame
-        for axis in (inset.xaxis, inset.yaxis):
-            axis.set_major_locator(MaxNLocator(3))
+        inset.yaxis.set_label_position("right")
+        zoom_ticks(inset, (cx, cy), (w / 2, h / 2), (spec.x, spec.y))
         inset.set_title(f"zoom: the {int(regions.iloc[thin]['max_cusps'])} region "
                         f"(x{(x1 - x0) / w:.0f})", fontsize=7.5)
         ax.indicate_inset_zoom(inset, edgecolor="0.3")

@@ -545,3 +545,29 @@ def test_the_plane_of_the_14_cusp_design_with_tubes(tmp_path):
                 assert s["t_lo"] in folds or s["t_hi"] in folds, s
     assert tubes.drawn.seed_ordered == tubes.drawn.seed_segments - unordered
     assert unordered < 0.05 * tubes.drawn.seed_segments
+
+
+def test_a_thin_band_is_sampled_between_certified_vertices_on_a_lattice_line():
+    """Two parabolas 1e-5 apart (a thin band of another count, as on the paper's plane), drawn
+    as chords through vertices on the lattice lines t = k/16: a chord's sagitta (5e-4) is 50
+    times the band's width, so a point inside the drawn face can lie outside the band.  Its
+    sample lies on a lattice line, between the two curves' vertices there: inside the band."""
+    from shapely.geometry import Polygon
+
+    from explore.map.regions import sample_point
+
+    width, finest = 1e-5, 16
+
+    def curve(t, i):
+        return 0.3 + 0.5 * (t - 0.5) ** 2 + i * width
+
+    ts = [k / finest for k in range(finest + 1)]
+    face = Polygon([(t, curve(t, 0)) for t in ts] + [(t, curve(t, 1)) for t in ts[::-1]])
+    to_xy = lambda t, u: (15 + 4 * Fraction(t), Fraction(29, 2) + 4 * Fraction(u))  # noqa: E731
+    x, y = sample_point(face, to_xy, 3, 0.05 / finest, finest)
+    t, u = float((x - 15) / 4), float((y - Fraction(29, 2)) / 4)
+    assert abs(t * finest - round(t * finest)) < 1e-6
+    assert curve(t, 0) < u < curve(t, 1)
+    # without the lattice: a point of the face, outside the band
+    p = face.representative_point()
+    assert not curve(p.x, 0) < p.y < curve(p.x, 1)
