@@ -20,6 +20,7 @@ tracking followed, not a proof; what ends a curve (the frame, a fold, a stall) i
 """
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -269,6 +270,7 @@ class Crossing:
     index: int
     value: float
     w: tuple
+    minors: tuple | None = None     # the system's there, when the curve changed (else its own)
 
     @property
     def tu(self) -> tuple[float, float]:
@@ -285,6 +287,7 @@ class Junction:
     after: int
     point: int
     w: tuple
+    minors: tuple | None = None     # as for a Crossing
 
     @property
     def tu(self) -> tuple[float, float]:
@@ -293,7 +296,8 @@ class Junction:
 
 @dataclass(frozen=True)
 class Curve:
-    """A curve traced in floats: its ``kind`` and ``minors``, its ``crossings`` of the lattice
+    """A curve traced in floats: its ``kind`` and ``minors`` (at its start; a crossing or
+    junction met after a change of minors names its own), its ``crossings`` of the lattice
     lines in order along it, its ``junctions`` with fold curves (a swap's), the ``path``
     followed (the (t, u) of every accepted step, for display), whether it ``closed`` on itself,
     and why each end stopped (``ends``: "frame", "stalled", "points meet", "steps", "time")."""
@@ -378,9 +382,41 @@ def _fold_on_step(system, w, new, tau, p: int, scale, tol: float = 1e-12):
     return None if found is None else ((lo + hi) / 2, found)
 
 
-def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
+# a stalled half tries other minors at most this often (each switch is where the system in
+# use nearly degenerates: the curve itself goes on, as next to a vertex design)
+SWITCHES = 4
+
+
+def _switched(plane: PlaneSystem, kind: str, minors, w, tau, scale):
+    """(system, minors, w, tangent) of the best-conditioned other minors in which w is (after
+    Newton) a regular point of the same curve, or None."""
+    choices = [m for m in itertools.product(range(4), repeat=len(minors)) if m != tuple(minors)]
+    best = None
+    for m in choices:
+        system = _system(plane, kind, m)
+        new = _correct(system, w, tau, w, scale)
+        if new is None or np.max(np.abs(new - w) / scale) > 1e-6:
+            continue
+        _, A = system(new)
+        A = np.asarray(A, float)
+        if not np.all(np.isfinite(A)):
+            continue
+        A = A / np.maximum(np.linalg.norm(A, axis=1), 1e-300)[:, None]
+        sv = np.linalg.svd(A, compute_uv=False)
+        cond = sv[0] / max(sv[-1], 1e-300)
+        if best is None or cond < best[0]:
+            best = (cond, system, m, new)
+    if best is None or best[0] > 1e12:
+        return None
+    _, system, m, new = best
+    return system, m, new, _tangent(system(new)[1], tau)
+
+
+def _half(plane, kind, minors, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
     """One direction of ``trace_curve`` (the initial tangent ``tau0``): (crossings, junctions,
     path, closed, end)."""
+    system = _system(plane, kind, minors)
+    own = tuple(minors)
     scale = 1 + np.abs(np.asarray(w0, float))
     scale[-2:] = 1.0
     tau0 = np.asarray(tau0, float)
@@ -389,6 +425,7 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
     h, out, path, travelled = h0, [], [tuple(float(v) for v in w[-2:])], 0.0
     joins: list[Junction] = []
     folds = system.folds(w)
+    switches = 0
 
     def ended(why, closed=False):
         return out, joins, path, closed, why
@@ -409,11 +446,18 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
         if new_tau is None:
             h /= 2
             if h < h_min:
-                return ended("stalled")
+                found = _switched(plane, kind, minors, w, tau, scale) \
+                    if switches < SWITCHES else None
+                if found is None:
+                    return ended("stalled")
+                system, minors, w, tau = found
+                switches += 1
+                folds, h = system.folds(w), h0
             continue
         pts = system.points(new)
         if len(pts) == 2 and np.linalg.norm(np.subtract(*pts)) < 1e-6:
             return ended("points meet")
+        mark = None if tuple(minors) == own else tuple(minors)
         (t0, u0), (t1, u1) = w[-2:], new[-2:]
         met = []
         for axis, lines, a, b in (("t", lines_t, t0, t1), ("u", lines_u, u0, u1)):
@@ -422,7 +466,7 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
                 c = _on_line(system, w + f * (new - w), axis, v, scale)
                 other = None if c is None else c[-1] if axis == "t" else c[-2]
                 if c is not None and 0 <= other <= 1:          # on the frame's part of it
-                    met.append((f, Crossing(axis, i, v, tuple(float(x) for x in c))))
+                    met.append((f, Crossing(axis, i, v, tuple(float(x) for x in c), mark)))
         met.sort(key=lambda fc: fc[0])
         new_folds = system.folds(new)
         for p, (a, b) in enumerate(zip(folds, new_folds)):
@@ -430,7 +474,7 @@ def _half(system, w0, tau0, lines_t, lines_u, h0, h_min, max_steps, deadline):
             if located is not None:
                 f, c = located
                 joins.append(Junction(len(out) + sum(1 for g, _ in met if g < f), p,
-                                      tuple(float(x) for x in c)))
+                                      tuple(float(x) for x in c), mark))
         folds = new_folds
         out += [c for _, c in met]
         travelled += math.hypot(t1 - t0, u1 - u0)
@@ -452,8 +496,9 @@ def trace_curve(plane: PlaneSystem, kind: str, minors, w0, start: Crossing | Non
                 max_steps: int = 20000, timeout: float | None = None) -> Curve:
     """The swap (``minors`` = (k_i, k_j)) or fold (``minors`` = (k,)) curve of ``plane``
     through w0 (floats: (X_i, X_j, b, b3x, t, u) or (X, b, b3x, t, u)), followed both ways with
-    steps of at most ``h`` in (t, u) until the frame, a stall (steps below ``h_min``), the
-    two DV points of a swap meeting, or its return to w0.  ``lines_t``, ``lines_u``: the
+    steps of at most ``h`` in (t, u) until the frame, a stall (steps below ``h_min``; at one
+    the curve goes on in the best-conditioned other minors, at most ``SWITCHES`` times each
+    way), the two DV points of a swap meeting, or its return to w0.  ``lines_t``, ``lines_u``: the
     (index, value) of the lattice lines whose crossings are returned (``start``: the crossing
     of w0 itself, if it lies on one), with a swap's junctions with fold curves in the same
     order.  Floats: a tracking, not a proof."""
@@ -462,18 +507,20 @@ def trace_curve(plane: PlaneSystem, kind: str, minors, w0, start: Crossing | Non
     h_min = h / 2 ** 12 if h_min is None else h_min
     _, A = system(np.asarray(w0, float))
     tau = _tangent(A)
-    fwd, joins_f, path_f, closed, end_f = _half(system, w0, tau, lines_t, lines_u, h, h_min,
-                                                max_steps, deadline)
+    fwd, joins_f, path_f, closed, end_f = _half(plane, kind, minors, w0, tau, lines_t, lines_u,
+                                                h, h_min, max_steps, deadline)
     first = [start] if start is not None else []
     if closed:
         return Curve(kind, tuple(minors), tuple(first + fwd), tuple(path_f), True,
                      ("closed", "closed"),
-                     tuple(Junction(j.after + len(first), j.point, j.w) for j in joins_f))
-    back, joins_b, path_b, _, end_b = _half(system, w0, -tau, lines_t, lines_u, h, h_min,
-                                            max_steps, deadline)
+                     tuple(Junction(j.after + len(first), j.point, j.w, j.minors)
+                           for j in joins_f))
+    back, joins_b, path_b, _, end_b = _half(plane, kind, minors, w0, -tau, lines_t, lines_u,
+                                            h, h_min, max_steps, deadline)
     # positions along the whole curve: the backward half reversed, then the start, then forward
-    joins = [Junction(len(back) - j.after, j.point, j.w) for j in joins_b[::-1]]
-    joins += [Junction(j.after + len(back) + len(first), j.point, j.w) for j in joins_f]
+    joins = [Junction(len(back) - j.after, j.point, j.w, j.minors) for j in joins_b[::-1]]
+    joins += [Junction(j.after + len(back) + len(first), j.point, j.w, j.minors)
+              for j in joins_f]
     return Curve(kind, tuple(minors), tuple(back[::-1] + first + fwd),
                  tuple(path_b[::-1] + path_f[1:]), False, (end_b, end_f), tuple(joins))
 

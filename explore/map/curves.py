@@ -150,12 +150,15 @@ def _trace(task: TraceTask) -> dict:
     finest = len(task.plane.t_values) - 1
     cv = trace_curve(plane, task.kind, task.minors, task.w0, start, task.plane.lines("t"),
                      task.plane.lines("u"), h=1 / finest, timeout=task.limit)
-    certs = [certify_junction(plane, task.minors, j.point, j.w) for j in cv.junctions]
+    certs = [certify_junction(plane, j.minors or task.minors, j.point, j.w)
+             for j in cv.junctions]
+    # minors only where the curve went on in others than its own (``trace_curve``)
+    mark = lambda x: {} if x.minors is None else {"minors": list(x.minors)}  # noqa: E731
     return {"closed": cv.closed, "ends": list(cv.ends),
-            "crossings": [{"axis": c.axis, "index": c.index, "w": list(c.w)}
+            "crossings": [{"axis": c.axis, "index": c.index, "w": list(c.w)} | mark(c)
                           for c in cv.crossings],
             "junctions": [{"after": j.after, "point": j.point, "w": list(j.w),
-                           "certificate": None if c is None else c.to_dict()}
+                           "certificate": None if c is None else c.to_dict()} | mark(j)
                           for j, c in zip(cv.junctions, certs)],
             "path": [list(p) for p in cv.path]}
 
@@ -458,12 +461,12 @@ def junction_starts(curves: list[dict], tol: float) -> list[dict]:
     for c in curves:
         if c["kind"] != "swap":
             continue
-        minors = json.loads(c["minors"])
+        own = json.loads(c["minors"])
         for j in json.loads(c.get("junctions") or "[]"):
             w = j["w"]
             if any(nearest_segment(p, w[-2:])[0] <= tol for p in folds):
                 continue
             a = 4 * j["point"]
-            out.append({"minors": (minors[j["point"]],),
+            out.append({"minors": (j.get("minors", own)[j["point"]],),
                         "w0": tuple(w[a:a + 4]) + tuple(w[8:12])})
     return out

@@ -276,7 +276,8 @@ def _certify(m, plane, path, kept, certs: dict, backend, certify_fn, say) -> lis
             cr = v.get("crossing")
             if cr is not None and v["key"] not in certs:
                 by_line.setdefault((cr["axis"], cr["index"]), []).append(
-                    (v["key"], kept[n]["kind"], tuple(json.loads(kept[n]["minors"])),
+                    (v["key"], kept[n]["kind"],
+                     tuple(cr.get("minors") or json.loads(kept[n]["minors"])),
                      tuple(cr["w"])))
     tasks = line_batches(plane, by_line, m.study.timeout, BATCHES * backend.slots)
     if tasks:

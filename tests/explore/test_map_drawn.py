@@ -547,6 +547,66 @@ def test_the_plane_of_the_14_cusp_design_with_tubes(tmp_path):
     assert unordered < 0.05 * tubes.drawn.seed_segments
 
 
+BANDS = """
+name = "paper_bands"
+decimals = 3
+sigma = 1
+timeout = 300
+workers = 2
+batch_size = 16
+[params]
+A2x = "15.91"
+A3x = "0"
+A3y = "10"
+d1 = { range = [17.5, 18.5] }
+d2 = { range = [15, 16] }
+d3 = "20.84"
+[map]
+x = "d1"
+y = "d2"
+resolution = 2
+finest = 8
+"""
+
+
+@pytest.mark.slow
+def test_the_thin_bands_of_the_paper_plane_are_regions_of_their_own(tmp_path):
+    """A window of the paper's plane (about 2 minutes) crossed by two thin bands of 10 (each
+    two swap curves ~1e-5 apart) and by the vertex design of B3: every curve is traced from
+    frame to frame (one goes on in other minors where its own degenerate), no region disagrees
+    with a seed line, and on every seed line a point inside each band's segments (an exact
+    analysis here says 10) lies in a thin region of 10, where the query gives no count (a
+    boundary is nearer than a chord's tolerance) but names that region."""
+    spec = tmp_path / "bands.toml"
+    spec.write_text(BANDS)
+    report = run_map(spec, results=tmp_path / "results", progress=False,
+                     echo=lambda line: None)
+    assert report.drawn.seed_failed == 0 and report.drawn.disagree == 0
+    import pandas as pd
+
+    from cuspcore import Geometry, analyze
+    from cuspcore.arith.exact import simplest_between
+    traces = [pd.read_parquet(p).iloc[0] for p in (report.path / "traces").glob("curve-*")]
+    assert traces and all(json.loads(c["ends"]) == ["frame", "frame"] for c in traces)
+    assert any("minors" in x for c in traces for x in json.loads(c["crossings"]))
+    m = load_map(spec)
+    seen = 0
+    for row in explore.load_families(report.path).to_dict("records"):
+        for s in json.loads(row["segments"]):
+            lo, hi = Fraction(s["t_lo"]), Fraction(s["t_hi"])
+            if s["max_cusps"] != 10 or not 0 < hi - lo < Fraction(1, 1000):
+                continue
+            t = simplest_between(lo + (hi - lo) / 4, hi - (hi - lo) / 4)
+            point = {k: Fraction(row["from_" + k]) * (1 - t) + Fraction(row["to_" + k]) * t
+                     for k in ("d1", "d2")}
+            g = Geometry("15.91", "0", "10", point["d1"], point["d2"], "20.84", 1)
+            assert analyze(g).max_cusps == 10
+            answer = query(report.path, m, point)
+            assert answer["region_max_cusps"] == 10 and answer["thin"], answer
+            seen += 1
+    assert seen >= 12
+
+
 def test_a_thin_band_is_sampled_between_certified_vertices_on_a_lattice_line():
     """Two parabolas 1e-5 apart (a thin band of another count, as on the paper's plane), drawn
     as chords through vertices on the lattice lines t = k/16: a chord's sagitta (5e-4) is 50
