@@ -145,7 +145,9 @@ def _exact_ladders_agree(fam, seg):
     """Every segment's ladder (by arithmetic) equals an exact analysis of the design at a
     rational inside it, computed here."""
     for s in fam.segments:
-        inside = simplest_between(s.t_lo, s.t_hi) if s.t_lo < s.t_hi else s.t_lo
+        # overlapping brackets (t_hi <= t_lo): a point of the overlap, short (an end of a
+        # certificate has ~120 bits, more than the pipeline's input takes)
+        inside = simplest_between(*sorted((s.t_lo, s.t_hi))) if s.t_lo != s.t_hi else s.sample
         a = analyze(seg.geometry(inside), workers=1)
         assert tuple(iv.cusps for iv in a.intervals) == s.counts, (float(inside), s.counts)
 
