@@ -56,7 +56,8 @@ __all__ = ["Event", "Segment", "Family", "family", "family_table", "GUARANTEE"]
 @dataclass(frozen=True)
 class Event:
     """One event of a family: ``kind`` ("swap", "fold" or "degenerate"), the tracked points
-    involved (labels, and their rho1 at t*, floats), the exact enclosure [t_lo, t_hi] of t*
+    involved (labels, none for a fold located from exact analyses, and their rho1 at t*,
+    floats), the exact enclosure [t_lo, t_hi] of t*
     (proven when ``certified``: ``certified_by`` says how; else a float bracket from the
     tracking), the segments' samples ``t_before`` < t_lo and ``t_after`` > t_hi (or the exact
     analyses just outside), the counts on both sides, and the Krawczyk certificate if any."""
@@ -217,7 +218,8 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
        DV points of t = 1 that no forward track reaches (born along the segment: where they
        merge is a birth), and from each fold that only one tracked point reaches, its partner
        (``_partners``: a pair living inside the segment), guessing events, each certified
-       (``certify_swap`` / ``certify_fold``; one that is not is reported ``certified=False``);
+       (``certify_swap`` / ``certify_fold``, in the tracked minors and, when those fail, in
+       others; one that is not is reported ``certified=False``);
     3. every segment's ladder by arithmetic from the ladder at t = 0 and the events
        (``cuspcore.family.ladders``), checked against the exact analysis at t = 1 (its ladder,
        and the tracked points ending one to one at its DV points).  When that check fails (an
@@ -225,7 +227,10 @@ def family(g0: Geometry, g1: Geometry, *, workers: int = 1, hmax: float = 1 / 32
        says why in ``notes`` and falls back to step 3';
     3'. (``exact_segments``, or the fallback) an exact analysis at a short rational inside each
        sub-segment, and, for the events that change max_cusps (``outside`` "changes"; "all":
-       every event), just outside their enclosures (within ``window``).
+       every event), just outside their enclosures (within ``window``); a change of the DV
+       count there that the tracking does not explain is located and certified as a fold when
+       two samples' numbers of DV solutions differ by two (``locate_fold``), else reported
+       uncertified.
 
     4. (``tubes``, with ladders by arithmetic) certified tubes of every tracked point
        (``cuspcore.family.tubes``), arcs through the certified folds joining the tubes of
