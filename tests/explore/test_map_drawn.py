@@ -571,7 +571,7 @@ finest = 8
 
 @pytest.mark.slow
 def test_the_thin_bands_of_the_paper_plane_are_regions_of_their_own(tmp_path):
-    """A window of the paper's plane (about 2 minutes) crossed by two thin bands of 10 (each
+    """A window of the paper's plane (about 3 minutes) crossed by two thin bands of 10 (each
     two swap curves ~1e-5 apart) and by the vertex design of B3: every curve is traced from
     frame to frame (one goes on in other minors where its own degenerate), no region disagrees
     with a seed line, and on every seed line a point inside each band's segments (an exact
