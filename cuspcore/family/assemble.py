@@ -41,7 +41,8 @@ from ..arith.exact import check_timeout, simplest_between, to_str
 from ..errors import DegenerateGeometry, MsolveTimeout, TimeLimit
 from ..model import Geometry
 from .arcs import fold_arc, separated
-from .events import EventCertificate, certify_fold, certify_swap, fold_point
+from .events import (EventCertificate, certify_fold, certify_fold_near, certify_swap,
+                     fold_point)
 from .ladders import FOLD_PAIRS, SINGULAR_PAIRS, Change, Inconsistent, replay
 from .local import box_points, choose_minor, polish
 from .system import SegmentSystem, edge_designs, similar_designs, vertex_designs
@@ -794,12 +795,9 @@ def _swap_certificate(seg: SegmentSystem, pi: TrackedPoint, pj: TrackedPoint,
 
 def _fold_certificate(seg: SegmentSystem, c: EventGuess) -> EventCertificate | None:
     """The certificate of a fold guessed at ``c.u0``: in its minor, else in the others."""
-    for k in dict.fromkeys((c.minors[0], 0, 1, 2, 3)):
-        u = c.u0 if k == c.minors[0] else fold_point(seg, k, c.u0)
-        cert = None if u is None else certify_fold(seg, k, u)
-        if cert is not None:
-            return cert
-    return None
+    k = c.minors[0]
+    return certify_fold(seg, k, c.u0) or certify_fold_near(
+        seg, c.u0, tuple(m for m in range(4) if m != k))
 
 
 def _certified_by(kind: str, cert: EventCertificate | None) -> str | None:

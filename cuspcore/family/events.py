@@ -40,7 +40,8 @@ from ..arith.floats import newton
 from ..arith.krawczyk import inside, krawczyk
 from .system import ExactLocal, SegmentSystem
 
-__all__ = ["EventCertificate", "certify_swap", "certify_fold", "fold_point", "fold_float_eval",
+__all__ = ["EventCertificate", "certify_swap", "certify_fold", "certify_fold_near",
+           "fold_point", "fold_float_eval",
            "fold_det", "fold_gradient", "on_curve"]
 
 
@@ -349,3 +350,16 @@ def certify_fold(seg: SegmentSystem, k: int, u0) -> EventCertificate | None:
     resolves into two branches, a pair of DV points, one on each, is born or dies as at a
     fold; found on the 14-cusp plane, docs/design.md section 9)."""
     return certify_system(FoldSystem(seg, k), u0)
+
+
+def certify_fold_near(seg: SegmentSystem, u0, minors=(0, 1, 2, 3),
+                      accept=lambda cert: True) -> EventCertificate | None:
+    """The first certificate of a fold near the floats u0 that ``accept`` takes, in each of
+    ``minors`` in turn (Newton on that minor's fold system from u0, then ``certify_fold``), or
+    None.  Proven when returned: as ``certify_fold`` says."""
+    for k in minors:
+        u = fold_point(seg, k, u0)
+        cert = None if u is None else certify_fold(seg, k, u)
+        if cert is not None and accept(cert):
+            return cert
+    return None

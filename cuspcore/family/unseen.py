@@ -16,7 +16,7 @@ from fractions import Fraction
 import numpy as np
 
 from ..arith.exact import simplest_between
-from .events import EventCertificate, certify_fold, fold_point
+from .events import EventCertificate, certify_fold_near
 from .local import box_points
 from .system import SegmentSystem
 
@@ -64,12 +64,7 @@ def _certified(seg: SegmentSystem, analysis, fuller: Fraction, other: Fraction,
     if len(left) != 2:
         return None
     u0 = np.append((full[left[0]] + full[left[1]]) / 2, float(fuller))
-    for k in range(4):
-        u = fold_point(seg, k, u0)
-        cert = None if u is None else certify_fold(seg, k, u)
-        if cert is not None and lo < cert.t[0] and cert.t[1] < hi:
-            return cert
-    return None
+    return certify_fold_near(seg, u0, accept=lambda cert: lo < cert.t[0] and cert.t[1] < hi)
 
 
 def _unmatched(rest: list, full: list) -> list[int]:

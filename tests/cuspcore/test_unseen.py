@@ -65,14 +65,15 @@ def test_a_birth_between_two_samples_is_located_and_certified():
 
 
 def test_no_fold_is_claimed_where_the_numbers_of_solutions_do_not_differ_by_two():
-    """A stand-in analysis, the same at both ends: nothing is claimed and nothing else is
-    analysed."""
-    a0 = analyze(LINE.geometry(Fraction(0)), keep_dv=True)
+    """A stand-in analysis with 22 DV solutions at both ends: nothing is claimed and nothing
+    else is analysed."""
+    from types import SimpleNamespace
+    same = SimpleNamespace(dv=SimpleNamespace(boxes=[[None]] * 22))
     asked = []
 
     def analysis(t):
         asked.append(t)
-        return a0
+        return same
     assert locate_fold(LINE, analysis, Fraction(0), Fraction(1, 50)) is None
     assert set(asked) <= {Fraction(0), Fraction(1, 50)}
 
